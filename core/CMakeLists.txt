@@ -1,0 +1,15 @@
+add_library(meshlod_core
+  src/mesh.cpp
+  src/io_load.cpp
+  src/io_obj.cpp
+  src/io_openmesh.cpp
+  src/io_gltf.cpp
+  src/io_save.cpp
+  src/topology.cpp
+  src/closest_point.cpp
+  src/metrics.cpp)
+add_library(meshlod::core ALIAS meshlod_core)
+target_include_directories(meshlod_core PUBLIC include)
+target_link_libraries(meshlod_core
+  PUBLIC Eigen3::Eigen
+  PRIVATE fmt::fmt TBB::tbb embree OpenMeshCore TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader meshlod::oiio)

@@ -1,0 +1,43 @@
+// meshlod core: exact closest-point and ray queries on a triangle mesh, through Embree 3.
+//
+// One wrapper, built once and then queried from any number of threads: the Embree device and
+// scene are owned here, Embree's errors become exceptions carrying its message, and closest
+// points use rtcPointQuery with a radius that shrinks as closer triangles are found.
+#pragma once
+
+#include "meshlod/mesh.h"
+
+#include <limits>
+#include <memory>
+
+namespace meshlod {
+
+struct SurfacePoint {
+  Vec3f point{0, 0, 0};
+  uint32_t triangle = std::numeric_limits<uint32_t>::max();  // invalid: nothing found
+  Vec2f barycentric{0, 0};  // weights of corners 1 and 2; corner 0 has 1 - u - v
+  float distance = std::numeric_limits<float>::infinity();
+  bool valid() const { return triangle != std::numeric_limits<uint32_t>::max(); }
+};
+
+class SurfaceQuery {
+ public:
+  // Keeps a copy of the mesh's positions and position triangles (padded as Embree requires).
+  explicit SurfaceQuery(const Mesh& mesh);
+  ~SurfaceQuery();
+  SurfaceQuery(const SurfaceQuery&) = delete;
+  SurfaceQuery& operator=(const SurfaceQuery&) = delete;
+
+  // The closest point within max_distance, or an invalid SurfacePoint.
+  SurfacePoint closest_point(const Vec3f& query,
+                             float max_distance = std::numeric_limits<float>::infinity()) const;
+
+  // The first hit along origin + t * direction for t in [t_min, t_max], or invalid.
+  SurfacePoint raycast(const Vec3f& origin, const Vec3f& direction, float t_min, float t_max) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace meshlod

@@ -1,0 +1,51 @@
+// meshlod core: reading and writing meshes.
+//
+// Readers are the libraries': tinyobjloader (OBJ + MTL), OpenMesh (PLY, OFF, STL), tinygltf
+// (glTF 2.0 and GLB); OpenImageIO checks that every referenced texture can be read.
+// benchmarks/bench_readers.cpp measured the alternatives; see benchmarks/results/readers.md.
+#pragma once
+
+#include "meshlod/mesh.h"
+
+#include <string>
+#include <vector>
+
+namespace meshlod {
+
+struct LoadOptions {
+  bool drop_degenerate = false;  // remove faces with repeated positions or zero area
+  bool check_textures = true;    // open every referenced texture with OpenImageIO
+};
+
+// What loading changed or noticed, for `meshlod info` and the build report.
+struct LoadReport {
+  std::string format;                 // "obj", "ply", "off", "stl", "gltf", "glb"
+  size_t source_vertices = 0;         // vertices as stored in the file
+  size_t source_faces = 0;            // faces as stored (polygons count once)
+  size_t triangulated_polygons = 0;   // faces with more than 3 corners that were fanned
+  size_t welded_positions = 0;        // exact duplicate positions merged
+  size_t welded_wedges = 0;           // exact duplicate (position, attributes) merged
+  size_t dropped_degenerate = 0;      // only with LoadOptions::drop_degenerate
+  size_t unreferenced_positions = 0;  // positions no face uses (kept out of the mesh)
+  std::vector<std::string> warnings;  // one line each
+};
+
+// Reads OBJ, PLY, OFF, STL, glTF or GLB (chosen by extension). Throws InputError naming
+// `path` and the problem on any unreadable, malformed or inconsistent file; never returns a
+// mesh that fails validate(). Node transforms of glTF scenes are applied.
+Mesh load_mesh(const std::string& path, const LoadOptions& options = {},
+               LoadReport* report = nullptr);
+
+// Writes binary little-endian PLY, OBJ (+ MTL beside it) or GLB (chosen by extension).
+// The file appears only when complete: it is written to a temporary name and renamed.
+// PLY stores one vertex per wedge (its format has no seams); OBJ and GLB keep the wedge
+// structure and materials. GLB embeds the material textures.
+void save_mesh(const Mesh& mesh, const std::string& path);
+
+// Writes `bytes` to `path` through a temporary file and a rename.
+void write_file_atomically(const std::string& path, const std::string& bytes);
+
+// The lower-case extension of `path` without the dot ("" when there is none).
+std::string file_extension(const std::string& path);
+
+}  // namespace meshlod

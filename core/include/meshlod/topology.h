@@ -1,0 +1,40 @@
+// meshlod core: topology statistics over position indices (seams do not count as borders).
+#pragma once
+
+#include "meshlod/mesh.h"
+
+#include <optional>
+
+namespace meshlod {
+
+struct TopologyInfo {
+  size_t referenced_positions = 0;
+  size_t edges = 0;
+  size_t boundary_edges = 0;      // edges with one face
+  size_t non_manifold_edges = 0;  // edges with three or more faces
+  size_t non_manifold_vertices = 0;  // vertices whose faces form more than one fan
+  size_t boundary_loops = 0;
+  size_t connected_components = 0;   // faces connected through shared positions
+  size_t degenerate_faces = 0;        // a repeated position or zero area
+  size_t duplicate_faces = 0;         // same three positions as an earlier face, any order
+  size_t inconsistently_oriented_edges = 0;  // manifold edges whose faces traverse it the same way
+  // Genus from Euler's formula, V - E + F = 2(C - g) - B, only for an oriented 2-manifold
+  // (with or without boundary) free of degenerate faces.
+  std::optional<long> genus;
+
+  bool is_closed_manifold() const {
+    return boundary_edges == 0 && non_manifold_edges == 0 && non_manifold_vertices == 0;
+  }
+};
+
+TopologyInfo analyze_topology(const Mesh& mesh);
+
+// Unique undirected edges between positions, each with the number of faces using it.
+// Sorted by (lower index, higher index); the order later stages can rely on.
+struct EdgeUse {
+  uint32_t a, b;  // a < b
+  uint32_t faces;
+};
+std::vector<EdgeUse> count_edge_uses(const Mesh& mesh);
+
+}  // namespace meshlod

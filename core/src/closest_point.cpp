@@ -1,0 +1,199 @@
+// Embree 3 behind one RAII wrapper (see closest_point.h). Closest points follow Embree's
+// point-query pattern: the BVH visits candidate triangles, the callback computes the exact
+// closest point (in double precision, since scans may sit far from the origin) and shrinks
+// the query radius so that farther subtrees are culled.
+#include "meshlod/closest_point.h"
+
+#include <embree3/rtcore.h>
+#include <fmt/format.h>
+
+#include <cmath>
+#include <mutex>
+
+namespace meshlod {
+
+namespace {
+
+using Vec3d = Eigen::Vector3d;
+
+void record_error(void* user, RTCError, const char* message) {
+  auto* last = static_cast<std::string*>(user);
+  *last = message ? message : "unknown Embree error";
+}
+
+// Closest point to p on segment ab, as the parameter t in [0, 1].
+double closest_on_segment(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
+  const Vec3d ab = b - a;
+  const double length2 = ab.squaredNorm();
+  return length2 > 0 ? std::clamp((p - a).dot(ab) / length2, 0.0, 1.0) : 0.0;
+}
+
+// Closest point on triangle abc (Ericson, Real-Time Collision Detection, 5.1.5), returned as
+// barycentric weights (v, w) of b and c. Zero-area triangles fall back to their edges.
+Eigen::Vector2d closest_on_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+  const Vec3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return {0, 0};
+  const Vec3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return {1, 0};
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return {d1 / (d1 - d3), 0};
+  const Vec3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return {0, 1};
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return {0, d2 / (d2 - d6)};
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return {1 - w, w};
+  }
+  const double denominator = va + vb + vc;
+  if (denominator > 0 && std::isfinite(denominator)) return {vb / denominator, vc / denominator};
+  // Degenerate: the best of the three edges.
+  const double tab = closest_on_segment(p, a, b), tac = closest_on_segment(p, a, c), tbc = closest_on_segment(p, b, c);
+  const Eigen::Vector2d candidates[3] = {{tab, 0}, {0, tac}, {1 - tbc, tbc}};
+  Eigen::Vector2d best = candidates[0];
+  double best_distance = INFINITY;
+  for (const Eigen::Vector2d& bc : candidates) {
+    const double d = (a + bc[0] * ab + bc[1] * ac - p).squaredNorm();
+    if (d < best_distance) {
+      best_distance = d;
+      best = bc;
+    }
+  }
+  return best;
+}
+
+}  // namespace
+
+struct SurfaceQuery::Impl {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  std::string last_error;
+  std::vector<Vec3d> positions;          // double copies for the exact closest-point math
+  std::vector<Triangle> triangles;       // position indices
+
+  void check(const char* step) {
+    if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !last_error.empty())
+      throw std::runtime_error(fmt::format("Embree {}: {}", step, last_error.empty() ? "failed" : last_error));
+  }
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+};
+
+namespace {
+
+struct PointQueryState {
+  const std::vector<Vec3d>* positions;
+  const std::vector<Triangle>* triangles;
+  Vec3d query;
+  SurfacePoint* result;
+  double best_distance2;
+};
+
+bool point_query_callback(RTCPointQueryFunctionArguments* args) {
+  auto* state = static_cast<PointQueryState*>(args->userPtr);
+  const Triangle& t = (*state->triangles)[args->primID];
+  const Vec3d& a = (*state->positions)[t[0]];
+  const Vec3d& b = (*state->positions)[t[1]];
+  const Vec3d& c = (*state->positions)[t[2]];
+  const Eigen::Vector2d bc = closest_on_triangle(state->query, a, b, c);
+  const Vec3d point = a + bc[0] * (b - a) + bc[1] * (c - a);
+  const double d2 = (point - state->query).squaredNorm();
+  if (d2 >= state->best_distance2) return false;
+  state->best_distance2 = d2;
+  const double d = std::sqrt(d2);
+  args->query->radius = static_cast<float>(d);
+  SurfacePoint& r = *state->result;
+  r.point = point.cast<float>();
+  r.triangle = args->primID;
+  r.barycentric = bc.cast<float>();
+  r.distance = static_cast<float>(d);
+  return true;
+}
+
+}  // namespace
+
+SurfaceQuery::SurfaceQuery(const Mesh& mesh) : impl_(std::make_unique<Impl>()) {
+  Impl& s = *impl_;
+  s.device = rtcNewDevice(nullptr);
+  if (!s.device) throw std::runtime_error("Embree: cannot create a device");
+  rtcSetDeviceErrorFunction(s.device, record_error, &s.last_error);
+  s.scene = rtcNewScene(s.device);
+  rtcSetSceneFlags(s.scene, RTC_SCENE_FLAG_ROBUST);
+  rtcSetSceneBuildQuality(s.scene, RTC_BUILD_QUALITY_HIGH);
+
+  s.positions.reserve(mesh.positions.size());
+  for (const Vec3f& p : mesh.positions) s.positions.push_back(p.cast<double>());
+  s.triangles.reserve(mesh.triangles.size());
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) s.triangles.push_back(mesh.position_triangle(f));
+
+  RTCGeometry geometry = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  // Embree allocates these buffers itself, with the padding its SIMD loads need.
+  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                              3 * sizeof(float), mesh.positions.size()));
+  auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                                3 * sizeof(uint32_t), s.triangles.size()));
+  s.check("buffer allocation");
+  for (size_t v = 0; v < mesh.positions.size(); ++v)
+    for (int k = 0; k < 3; ++k) vertices[3 * v + k] = mesh.positions[v][k];
+  for (size_t f = 0; f < s.triangles.size(); ++f)
+    for (int k = 0; k < 3; ++k) indices[3 * f + k] = s.triangles[f][k];
+  rtcCommitGeometry(geometry);
+  rtcAttachGeometry(s.scene, geometry);
+  rtcReleaseGeometry(geometry);
+  rtcCommitScene(s.scene);
+  s.check("scene build");
+}
+
+SurfaceQuery::~SurfaceQuery() = default;
+
+SurfacePoint SurfaceQuery::closest_point(const Vec3f& query, float max_distance) const {
+  SurfacePoint result;
+  PointQueryState state{&impl_->positions, &impl_->triangles, query.cast<double>(), &result,
+                        std::isfinite(max_distance) ? double(max_distance) * max_distance : INFINITY};
+  RTCPointQuery point_query;
+  point_query.x = query.x();
+  point_query.y = query.y();
+  point_query.z = query.z();
+  point_query.time = 0;
+  point_query.radius = max_distance;
+  RTCPointQueryContext context;
+  rtcInitPointQueryContext(&context);
+  rtcPointQuery(impl_->scene, &point_query, &context, point_query_callback, &state);
+  return result;
+}
+
+SurfacePoint SurfaceQuery::raycast(const Vec3f& origin, const Vec3f& direction, float t_min, float t_max) const {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRayHit hit;
+  hit.ray.org_x = origin.x();
+  hit.ray.org_y = origin.y();
+  hit.ray.org_z = origin.z();
+  hit.ray.dir_x = direction.x();
+  hit.ray.dir_y = direction.y();
+  hit.ray.dir_z = direction.z();
+  hit.ray.tnear = t_min;
+  hit.ray.tfar = t_max;
+  hit.ray.time = 0;
+  hit.ray.mask = ~0u;
+  hit.ray.id = 0;
+  hit.ray.flags = 0;
+  hit.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  hit.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(impl_->scene, &context, &hit);
+  SurfacePoint result;
+  if (hit.hit.geomID == RTC_INVALID_GEOMETRY_ID) return result;
+  result.triangle = hit.hit.primID;
+  result.barycentric = Vec2f(hit.hit.u, hit.hit.v);
+  result.distance = hit.ray.tfar * direction.norm();
+  result.point = origin + hit.ray.tfar * direction;
+  return result;
+}
+
+}  // namespace meshlod

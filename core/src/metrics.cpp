@@ -1,0 +1,114 @@
+// Metro-style sampled surface distance (see metrics.h). Samples are drawn from a counter-
+// based generator keyed by (seed, sample index), distances land in per-sample slots, and the
+// sums run sequentially afterwards: the numbers do not depend on the thread count.
+#include "meshlod/metrics.h"
+
+#include "meshlod/closest_point.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace meshlod {
+
+namespace {
+
+using Vec3d = Eigen::Vector3d;
+
+uint64_t splitmix64(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+
+// Uniform in [0, 1) from 53 random bits.
+double uniform(uint64_t seed, uint64_t index, uint64_t stream) {
+  return (splitmix64(seed ^ splitmix64(index * 4 + stream)) >> 11) * 0x1.0p-53;
+}
+
+OneSidedDistance one_sided(const Mesh& from, const SurfaceQuery& to, size_t area_samples,
+                           const MeasureOptions& options) {
+  OneSidedDistance result;
+  // Area-weighted triangle choice through the cumulative area.
+  std::vector<double> cumulative(from.triangles.size());
+  double total = 0;
+  for (size_t t = 0; t < from.triangles.size(); ++t) {
+    total += 0.5 * triangle_area_vector(from, t).cast<double>().norm();
+    cumulative[t] = total;
+  }
+  if (!(total > 0)) throw InputError("", "a mesh to measure has no triangle with positive area");
+
+  std::vector<char> referenced(from.positions.size(), 0);
+  for (size_t t = 0; t < from.triangles.size(); ++t)
+    for (uint32_t p : from.position_triangle(t)) referenced[p] = 1;
+
+  result.vertex_distance.assign(from.positions.size(), 0.0f);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, from.positions.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t v = r.begin(); v < r.end(); ++v)
+      if (referenced[v]) result.vertex_distance[v] = to.closest_point(from.positions[v]).distance;
+  });
+
+  std::vector<float> sample_distance(area_samples);
+  std::vector<Vec3f> samples(options.keep_samples ? area_samples : 0);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, area_samples, 1024), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t i = r.begin(); i < r.end(); ++i) {
+      const double pick = uniform(options.seed, i, 0) * total;
+      const size_t t = std::min<size_t>(std::upper_bound(cumulative.begin(), cumulative.end(), pick) - cumulative.begin(),
+                                        cumulative.size() - 1);
+      // Uniform point in the triangle (Osada et al. 2002).
+      const double r1 = std::sqrt(uniform(options.seed, i, 1)), r2 = uniform(options.seed, i, 2);
+      const Vec3d a = from.corner_position(t, 0).cast<double>(), b = from.corner_position(t, 1).cast<double>(),
+                  c = from.corner_position(t, 2).cast<double>();
+      const Vec3f p = ((1 - r1) * a + r1 * (1 - r2) * b + r1 * r2 * c).cast<float>();
+      sample_distance[i] = to.closest_point(p).distance;
+      if (options.keep_samples) samples[i] = p;
+    }
+  });
+
+  double sum = 0, sum2 = 0, max = 0;
+  size_t count = 0;
+  auto add = [&](double d) {
+    sum += d;
+    sum2 += d * d;
+    max = std::max(max, d);
+    ++count;
+  };
+  for (size_t v = 0; v < from.positions.size(); ++v)
+    if (referenced[v]) add(result.vertex_distance[v]);
+  for (float d : sample_distance) add(d);
+  result.stats = {max, sum / count, std::sqrt(sum2 / count)};
+  result.sample_count = count;
+  if (options.keep_samples) {
+    result.samples = std::move(samples);
+    result.sample_distance = std::move(sample_distance);
+  }
+  return result;
+}
+
+}  // namespace
+
+SurfaceDistance measure_distance(const Mesh& a, const Mesh& b, const MeasureOptions& options) {
+  SurfaceDistance result;
+  result.diagonal = bounding_box(a).diagonal();
+  const size_t area_samples =
+      static_cast<size_t>(std::ceil(options.samples_per_face * double(std::max(a.triangles.size(), b.triangles.size()))));
+  {
+    const SurfaceQuery query_b(b);
+    result.a_to_b = one_sided(a, query_b, area_samples, options);
+  }
+  {
+    const SurfaceQuery query_a(a);
+    result.b_to_a = one_sided(b, query_a, area_samples, options);
+  }
+  const auto& x = result.a_to_b;
+  const auto& y = result.b_to_a;
+  const double n = double(x.sample_count + y.sample_count);
+  result.symmetric.max = std::max(x.stats.max, y.stats.max);
+  result.symmetric.mean = (x.stats.mean * x.sample_count + y.stats.mean * y.sample_count) / n;
+  result.symmetric.rms = std::sqrt((x.stats.rms * x.stats.rms * x.sample_count + y.stats.rms * y.stats.rms * y.sample_count) / n);
+  return result;
+}
+
+}  // namespace meshlod

@@ -1,0 +1,170 @@
+// Topology statistics on position indices, with flat arrays: a sorted half-edge list gives
+// edge valences and orientation, union-find gives components, fans and boundary loops.
+#include "meshlod/topology.h"
+
+#include <algorithm>
+#include <numeric>
+
+namespace meshlod {
+
+namespace {
+
+class UnionFind {
+ public:
+  explicit UnionFind(size_t n) : parent_(n) { std::iota(parent_.begin(), parent_.end(), 0u); }
+  uint32_t find(uint32_t x) {
+    while (parent_[x] != x) x = parent_[x] = parent_[parent_[x]];
+    return x;
+  }
+  void unite(uint32_t a, uint32_t b) {
+    a = find(a);
+    b = find(b);
+    if (a != b) parent_[std::max(a, b)] = std::min(a, b);
+  }
+
+ private:
+  std::vector<uint32_t> parent_;
+};
+
+struct HalfEdge {
+  uint64_t key;     // (lower position << 32) | higher position
+  uint32_t corner;  // 3 * face + k: the edge runs from corner k to corner k+1 of the face
+  bool forward;     // runs from the lower to the higher position
+};
+
+bool index_degenerate(const Triangle& p) { return p[0] == p[1] || p[1] == p[2] || p[0] == p[2]; }
+
+// Half-edges of all faces without a repeated position, sorted by undirected edge.
+std::vector<HalfEdge> sorted_half_edges(const Mesh& mesh) {
+  std::vector<HalfEdge> half_edges;
+  half_edges.reserve(mesh.triangles.size() * 3);
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+    const Triangle p = mesh.position_triangle(f);
+    if (index_degenerate(p)) continue;
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = p[k], b = p[(k + 1) % 3];
+      const uint64_t key = (uint64_t{std::min(a, b)} << 32) | std::max(a, b);
+      half_edges.push_back({key, static_cast<uint32_t>(3 * f + k), a < b});
+    }
+  }
+  std::sort(half_edges.begin(), half_edges.end(), [](const HalfEdge& x, const HalfEdge& y) {
+    return x.key != y.key ? x.key < y.key : x.corner < y.corner;
+  });
+  return half_edges;
+}
+
+}  // namespace
+
+std::vector<EdgeUse> count_edge_uses(const Mesh& mesh) {
+  const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
+  std::vector<EdgeUse> edges;
+  for (size_t i = 0; i < half_edges.size();) {
+    size_t j = i;
+    while (j < half_edges.size() && half_edges[j].key == half_edges[i].key) ++j;
+    edges.push_back({static_cast<uint32_t>(half_edges[i].key >> 32), static_cast<uint32_t>(half_edges[i].key),
+                     static_cast<uint32_t>(j - i)});
+    i = j;
+  }
+  return edges;
+}
+
+TopologyInfo analyze_topology(const Mesh& mesh) {
+  TopologyInfo info;
+  const size_t face_count = mesh.triangles.size();
+  const size_t position_count = mesh.positions.size();
+
+  // Degenerate and duplicate faces.
+  std::vector<std::pair<std::array<uint32_t, 3>, uint32_t>> sorted_faces;
+  sorted_faces.reserve(face_count);
+  for (size_t f = 0; f < face_count; ++f) {
+    Triangle p = mesh.position_triangle(f);
+    if (index_degenerate(p) || triangle_area_vector(mesh, f).squaredNorm() == 0.0f) ++info.degenerate_faces;
+    std::sort(p.begin(), p.end());
+    sorted_faces.push_back({p, static_cast<uint32_t>(f)});
+  }
+  std::sort(sorted_faces.begin(), sorted_faces.end());
+  for (size_t i = 1; i < sorted_faces.size(); ++i)
+    if (sorted_faces[i].first == sorted_faces[i - 1].first) ++info.duplicate_faces;
+
+  // Referenced positions and connected components.
+  std::vector<char> referenced(position_count, 0);
+  UnionFind components(position_count);
+  for (size_t f = 0; f < face_count; ++f) {
+    const Triangle p = mesh.position_triangle(f);
+    for (uint32_t v : p) referenced[v] = 1;
+    components.unite(p[0], p[1]);
+    components.unite(p[1], p[2]);
+  }
+  for (size_t v = 0; v < position_count; ++v) {
+    if (!referenced[v]) continue;
+    ++info.referenced_positions;
+    if (components.find(static_cast<uint32_t>(v)) == v) ++info.connected_components;
+  }
+
+  // Edges: valence, orientation, and the corner fans they join.
+  const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
+  UnionFind fans(3 * face_count);
+  UnionFind boundary(position_count);
+  std::vector<char> on_boundary(position_count, 0);
+  for (size_t i = 0; i < half_edges.size();) {
+    size_t j = i;
+    while (j < half_edges.size() && half_edges[j].key == half_edges[i].key) ++j;
+    const size_t valence = j - i;
+    ++info.edges;
+    const uint32_t a = static_cast<uint32_t>(half_edges[i].key >> 32), b = static_cast<uint32_t>(half_edges[i].key);
+    if (valence == 1) {
+      ++info.boundary_edges;
+      boundary.unite(a, b);
+      on_boundary[a] = on_boundary[b] = 1;
+    } else if (valence == 2) {
+      const HalfEdge& x = half_edges[i];
+      const HalfEdge& y = half_edges[i + 1];
+      if (x.forward == y.forward) ++info.inconsistently_oriented_edges;
+      // Join the corners at each end: corner k starts the edge, corner k+1 ends it.
+      const uint32_t fx = x.corner / 3, kx = x.corner % 3, fy = y.corner / 3, ky = y.corner % 3;
+      const uint32_t x_start = 3 * fx + kx, x_end = 3 * fx + (kx + 1) % 3;
+      const uint32_t y_start = 3 * fy + ky, y_end = 3 * fy + (ky + 1) % 3;
+      if (x.forward != y.forward) {
+        fans.unite(x_start, y_end);
+        fans.unite(x_end, y_start);
+      } else {
+        fans.unite(x_start, y_start);
+        fans.unite(x_end, y_end);
+      }
+    } else {
+      ++info.non_manifold_edges;
+    }
+    i = j;
+  }
+  for (size_t v = 0; v < position_count; ++v)
+    if (on_boundary[v] && boundary.find(static_cast<uint32_t>(v)) == v) ++info.boundary_loops;
+
+  // A vertex is non-manifold when its corners fall into more than one fan.
+  std::vector<uint32_t> first_fan(position_count, UINT32_MAX);
+  std::vector<char> counted(position_count, 0);
+  for (size_t f = 0; f < face_count; ++f) {
+    const Triangle p = mesh.position_triangle(f);
+    if (index_degenerate(p)) continue;
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t fan = fans.find(static_cast<uint32_t>(3 * f + k));
+      uint32_t& first = first_fan[p[k]];
+      if (first == UINT32_MAX) first = fan;
+      else if (first != fan && !counted[p[k]]) {
+        counted[p[k]] = 1;
+        ++info.non_manifold_vertices;
+      }
+    }
+  }
+
+  if (info.non_manifold_edges == 0 && info.non_manifold_vertices == 0 && info.degenerate_faces == 0 &&
+      info.inconsistently_oriented_edges == 0) {
+    const long euler = static_cast<long>(info.referenced_positions) - static_cast<long>(info.edges) +
+                       static_cast<long>(face_count);
+    const long twice_genus = 2 * static_cast<long>(info.connected_components) -
+                             static_cast<long>(info.boundary_loops) - euler;
+    if (twice_genus >= 0 && twice_genus % 2 == 0) info.genus = twice_genus / 2;
+  }
+  return info;
+}
+
+}  // namespace meshlod

@@ -1,0 +1,163 @@
+// The meshlod command line: a table of subcommands over the library calls. Every failure is
+// one line, "meshlod <command>: <file>: <problem>", and a documented exit code (reports.h).
+#include "meshlod/reports.h"
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <tbb/global_control.h>
+
+#include <cstdio>
+#include <functional>
+#include <iostream>
+#include <memory>
+
+namespace {
+
+using namespace meshlod;
+
+struct Command {
+  const char* name;
+  const char* help;
+  std::function<void(CLI::App&)> add_options;  // registers options on the subcommand
+  std::function<void()> run;
+};
+
+// Options that several subcommands share.
+struct CommonOptions {
+  bool json = false;
+  int threads = 0;  // 0: all cores
+};
+
+void print_info_text(const nlohmann::ordered_json& info) {
+  const auto& topo = info["topology"];
+  const auto& box = info["bounding_box"];
+  fmt::print("{}\n", info["file"].get<std::string>());
+  fmt::print("  triangles {}  vertices {}  wedges {}\n", info["triangles"].get<size_t>(), info["vertices"].get<size_t>(),
+             info["wedges"].get<size_t>());
+  std::string attributes;
+  for (const auto& a : info["attributes"]) attributes += " " + a.get<std::string>();
+  fmt::print("  attributes:{}  materials {}\n", attributes.empty() ? " none" : attributes, info["materials"].size());
+  fmt::print("  bounding box [{:.6g} {:.6g} {:.6g}] - [{:.6g} {:.6g} {:.6g}]  diagonal {:.6g}\n", box["min"][0].get<double>(),
+             box["min"][1].get<double>(), box["min"][2].get<double>(), box["max"][0].get<double>(), box["max"][1].get<double>(),
+             box["max"][2].get<double>(), box["diagonal"].get<double>());
+  fmt::print("  components {}  boundary edges {} in {} loops  non-manifold edges {} vertices {}\n",
+             topo["connected_components"].get<size_t>(), topo["boundary_edges"].get<size_t>(),
+             topo["boundary_loops"].get<size_t>(), topo["non_manifold_edges"].get<size_t>(),
+             topo["non_manifold_vertices"].get<size_t>());
+  fmt::print("  degenerate faces {}  duplicate faces {}  inconsistently oriented edges {}  genus {}\n",
+             topo["degenerate_faces"].get<size_t>(), topo["duplicate_faces"].get<size_t>(),
+             topo["inconsistently_oriented_edges"].get<size_t>(),
+             topo["genus"].is_null() ? std::string("undefined") : std::to_string(topo["genus"].get<long>()));
+  const auto& load = info["load"];
+  fmt::print("  loading welded {} positions and {} wedges, dropped {} unreferenced positions\n",
+             load["welded_positions"].get<size_t>(), load["welded_wedges"].get<size_t>(),
+             load["unreferenced_positions"].get<size_t>());
+  for (const auto& w : load["warnings"]) fmt::print("  warning: {}\n", w.get<std::string>());
+}
+
+void print_measure_text(const nlohmann::ordered_json& m) {
+  fmt::print("Hausdorff distance {:.6g} ({:.4f}% of the diagonal {:.6g})\n", m["hausdorff"].get<double>(),
+             m["hausdorff_pct"].get<double>(), m["diagonal"].get<double>());
+  for (const char* key : {"a_to_b", "b_to_a", "symmetric"}) {
+    const auto& s = m[key];
+    fmt::print("  {:<9}  max {:.6g} ({:.4f}%)  mean {:.6g} ({:.4f}%)  rms {:.6g} ({:.4f}%)\n", key,
+               s["max"].get<double>(), s["max_pct"].get<double>(), s["mean"].get<double>(), s["mean_pct"].get<double>(),
+               s["rms"].get<double>(), s["rms_pct"].get<double>());
+  }
+}
+
+int run(int argc, char** argv) {
+  CLI::App app{"meshlod: quadric simplification LOD chains with appearance-preserving attribute transfer"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "meshlod 0.1.0");
+  CommonOptions common;
+
+  std::string info_path;
+  std::string measure_a, measure_b;
+  MeasureOptions measure_options;
+
+  const std::vector<Command> commands = {
+      {"info", "Counts, attributes, bounds and topology of a mesh file",
+       [&](CLI::App& sub) {
+         sub.add_option("FILE", info_path, "Mesh file (OBJ, PLY, OFF, STL, glTF, GLB)")->required();
+         sub.add_flag("--json", common.json, "Print JSON instead of text");
+       },
+       [&] {
+         LoadReport load;
+         LoadOptions options;
+         const Mesh mesh = load_mesh(info_path, options, &load);
+         const auto info = info_json(info_path, mesh, load, analyze_topology(mesh));
+         if (common.json) std::cout << info.dump(2) << "\n";
+         else print_info_text(info);
+       }},
+      {"measure", "Metro-style symmetric Hausdorff distance between two meshes",
+       [&](CLI::App& sub) {
+         sub.add_option("A", measure_a, "Reference mesh (its diagonal scales the percentages)")->required();
+         sub.add_option("B", measure_b, "Mesh to compare")->required();
+         sub.add_option("--samples-per-face", measure_options.samples_per_face,
+                        "Area samples per surface, as a multiple of the larger face count (default 10)")
+             ->check(CLI::Range(0.0, 1000.0));
+         sub.add_option("--seed", measure_options.seed, "Sampling seed (default 1)");
+         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
+         sub.add_flag("--json", common.json, "Print JSON instead of text");
+       },
+       [&] {
+         const Mesh a = load_mesh(measure_a);
+         const Mesh b = load_mesh(measure_b);
+         const auto result = measure_json(measure_distance(a, b, measure_options));
+         if (common.json) std::cout << result.dump(2) << "\n";
+         else print_measure_text(result);
+       }},
+  };
+
+  std::vector<CLI::App*> subcommands;
+  for (const Command& command : commands) {
+    CLI::App* sub = app.add_subcommand(command.name, command.help);
+    command.add_options(*sub);
+    subcommands.push_back(sub);
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::string command = "meshlod";
+    for (size_t i = 0; i < commands.size(); ++i)
+      if (subcommands[i]->parsed()) command += std::string(" ") + commands[i].name;
+    fmt::print(stderr, "{}: {} (see --help)\n", command, e.what());
+    return exit_bad_usage;
+  }
+
+  for (size_t i = 0; i < commands.size(); ++i) {
+    if (!subcommands[i]->parsed()) continue;
+    const std::string prefix = std::string("meshlod ") + commands[i].name;
+    try {
+      std::unique_ptr<tbb::global_control> limit;
+      if (common.threads > 0)
+        limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, common.threads);
+      commands[i].run();
+      return exit_success;
+    } catch (const UsageError& e) {
+      fmt::print(stderr, "{}: {}\n", prefix, e.what());
+      return exit_bad_usage;
+    } catch (const InputError& e) {
+      fmt::print(stderr, "{}: {}\n", prefix, e.what());
+      return exit_bad_input;
+    } catch (const std::bad_alloc&) {
+      fmt::print(stderr, "{}: out of memory\n", prefix);
+      return exit_internal_error;
+    } catch (const std::exception& e) {
+      fmt::print(stderr, "{}: internal error: {}\n", prefix, e.what());
+      return exit_internal_error;
+    }
+  }
+  return exit_bad_usage;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return run(argc, argv); }

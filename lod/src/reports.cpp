@@ -1,0 +1,83 @@
+#include "meshlod/reports.h"
+
+namespace meshlod {
+
+namespace {
+
+nlohmann::ordered_json stats_json(const DistanceStats& stats, const SurfaceDistance& distance) {
+  return {{"max", stats.max},
+          {"mean", stats.mean},
+          {"rms", stats.rms},
+          {"max_pct", distance.percent(stats.max)},
+          {"mean_pct", distance.percent(stats.mean)},
+          {"rms_pct", distance.percent(stats.rms)}};
+}
+
+nlohmann::ordered_json texture_json(const Texture& texture) {
+  if (texture.empty()) return nullptr;
+  if (!texture.encoded.empty()) return {{"embedded_bytes", texture.encoded.size()}, {"mime_type", texture.mime_type}};
+  return {{"path", texture.path}};
+}
+
+}  // namespace
+
+nlohmann::ordered_json info_json(const std::string& path, const Mesh& mesh, const LoadReport& load,
+                                 const TopologyInfo& topology) {
+  const BoundingBox box = bounding_box(mesh);
+  nlohmann::ordered_json attributes = nlohmann::ordered_json::array();
+  if (mesh.has_normals()) attributes.push_back("normal");
+  if (mesh.has_uvs(0)) attributes.push_back("uv0");
+  if (mesh.has_uvs(1)) attributes.push_back("uv1");
+  if (mesh.has_colors()) attributes.push_back("color");
+  nlohmann::ordered_json materials = nlohmann::ordered_json::array();
+  for (const Material& m : mesh.materials)
+    materials.push_back({{"name", m.name},
+                         {"base_color_texture", texture_json(m.base_color_texture)},
+                         {"normal_texture", texture_json(m.normal_texture)}});
+  nlohmann::ordered_json doc;
+  doc["file"] = path;
+  doc["format"] = load.format;
+  doc["triangles"] = mesh.triangles.size();
+  doc["vertices"] = topology.referenced_positions;
+  doc["wedges"] = mesh.wedge_count();
+  doc["attributes"] = attributes;
+  doc["materials"] = materials;
+  doc["bounding_box"] = {{"min", {box.min.x(), box.min.y(), box.min.z()}},
+                         {"max", {box.max.x(), box.max.y(), box.max.z()}},
+                         {"diagonal", box.diagonal()}};
+  doc["topology"] = {{"edges", topology.edges},
+                     {"connected_components", topology.connected_components},
+                     {"boundary_edges", topology.boundary_edges},
+                     {"boundary_loops", topology.boundary_loops},
+                     {"non_manifold_edges", topology.non_manifold_edges},
+                     {"non_manifold_vertices", topology.non_manifold_vertices},
+                     {"inconsistently_oriented_edges", topology.inconsistently_oriented_edges},
+                     {"degenerate_faces", topology.degenerate_faces},
+                     {"duplicate_faces", topology.duplicate_faces},
+                     {"closed_manifold", topology.is_closed_manifold()},
+                     {"genus", topology.genus ? nlohmann::ordered_json(*topology.genus) : nlohmann::ordered_json()}};
+  doc["load"] = {{"source_vertices", load.source_vertices},
+                 {"source_faces", load.source_faces},
+                 {"triangulated_polygons", load.triangulated_polygons},
+                 {"welded_positions", load.welded_positions},
+                 {"welded_wedges", load.welded_wedges},
+                 {"unreferenced_positions", load.unreferenced_positions},
+                 {"dropped_degenerate", load.dropped_degenerate},
+                 {"warnings", load.warnings}};
+  return doc;
+}
+
+nlohmann::ordered_json measure_json(const SurfaceDistance& distance) {
+  nlohmann::ordered_json doc;
+  doc["hausdorff"] = distance.symmetric.max;
+  doc["hausdorff_pct"] = distance.percent(distance.symmetric.max);
+  doc["diagonal"] = distance.diagonal;
+  doc["symmetric"] = stats_json(distance.symmetric, distance);
+  doc["a_to_b"] = stats_json(distance.a_to_b.stats, distance);
+  doc["a_to_b"]["samples"] = distance.a_to_b.sample_count;
+  doc["b_to_a"] = stats_json(distance.b_to_a.stats, distance);
+  doc["b_to_a"]["samples"] = distance.b_to_a.sample_count;
+  return doc;
+}
+
+}  // namespace meshlod
