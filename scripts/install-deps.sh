@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian package that meshlod's build, tests, demo and benchmarks use.
 # Idempotent: when everything is present it only checks (no apt-get update).
+#   scripts/install-deps.sh          build, tests and demo
+#   scripts/install-deps.sh --bench  also the peers the benchmarks run (MeshLab)
 set -euo pipefail
 
 packages=(
@@ -20,6 +22,9 @@ packages=(
   libmeshoptimizer-dev libtinyobjloader-dev libassimp-dev
   xvfb xauth
 )
+if [ "${1:-}" = "--bench" ]; then
+  packages+=(meshlab)
+fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -1,1 +1,29 @@
+find_package(GTest REQUIRED)
+find_package(CGAL REQUIRED)
+include(GoogleTest)
 
+set(MESHLOD_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data")
+
+add_library(meshlod_test_fixtures STATIC fixtures.cpp)
+target_link_libraries(meshlod_test_fixtures PUBLIC meshlod::core PRIVATE meshlod::oiio)
+target_compile_definitions(meshlod_test_fixtures PRIVATE MESHLOD_SHARED_DATA_DIR="${MESHLOD_SHARED_DATA_DIR}")
+
+# One executable per module under test; every GoogleTest case becomes a CTest test.
+function(meshlod_add_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE meshlod_test_fixtures GTest::gtest_main ${ARGN})
+  target_compile_definitions(${name} PRIVATE
+    MESHLOD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    MESHLOD_BINARY="$<TARGET_FILE:meshlod>"
+    MESHLOD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(${name} meshlod)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+meshlod_add_test(test_io)
+meshlod_add_test(test_topology)
+meshlod_add_test(test_metrics CGAL::CGAL TBB::tbb)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_malformed.cpp)
+  meshlod_add_test(test_malformed)
+endif()
+meshlod_add_test(test_cli)

@@ -364,6 +364,11 @@ void read_gltf(const std::string& path, Mesh& mesh, LoadReport& report) {
   settle(present.uv1, mesh.uvs[1], "TEXCOORD_1");
   settle(present.colors, mesh.colors, "COLOR_0");
   if (mesh.triangles.empty()) throw InputError(path, "the scene has no triangle primitives");
+  // A file without any material stays without one (rather than one invented default).
+  if (model.materials.empty()) {
+    mesh.materials.clear();
+    mesh.triangle_material.clear();
+  }
 }
 
 }  // namespace meshlod::detail

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 
 namespace meshlod {
 
@@ -26,6 +27,40 @@ uint64_t splitmix64(uint64_t x) {
 // Uniform in [0, 1) from 53 random bits.
 double uniform(uint64_t seed, uint64_t index, uint64_t stream) {
   return (splitmix64(seed ^ splitmix64(index * 4 + stream)) >> 11) * 0x1.0p-53;
+}
+
+// Random samples find the region of the largest distance long before they find its peak.
+// The triangles holding the worst samples are therefore sampled again on a dense regular
+// barycentric grid (which includes their edges and corners), and the largest distance found
+// there counts as the maximum. Mean and RMS keep using the uniform samples only, unbiased.
+double refined_max(const Mesh& from, const SurfaceQuery& to, const std::vector<float>& sample_distance,
+                   const std::vector<uint32_t>& sample_triangle) {
+  constexpr size_t worst_samples = 256;
+  constexpr int grid = 24;  // (grid + 1)(grid + 2) / 2 = 325 points per triangle
+  std::vector<uint32_t> order(sample_distance.size());
+  std::iota(order.begin(), order.end(), 0u);
+  const size_t keep = std::min(worst_samples, order.size());
+  std::partial_sort(order.begin(), order.begin() + keep, order.end(), [&](uint32_t x, uint32_t y) {
+    return sample_distance[x] != sample_distance[y] ? sample_distance[x] > sample_distance[y] : x < y;
+  });
+  std::vector<uint32_t> triangles;
+  for (size_t i = 0; i < keep; ++i) triangles.push_back(sample_triangle[order[i]]);
+  std::sort(triangles.begin(), triangles.end());
+  triangles.erase(std::unique(triangles.begin(), triangles.end()), triangles.end());
+
+  std::vector<float> best(triangles.size(), 0.0f);
+  tbb::parallel_for(size_t(0), triangles.size(), [&](size_t k) {
+    const size_t t = triangles[k];
+    const Vec3d a = from.corner_position(t, 0).cast<double>(), b = from.corner_position(t, 1).cast<double>(),
+                c = from.corner_position(t, 2).cast<double>();
+    for (int i = 0; i <= grid; ++i)
+      for (int j = 0; i + j <= grid; ++j) {
+        const double u = double(i) / grid, v = double(j) / grid;
+        const Vec3f p = (a + u * (b - a) + v * (c - a)).cast<float>();
+        best[k] = std::max(best[k], to.closest_point(p).distance);
+      }
+  });
+  return best.empty() ? 0.0 : *std::max_element(best.begin(), best.end());
 }
 
 OneSidedDistance one_sided(const Mesh& from, const SurfaceQuery& to, size_t area_samples,
@@ -51,6 +86,7 @@ OneSidedDistance one_sided(const Mesh& from, const SurfaceQuery& to, size_t area
   });
 
   std::vector<float> sample_distance(area_samples);
+  std::vector<uint32_t> sample_triangle(area_samples);
   std::vector<Vec3f> samples(options.keep_samples ? area_samples : 0);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, area_samples, 1024), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t i = r.begin(); i < r.end(); ++i) {
@@ -63,6 +99,7 @@ OneSidedDistance one_sided(const Mesh& from, const SurfaceQuery& to, size_t area
                   c = from.corner_position(t, 2).cast<double>();
       const Vec3f p = ((1 - r1) * a + r1 * (1 - r2) * b + r1 * r2 * c).cast<float>();
       sample_distance[i] = to.closest_point(p).distance;
+      sample_triangle[i] = static_cast<uint32_t>(t);
       if (options.keep_samples) samples[i] = p;
     }
   });
@@ -79,6 +116,7 @@ OneSidedDistance one_sided(const Mesh& from, const SurfaceQuery& to, size_t area
     if (referenced[v]) add(result.vertex_distance[v]);
   for (float d : sample_distance) add(d);
   result.stats = {max, sum / count, std::sqrt(sum2 / count)};
+  result.stats.max = std::max(max, refined_max(from, to, sample_distance, sample_triangle));
   result.sample_count = count;
   if (options.keep_samples) {
     result.samples = std::move(samples);

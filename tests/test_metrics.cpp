@@ -1,0 +1,131 @@
+// The Metro-style distance against cases with known answers, against CGAL's own Hausdorff
+// approximation on a real scan, and for determinism across thread counts.
+#include "fixtures.h"
+#include "meshlod/io.h"
+#include "meshlod/metrics.h"
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/distance.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/Surface_mesh_simplification/edge_collapse.h>
+#include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/Count_ratio_stop_predicate.h>
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+namespace meshlod {
+namespace {
+
+TEST(Measure, IdenticalMeshesAreZeroApart) {
+  const Mesh sphere = test::make_icosphere(3);
+  const SurfaceDistance d = measure_distance(sphere, sphere);
+  EXPECT_LT(d.symmetric.max, 1e-6 * d.diagonal);
+  EXPECT_GT(d.a_to_b.sample_count, 10u * sphere.triangles.size());
+}
+
+TEST(Measure, ParallelPlanesAreExactlyTheOffsetApart) {
+  const Mesh a = test::make_grid(10);
+  Mesh b = a;
+  const float offset = 0.125f;
+  for (Vec3f& p : b.positions) p.z() += offset;
+  const SurfaceDistance d = measure_distance(a, b);
+  for (const DistanceStats& s : {d.a_to_b.stats, d.b_to_a.stats, d.symmetric}) {
+    EXPECT_NEAR(s.max, offset, 1e-6);
+    EXPECT_NEAR(s.mean, offset, 1e-6);
+    EXPECT_NEAR(s.rms, offset, 1e-6);
+  }
+  EXPECT_NEAR(d.percent(d.symmetric.max), 100.0 * offset / std::sqrt(2.0), 1e-4);
+}
+
+// A fine sphere against the inscribed icosahedron: the largest gap is above the face
+// centres, 1 - inradius = 1 - sqrt((5 + 2 sqrt 5) / 15) for circumradius 1. The icosahedron
+// lies inside, so its own farthest points (face centres) are as far from the sphere.
+TEST(Measure, SphereAgainstInscribedIcosahedron) {
+  const Mesh sphere = test::make_icosphere(5);
+  const Mesh icosahedron = test::make_icosphere(0);
+  const double gap = 1.0 - std::sqrt((5.0 + 2.0 * std::sqrt(5.0)) / 15.0);
+  const SurfaceDistance d = measure_distance(sphere, icosahedron);
+  // The fine sphere itself sits inside the true sphere by at most its own chord sag.
+  EXPECT_NEAR(d.a_to_b.stats.max, gap, 0.01 * gap);
+  EXPECT_NEAR(d.b_to_a.stats.max, gap, 0.01 * gap);
+  EXPECT_LT(d.a_to_b.stats.mean, d.a_to_b.stats.max);
+}
+
+TEST(Measure, KeepsPerVertexAndPerSampleDistances) {
+  const Mesh a = test::make_grid(4);
+  Mesh b = a;
+  b.positions[12].z() = 0.5f;  // lift the centre vertex
+  MeasureOptions options;
+  options.keep_samples = true;
+  const SurfaceDistance d = measure_distance(a, b, options);
+  ASSERT_EQ(d.b_to_a.vertex_distance.size(), b.positions.size());
+  EXPECT_FLOAT_EQ(d.b_to_a.vertex_distance[12], 0.5f);
+  EXPECT_EQ(d.b_to_a.vertex_distance[0], 0.0f);
+  ASSERT_EQ(d.a_to_b.samples.size(), d.a_to_b.sample_distance.size());
+  EXPECT_FALSE(d.a_to_b.samples.empty());
+}
+
+TEST(Measure, SameNumbersForAnyThreadCount) {
+  const Mesh a = test::make_icosphere(4);
+  const Mesh b = test::make_icosphere(1);
+  SurfaceDistance one, two;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = measure_distance(a, b);
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    two = measure_distance(a, b);
+  }
+  EXPECT_EQ(one.symmetric.max, two.symmetric.max);
+  EXPECT_EQ(one.symmetric.mean, two.symmetric.mean);
+  EXPECT_EQ(one.symmetric.rms, two.symmetric.rms);
+}
+
+// CGAL's approximate_Hausdorff_distance (one-sided, A to B) on the bunny against a
+// CGAL-simplified bunny must agree with meshlod's one-sided maximum within 2%. CGAL samples
+// randomly without refinement, so it needs a dense sampling (about 8M points) to find the peak.
+TEST(Measure, AgreesWithCgalOnARealScan) {
+  MESHLOD_REQUIRE_SHARED(path, "stanford_bunny/bun_zipper.ply");
+  using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+  using SurfaceMesh = CGAL::Surface_mesh<Kernel::Point_3>;
+  const Mesh bunny = load_mesh(path);
+  auto to_cgal = [](const Mesh& m) {
+    SurfaceMesh sm;
+    std::vector<SurfaceMesh::Vertex_index> v;
+    for (const Vec3f& p : m.positions) v.push_back(sm.add_vertex(Kernel::Point_3(p.x(), p.y(), p.z())));
+    for (size_t t = 0; t < m.triangles.size(); ++t) {
+      const Triangle p = m.position_triangle(t);
+      sm.add_face(v[p[0]], v[p[1]], v[p[2]]);
+    }
+    return sm;
+  };
+  SurfaceMesh original = to_cgal(bunny);
+  SurfaceMesh simplified = original;
+  CGAL::Surface_mesh_simplification::Count_ratio_stop_predicate<SurfaceMesh> stop(0.02);
+  CGAL::Surface_mesh_simplification::edge_collapse(simplified, stop);
+  simplified.collect_garbage();
+
+  Mesh lod;
+  std::vector<uint32_t> index(simplified.number_of_vertices());
+  for (auto v : simplified.vertices()) {
+    const auto& p = simplified.point(v);
+    index[v.idx()] = uint32_t(lod.positions.size());
+    lod.positions.emplace_back(float(p.x()), float(p.y()), float(p.z()));
+    lod.wedge_position.push_back(index[v.idx()]);
+  }
+  for (auto f : simplified.faces()) {
+    Triangle t;
+    int k = 0;
+    for (auto v : CGAL::vertices_around_face(simplified.halfedge(f), simplified)) t[k++] = index[v.idx()];
+    lod.triangles.push_back(t);
+  }
+
+  namespace PMP = CGAL::Polygon_mesh_processing;
+  const double cgal = PMP::approximate_Hausdorff_distance<CGAL::Sequential_tag>(
+      original, simplified, CGAL::parameters::number_of_points_per_area_unit(1.5e8).random_seed(7));
+  const SurfaceDistance ours = measure_distance(bunny, lod);  // default density
+  EXPECT_NEAR(ours.a_to_b.stats.max, cgal, 0.02 * cgal) << "CGAL " << cgal << " meshlod " << ours.a_to_b.stats.max;
+}
+
+}  // namespace
+}  // namespace meshlod

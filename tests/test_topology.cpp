@@ -1,0 +1,100 @@
+// Topology statistics on meshes whose answers are known by construction or from the data
+// README's independent count.
+#include "fixtures.h"
+#include "meshlod/io.h"
+#include "meshlod/topology.h"
+
+#include <gtest/gtest.h>
+
+namespace meshlod {
+namespace {
+
+TEST(Topology, ClosedShapesAndTheirGenus) {
+  const TopologyInfo cube = analyze_topology(test::make_cube(true));
+  EXPECT_TRUE(cube.is_closed_manifold());
+  EXPECT_EQ(cube.edges, 18u);
+  EXPECT_EQ(cube.genus, 0);
+  EXPECT_EQ(analyze_topology(test::make_uv_sphere(8, 16)).genus, 0);
+  const TopologyInfo torus = analyze_topology(test::make_torus(24, 12));
+  EXPECT_TRUE(torus.is_closed_manifold());
+  EXPECT_EQ(torus.genus, 1);
+  EXPECT_EQ(torus.connected_components, 1u);
+}
+
+TEST(Topology, OpenGridHasOneBoundaryLoop) {
+  const TopologyInfo grid = analyze_topology(test::make_grid(4));
+  EXPECT_EQ(grid.boundary_edges, 16u);
+  EXPECT_EQ(grid.boundary_loops, 1u);
+  EXPECT_EQ(grid.genus, 0);
+  EXPECT_FALSE(grid.is_closed_manifold());
+}
+
+TEST(Topology, CountsComponents) {
+  Mesh two = test::make_cube();
+  Mesh other = test::make_torus(8, 6);
+  test::append(two, other);
+  const TopologyInfo info = analyze_topology(two);
+  EXPECT_EQ(info.connected_components, 2u);
+  EXPECT_EQ(info.genus, 1);  // 0 + 1
+}
+
+//   Three triangles on the edge 0-1 (a "book" with three pages): one non-manifold edge.
+TEST(Topology, DetectsNonManifoldEdgesAndVertices) {
+  Mesh book;
+  book.positions = {{0, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {-1, 0, 0}};
+  for (uint32_t p = 0; p < 5; ++p) book.wedge_position.push_back(p);
+  book.triangles = {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}};
+  EXPECT_EQ(analyze_topology(book).non_manifold_edges, 1u);
+  EXPECT_FALSE(analyze_topology(book).genus.has_value());
+
+  //   Bow tie: two triangles meeting only at vertex 0.
+  Mesh bowtie;
+  bowtie.positions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {-1, 0, 0}, {-1, -1, 0}};
+  for (uint32_t p = 0; p < 5; ++p) bowtie.wedge_position.push_back(p);
+  bowtie.triangles = {{0, 1, 2}, {0, 3, 4}};
+  const TopologyInfo info = analyze_topology(bowtie);
+  EXPECT_EQ(info.non_manifold_vertices, 1u);
+  EXPECT_EQ(info.non_manifold_edges, 0u);
+}
+
+TEST(Topology, DetectsDegenerateDuplicateAndFlippedFaces) {
+  Mesh grid = test::make_grid(2);
+  grid.triangles.push_back(grid.triangles[3]);                                    // duplicate
+  grid.triangles.push_back({grid.triangles[0][0], grid.triangles[0][0], grid.triangles[0][1]});  // degenerate
+  std::swap(grid.triangles[1][1], grid.triangles[1][2]);                            // flipped
+  const TopologyInfo info = analyze_topology(grid);
+  EXPECT_EQ(info.duplicate_faces, 1u);
+  EXPECT_EQ(info.degenerate_faces, 1u);
+  EXPECT_GE(info.inconsistently_oriented_edges, 1u);
+}
+
+// Figures from ../shared/data/README.md, counted there by an independent script.
+TEST(Topology, SharedScansMatchTheDataReadme) {
+  MESHLOD_REQUIRE_SHARED(bunny, "stanford_bunny/bun_zipper.ply");
+  const Mesh b = load_mesh(bunny);
+  const TopologyInfo bi = analyze_topology(b);
+  EXPECT_EQ(b.triangles.size(), 69451u);
+  EXPECT_EQ(bi.referenced_positions, 35947u - 1113u);
+  EXPECT_EQ(bi.boundary_edges, 223u);
+  EXPECT_EQ(bi.non_manifold_edges, 0u);
+
+  MESHLOD_REQUIRE_SHARED(angel, "ggg_angel/Angel.ply");
+  const TopologyInfo ai = analyze_topology(load_mesh(angel));
+  EXPECT_EQ(ai.boundary_edges, 1413u);
+  EXPECT_EQ(ai.non_manifold_edges, 41u);
+
+  MESHLOD_REQUIRE_SHARED(head, "lee_perry_smith/LeePerrySmith.glb");
+  const Mesh h = load_mesh(head);
+  const TopologyInfo hi = analyze_topology(h);
+  EXPECT_EQ(h.positions.size(), 8844u);  // welded: unique positions
+  EXPECT_TRUE(hi.is_closed_manifold());   // the 858 seam borders close once welded
+  EXPECT_EQ(hi.genus, 0);
+
+  MESHLOD_REQUIRE_SHARED(coral, "smithsonian_usnm1145291/usnm_1145291.glb");
+  const TopologyInfo ci = analyze_topology(load_mesh(coral));
+  EXPECT_EQ(ci.boundary_edges, 0u);
+  EXPECT_EQ(ci.non_manifold_edges, 31u);
+}
+
+}  // namespace
+}  // namespace meshlod
