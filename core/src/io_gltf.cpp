@@ -33,8 +33,8 @@ class AccessorReader {
     if (tinygltf::GetNumComponentsInType(accessor.type) != components)
       throw InputError(path_, fmt::format("{} accessor has {} components, expected {}", what,
                                           tinygltf::GetNumComponentsInType(accessor.type), components));
+    const unsigned char* data = bytes(accessor, what);  // checks the bounds before any allocation
     std::vector<float> out(accessor.count * components);
-    const unsigned char* data = bytes(accessor, what);
     const int stride = stride_of(accessor);
     const int type = accessor.componentType;
     for (size_t i = 0; i < accessor.count; ++i)
@@ -98,10 +98,16 @@ class AccessorReader {
     const int element = tinygltf::GetComponentSizeInBytes(accessor.componentType) *
                         tinygltf::GetNumComponentsInType(accessor.type);
     if (stride <= 0 || element <= 0) throw InputError(path_, fmt::format("{} accessor has an invalid layout", what));
-    const size_t needed = accessor.count == 0 ? 0 : accessor.byteOffset + (accessor.count - 1) * stride + element;
-    if (view.byteOffset + view.byteLength > buffer.data.size() || needed > view.byteLength)
-      throw InputError(path_, fmt::format("{} accessor overruns its buffer ({} bytes needed, {} available)", what,
-                                          needed, std::min(view.byteLength, buffer.data.size())));
+    // In 64-bit arithmetic that cannot wrap: counts come from the file and may be absurd.
+    const size_t available = std::min(view.byteLength, buffer.data.size());
+    const bool view_fits = view.byteOffset <= buffer.data.size() && view.byteLength <= buffer.data.size() - view.byteOffset;
+    const bool accessor_fits =
+        accessor.count == 0 ||
+        (accessor.byteOffset <= view.byteLength && size_t(element) <= view.byteLength - accessor.byteOffset &&
+         accessor.count - 1 <= (view.byteLength - accessor.byteOffset - element) / size_t(stride));
+    if (!view_fits || !accessor_fits)
+      throw InputError(path_, fmt::format("{} accessor overruns its buffer ({} elements of {} bytes declared, {} bytes "
+                                          "available)", what, accessor.count, stride, available));
     return buffer.data.data() + view.byteOffset + accessor.byteOffset;
   }
 

@@ -173,16 +173,16 @@ void check_texture(const Texture& texture, const std::string& mesh_path, const c
   } else {
     input = OIIO::ImageInput::open(texture.path);
   }
-  const std::string name = texture.encoded.empty() ? texture.path : mesh_path;
+  const std::string which = texture.encoded.empty() ? texture.path : "(embedded)";
   if (!input) {
     std::string why = OIIO::geterror();
     if (why.empty()) why = "cannot be read";
     std::replace(why.begin(), why.end(), '\n', ' ');
-    throw InputError(name, fmt::format("{} texture unreadable: {}", role, why));
+    throw InputError(mesh_path, fmt::format("{} texture {} unreadable: {}", role, which, why));
   }
   const OIIO::ImageSpec& spec = input->spec();
   if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
-    throw InputError(name, fmt::format("{} texture has no pixels", role));
+    throw InputError(mesh_path, fmt::format("{} texture {} has no pixels", role, which));
 }
 
 }  // namespace

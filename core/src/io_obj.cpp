@@ -23,7 +23,8 @@ Texture texture_from(const std::string& name, const std::string& directory) {
 }  // namespace
 
 void read_obj(const std::string& path, Mesh& mesh, LoadReport& report) {
-  read_file(path);  // a clear "cannot open" before the parser's own wording
+  // Clear wording for the commonest failures before the parser's own.
+  if (read_file(path).empty()) throw InputError(path, "the file is empty");
   tinyobj::ObjReaderConfig config;
   config.triangulate = false;
   config.vertex_color = true;

@@ -9,6 +9,7 @@
 #include <OpenMesh/Core/System/omstream.hh>
 #include <fmt/format.h>
 
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -138,49 +139,104 @@ class FlatImporter final : public OMIO::BaseImporter {
   size_t faces_ = 0;
 };
 
-// The element counts a PLY or OFF header declares, checked against the file's size before
-// OpenMesh's reader loops over them: a header claiming billions of elements must fail at
-// once, not after billions of failed reads.
-void check_declared_counts(const std::string& path, const std::string& format, size_t file_size) {
+// OpenMesh's readers trust their input: they loop over whatever counts a header declares and
+// ignore failed number conversions (a garbage token in an ASCII PLY can make them allocate
+// without bound). These checks run first and reject what the readers would mishandle:
+// counts the file's size cannot hold, non-numeric tokens where numbers belong, and binary
+// STL files whose size disagrees with their triangle count.
+
+bool is_number(const std::string& token) {
+  if (token.empty()) return false;
+  char* end = nullptr;
+  std::strtod(token.c_str(), &end);
+  return end == token.c_str() + token.size();
+}
+
+// Every token from the current position on must be a number; '#' starts a comment (OFF).
+void check_numeric_tokens(std::istream& in, const std::string& path, const char* format) {
+  std::string line;
+  for (size_t line_number = 1; std::getline(in, line); ++line_number) {
+    std::istringstream words(line.substr(0, line.find('#')));
+    std::string token;
+    while (words >> token)
+      if (!is_number(token))
+        throw InputError(path, fmt::format("malformed {} data: '{}' is not a number (line {} of the body)", format,
+                                           token.substr(0, 32), line_number));
+  }
+}
+
+void check_ply(const std::string& path, size_t file_size) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
+  if (!std::getline(in, line) || line.rfind("ply", 0) != 0) throw InputError(path, "not a PLY file (missing 'ply' magic)");
   size_t declared = 0;
-  bool binary = false;
-  if (format == "ply") {
-    if (!std::getline(in, line) || line.rfind("ply", 0) != 0)
-      throw InputError(path, "not a PLY file (missing 'ply' magic)");
-    for (int lines = 0; std::getline(in, line) && lines < 10000; ++lines) {
-      if (line.rfind("end_header", 0) == 0) break;
-      std::istringstream words(line);
-      std::string keyword, name;
-      words >> keyword;
-      if (keyword == "format") {
-        words >> name;
-        binary = name != "ascii";
-      } else if (keyword == "element") {
-        long long count = -1;
-        words >> name >> count;
-        if (!words || count < 0) throw InputError(path, "malformed PLY element line: " + line);
-        declared += static_cast<size_t>(count);
-      }
+  bool binary = false, ended = false;
+  for (int lines = 0; lines < 10000 && std::getline(in, line); ++lines) {
+    if (line.rfind("end_header", 0) == 0) {
+      ended = true;
+      break;
     }
-  } else if (format == "off") {
-    // OFF: optional "OFF" keyword line, then "V F E".
-    while (std::getline(in, line) && (line.empty() || line[0] == '#')) {}
-    if (line.find("OFF") != std::string::npos)
-      while (std::getline(in, line) && (line.empty() || line[0] == '#')) {}
     std::istringstream words(line);
-    long long v = -1, f = -1;
-    words >> v >> f;
-    if (!words || v < 0 || f < 0) throw InputError(path, "malformed OFF header: no vertex and face counts");
-    declared = static_cast<size_t>(v) + static_cast<size_t>(f);
-    binary = line.find("BINARY") != std::string::npos;
+    std::string keyword, name;
+    words >> keyword;
+    if (keyword == "format") {
+      words >> name;
+      binary = name != "ascii";
+    } else if (keyword == "element") {
+      long long count = -1;
+      words >> name >> count;
+      if (!words || count < 0) throw InputError(path, "malformed PLY element line: " + line.substr(0, 64));
+      declared += static_cast<size_t>(count);
+    }
   }
+  if (!ended) throw InputError(path, "malformed PLY header: no end_header");
   // Every element takes at least one byte in binary and two characters in ASCII.
-  const size_t minimum = declared * (binary ? 1 : 2);
-  if (minimum > file_size)
-    throw InputError(path, fmt::format("header declares {} elements, more than the {}-byte file can hold",
-                                       declared, file_size));
+  if (declared * (binary ? 1 : 2) > file_size)
+    throw InputError(path, fmt::format("header declares {} elements, more than the {}-byte file can hold", declared,
+                                       file_size));
+  if (!binary) check_numeric_tokens(in, path, "ASCII PLY");
+}
+
+void check_off(const std::string& path, size_t file_size) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  while (std::getline(in, line) && (line.empty() || line[0] == '#')) {}
+  const bool binary = line.find("BINARY") != std::string::npos;
+  if (line.find("OFF") != std::string::npos)
+    while (std::getline(in, line) && (line.empty() || line[0] == '#')) {}
+  std::istringstream words(line);
+  long long v = -1, f = -1;
+  words >> v >> f;
+  if (!words || v < 0 || f < 0) throw InputError(path, "malformed OFF header: no vertex and face counts");
+  const size_t declared = static_cast<size_t>(v) + static_cast<size_t>(f);
+  if (declared * (binary ? 1 : 2) > file_size)
+    throw InputError(path, fmt::format("header declares {} elements, more than the {}-byte file can hold", declared,
+                                       file_size));
+  if (!binary) check_numeric_tokens(in, path, "OFF");
+}
+
+void check_stl(const std::string& path, size_t file_size) {
+  std::ifstream in(path, std::ios::binary);
+  char header[84] = {};
+  in.read(header, sizeof header);
+  const size_t got = static_cast<size_t>(in.gcount());
+  uint32_t triangles = 0;
+  if (got == sizeof header) std::memcpy(&triangles, header + 80, 4);
+  // OpenMesh's own rule: a file of exactly 84 + 50 n bytes is binary, anything else ASCII.
+  if (got == sizeof header && file_size == 84 + 50 * size_t(triangles)) return;
+  if (std::string(header, std::min<size_t>(got, 5)) != "solid")
+    throw InputError(path, fmt::format("truncated or malformed binary STL: header declares {} triangles ({} bytes), "
+                                       "the file has {} bytes", triangles, 84 + 50 * size_t(triangles), file_size));
+  // ASCII: the three words after "vertex" and "normal" must be numbers.
+  in.clear();
+  in.seekg(0);
+  std::string token;
+  while (in >> token) {
+    if (token != "vertex" && token != "normal") continue;
+    for (int k = 0; k < 3; ++k)
+      if (!(in >> token) || !is_number(token))
+        throw InputError(path, fmt::format("malformed ASCII STL: '{}' is not a number", token.substr(0, 32)));
+  }
 }
 
 }  // namespace
@@ -191,7 +247,9 @@ void read_with_openmesh(const std::string& path, Mesh& mesh, LoadReport& report)
   if (!probe) throw InputError(path, "cannot open the file");
   const size_t file_size = static_cast<size_t>(probe.tellg());
   if (file_size == 0) throw InputError(path, "the file is empty");
-  check_declared_counts(path, format, file_size);
+  if (format == "ply") check_ply(path, file_size);
+  else if (format == "off") check_off(path, file_size);
+  else check_stl(path, file_size);
 
   // OpenMesh reports parse problems on its own streams; meshlod reports them itself.
   omerr().disable();
@@ -201,14 +259,18 @@ void read_with_openmesh(const std::string& path, Mesh& mesh, LoadReport& report)
   OMIO::Options options = OMIO::Options::VertexNormal | OMIO::Options::VertexColor |
                           OMIO::Options::VertexTexCoord | OMIO::Options::ColorAlpha;
   const bool ok = OMIO::IOManager().read(path, importer, options);
-  if (!ok) throw InputError(path, fmt::format("OpenMesh could not parse this {} file", format));
+  // A short file makes the reader take face data for vertices, so missing vertices explain a
+  // failure or a bad index better than the symptom does; with all vertices present, a bad
+  // index is the problem itself.
+  const bool vertices_missing = importer.saw_reserve && format != "stl" && mesh.positions.size() != importer.claimed_vertices;
+  const bool faces_missing = importer.saw_reserve && format != "stl" && importer.n_faces() != importer.claimed_faces;
+  const std::string truncated = fmt::format("truncated or inconsistent: header declares {} vertices and {} faces, "
+                                            "the file holds {} and {}", importer.claimed_vertices,
+                                            importer.claimed_faces, mesh.positions.size(), importer.n_faces());
+  if (vertices_missing || (importer.bad_face && !ok)) throw InputError(path, truncated);
   if (importer.bad_face) throw InputError(path, "a face refers to a vertex index out of range");
-  if (importer.saw_reserve && format != "stl" &&
-      (mesh.positions.size() != importer.claimed_vertices || importer.n_faces() != importer.claimed_faces))
-    throw InputError(path, fmt::format("truncated or inconsistent: header declares {} vertices and {} faces, "
-                                       "the file holds {} and {}",
-                                       importer.claimed_vertices, importer.claimed_faces,
-                                       mesh.positions.size(), importer.n_faces()));
+  if (faces_missing || (!ok && importer.saw_reserve)) throw InputError(path, truncated);
+  if (!ok) throw InputError(path, fmt::format("OpenMesh could not parse this {} file", format));
   report.source_vertices = mesh.positions.size();
   report.source_faces = importer.n_faces();
   report.triangulated_polygons = importer.polygons;
