@@ -23,6 +23,7 @@ endif()
 include(cmake/Dependencies.cmake)
 
 add_subdirectory(core)
+add_subdirectory(simplify)
 add_subdirectory(lod)
 
 if(MESHLOD_BUILD_TESTS)

@@ -6,7 +6,9 @@
 #include <fmt/format.h>
 #include <tbb/global_control.h>
 
+#include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <iostream>
 #include <memory>
@@ -73,6 +75,12 @@ int run(int argc, char** argv) {
   CommonOptions common;
 
   std::string info_path;
+  std::string simplify_in, simplify_out, report_path;
+  double ratio = 0, error_relative = 0, error_absolute = 0;
+  size_t target_triangles = 0;
+  SimplifyOptions simplify_options;
+  std::string chain_in, chain_out, chain_format;
+  std::vector<double> chain_ratios, chain_errors;
   std::string measure_a, measure_b;
   MeasureOptions measure_options;
 
@@ -107,6 +115,92 @@ int run(int argc, char** argv) {
          const auto result = measure_json(measure_distance(a, b, measure_options));
          if (common.json) std::cout << result.dump(2) << "\n";
          else print_measure_text(result);
+       }},
+      {"simplify", "Simplify a mesh to a triangle count, a ratio or an error bound",
+       [&](CLI::App& sub) {
+         sub.add_option("IN", simplify_in, "Input mesh")->required();
+         sub.add_option("OUT", simplify_out, "Output mesh (.glb, .ply or .obj)")->required();
+         auto* stop = sub.add_option_group("stop", "Exactly one stop condition");
+         stop->add_option("--ratio", ratio, "Keep this fraction of the triangles, in (0, 1]")
+             ->check(CLI::Range(0.0, 1.0).description("") & CLI::NonNegativeNumber);
+         stop->add_option("--triangles", target_triangles, "Stop at this many triangles (>= 1)")
+             ->check(CLI::PositiveNumber);
+         stop->add_option("--error", error_relative, "Stop before the error exceeds this fraction of the diagonal (e.g. 0.001)")
+             ->check(CLI::PositiveNumber);
+         stop->add_option("--error-abs", error_absolute, "Stop before the error exceeds this distance, in model units")
+             ->check(CLI::PositiveNumber);
+         stop->require_option(1);
+         sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
+         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
+         sub.add_option("--report", report_path, "Write a JSON report of the level (with measured Hausdorff distances)");
+       },
+       [&] {
+         if (ratio == 0 && target_triangles == 0 && error_relative == 0 && error_absolute == 0)
+           throw UsageError("", "--ratio must be above 0");
+         const Mesh mesh = load_mesh(simplify_in);
+         SimplifyOptions options = simplify_options;
+         const double diagonal = bounding_box(mesh).diagonal();
+         if (ratio > 0) options.target_triangles = std::max<size_t>(1, size_t(std::llround(ratio * mesh.triangles.size())));
+         if (target_triangles > 0) options.target_triangles = target_triangles;
+         if (error_relative > 0) options.max_error = error_relative * diagonal;
+         if (error_absolute > 0) options.max_error = error_absolute;
+         const auto start = std::chrono::steady_clock::now();
+         const SimplifyResult result = simplify(mesh, options);
+         const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+         save_mesh(result.mesh, simplify_out);
+         if (!report_path.empty()) {
+           nlohmann::ordered_json report;
+           report["input"] = {{"file", simplify_in}, {"triangles", mesh.triangles.size()},
+                              {"vertices", mesh.positions.size()}, {"diagonal", diagonal}};
+           report["level"] = level_json(result, result.error, seconds, measure_distance(mesh, result.mesh));
+           write_file_atomically(report_path, report.dump(2) + "\n");
+         }
+         fmt::print("{} -> {}: {} -> {} triangles, error {:.4g} ({:.4f}% of the diagonal), {:.3f} s\n", simplify_in,
+                    simplify_out, mesh.triangles.size(), result.mesh.triangles.size(), result.error,
+                    100.0 * result.relative_error, seconds);
+       }},
+      {"chain", "Build an LOD chain, one file per level, and a JSON report",
+       [&](CLI::App& sub) {
+         sub.add_option("IN", chain_in, "Input mesh")->required();
+         sub.add_option("OUTDIR", chain_out, "Output directory (created if missing)")->required();
+         auto* levels = sub.add_option_group("levels", "At most one level list (default: halve down to 1%)");
+         levels->add_option("--levels", chain_ratios, "Triangle ratios of the original, decreasing (0.5,0.25,...)")
+             ->delimiter(',');
+         levels->add_option("--errors", chain_errors, "Error bounds as fractions of the diagonal, increasing")
+             ->delimiter(',');
+         levels->require_option(0, 1);
+         sub.add_option("--format", chain_format, "Level file format: glb, ply or obj (default glb)")
+             ->check(CLI::IsMember({"glb", "ply", "obj"}));
+         sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
+         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
+         sub.add_option("--report", report_path, "Report path (default OUTDIR/report.json)");
+       },
+       [&] {
+         std::vector<LevelTarget> targets;
+         for (double r : chain_ratios) targets.push_back({r, 0});
+         for (double e : chain_errors) targets.push_back({0, e});
+         if (targets.empty()) targets = halving_levels(0.01);
+         check_levels(targets);  // bad usage is reported before any file is read
+         const Mesh mesh = load_mesh(chain_in);
+         const std::vector<ChainLevel> chain = simplify_chain(mesh, targets, simplify_options);
+         std::filesystem::create_directories(chain_out);
+         const std::string ext = chain_format.empty() ? "glb" : chain_format;
+         nlohmann::ordered_json report;
+         report["input"] = {{"file", chain_in}, {"triangles", mesh.triangles.size()},
+                            {"vertices", mesh.positions.size()}, {"diagonal", bounding_box(mesh).diagonal()}};
+         report["levels"] = nlohmann::ordered_json::array();
+         for (size_t i = 0; i < chain.size(); ++i) {
+           const std::string file = fmt::format("{}/lod{}.{}", chain_out, i + 1, ext);
+           save_mesh(chain[i].result.mesh, file);
+           nlohmann::ordered_json level = level_json(chain[i].result, chain[i].accumulated_error, chain[i].seconds,
+                                                     measure_distance(mesh, chain[i].result.mesh));
+           level["file"] = file;
+           report["levels"].push_back(level);
+           fmt::print("lod{}: {} triangles, Hausdorff {:.4f}% of the diagonal, {:.3f} s\n", i + 1,
+                      chain[i].result.mesh.triangles.size(), level["hausdorff"]["hausdorff_pct"].get<double>(),
+                      chain[i].seconds);
+         }
+         write_file_atomically(report_path.empty() ? chain_out + "/report.json" : report_path, report.dump(2) + "\n");
        }},
   };
 

@@ -1,5 +1,7 @@
 #include "meshlod/reports.h"
 
+#include <cmath>
+
 namespace meshlod {
 
 namespace {
@@ -77,6 +79,34 @@ nlohmann::ordered_json measure_json(const SurfaceDistance& distance) {
   doc["a_to_b"]["samples"] = distance.a_to_b.sample_count;
   doc["b_to_a"] = stats_json(distance.b_to_a.stats, distance);
   doc["b_to_a"]["samples"] = distance.b_to_a.sample_count;
+  return doc;
+}
+
+SwitchThreshold switch_threshold(double error, double diagonal, double viewport_height_pixels,
+                                 double vertical_fov_degrees) {
+  SwitchThreshold t;
+  if (!(error > 0)) return t;  // no error: usable at any size (coverage 0, distance 0)
+  t.screen_coverage = diagonal / (error * viewport_height_pixels);
+  t.distance = error * viewport_height_pixels / (2.0 * std::tan(0.5 * vertical_fov_degrees * M_PI / 180.0));
+  return t;
+}
+
+nlohmann::ordered_json level_json(const SimplifyResult& level, double accumulated_error, double seconds,
+                                  const SurfaceDistance& measured) {
+  const SwitchThreshold threshold = switch_threshold(measured.symmetric.max, measured.diagonal);
+  nlohmann::ordered_json doc;
+  doc["triangles"] = level.mesh.triangles.size();
+  doc["vertices"] = level.mesh.positions.size();
+  doc["wedges"] = level.mesh.wedge_count();
+  doc["reached_error"] = level.error;
+  doc["reached_error_pct"] = measured.percent(level.error);
+  doc["accumulated_error"] = accumulated_error;
+  doc["hausdorff"] = measure_json(measured);
+  doc["switch"] = {{"screen_coverage", threshold.screen_coverage},
+                   {"distance_at_1080p_60deg", threshold.distance}};
+  doc["collapses"] = level.collapses;
+  doc["passes"] = level.passes;
+  doc["simplify_seconds"] = seconds;
   return doc;
 }
 

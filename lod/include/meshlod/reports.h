@@ -4,6 +4,7 @@
 
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
+#include "meshlod/simplify.h"
 #include "meshlod/topology.h"
 
 #include <nlohmann/json.hpp>
@@ -17,6 +18,21 @@ nlohmann::ordered_json info_json(const std::string& path, const Mesh& mesh, cons
 // `meshlod measure`: symmetric Hausdorff (max) at the top level as `hausdorff` and
 // `hausdorff_pct`, then each direction's max/mean/RMS in model units and % of A's diagonal.
 nlohmann::ordered_json measure_json(const SurfaceDistance& distance);
+
+// When an engine may switch to a level: the level's error e (model units) projects to at most
+// one pixel once the object's bounding-box diagonal D covers at most D / (e * H) of a viewport
+// H pixels high (screen coverage = projected height / viewport height), whatever the field of
+// view. For a vertical field of view fov that happens beyond distance e * H / (2 tan(fov/2)).
+struct SwitchThreshold {
+  double screen_coverage = 0;
+  double distance = 0;  // model units
+};
+SwitchThreshold switch_threshold(double error, double diagonal, double viewport_height_pixels = 1080,
+                                 double vertical_fov_degrees = 60);
+
+// One LOD level for the reports of `simplify`, `chain` and `build`.
+nlohmann::ordered_json level_json(const SimplifyResult& level, double accumulated_error, double seconds,
+                                  const SurfaceDistance& measured);
 
 // Exit codes of every meshlod command.
 enum ExitCode : int { exit_success = 0, exit_bad_input = 1, exit_bad_usage = 2, exit_internal_error = 3 };

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# make bench: runs every benchmark and writes its Markdown report to benchmarks/results/.
+# Usage: scripts/bench.sh <bin dir>   (works from any directory; reports land in the repository)
+# Each benchmark skips with a message (exit 0) when ../shared/data is absent.
+set -euo pipefail
+bin=$(cd "$1" && pwd)  # absolute: the script moves to the repository root
+cd "$(dirname "$0")/.."
+mkdir -p benchmarks/results
+
+# One line per benchmark: executable and report. Append new benchmarks here.
+benchmarks=(
+  "bench_readers benchmarks/results/readers.md"
+)
+
+for entry in "${benchmarks[@]}"; do
+  read -r name report <<<"$entry"
+  echo "== $name -> $report"
+  "$bin/$name" "$report"
+done

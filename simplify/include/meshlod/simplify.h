@@ -1,0 +1,81 @@
+// meshlod simplify: quadric-error edge collapse (Garland & Heckbert, "Surface simplification
+// using quadric error metrics", SIGGRAPH 1997) with optimal vertex placement, boundary
+// constraint planes (GH97 section 6.1), seam-preserving wedge handling, and the guards that
+// keep a surface intact: the link condition (Dey et al. 1999), no face flips, no slivers.
+#pragma once
+
+#include "meshlod/mesh.h"
+
+#include <limits>
+#include <vector>
+
+namespace meshlod {
+
+struct SimplifyOptions {
+  // Stop when the triangle count is at or below this (0: no count target).
+  size_t target_triangles = 0;
+  // Stop before any collapse whose error exceeds this, in model units (the error is the
+  // area-weighted RMS distance of the new vertex to the planes of the original faces it
+  // stands for). Infinity: no error bound.
+  double max_error = std::numeric_limits<double>::infinity();
+  // Open borders do not move at all (otherwise they move only along themselves).
+  bool lock_border = false;
+  // Weight of the constraint planes along open borders and attribute seams, relative to the
+  // faces' own planes (GH97 use a large factor; 10 keeps borders within a hair of their place).
+  double border_weight = 10.0;
+  // Reject a collapse that turns any face normal by more than this (degrees).
+  double max_normal_change_degrees = 80.0;
+  // Reject a collapse that makes a triangle this thin or thinner (quality 4*sqrt(3)*area /
+  // sum of squared edge lengths: 1 for equilateral, 0 for degenerate) unless it was already.
+  double min_triangle_quality = 0.05;
+};
+
+struct SimplifyResult {
+  Mesh mesh;
+  // The largest error of any collapse performed (model units; see max_error), and the same
+  // as a fraction of the input's bounding-box diagonal.
+  double error = 0;
+  double relative_error = 0;
+  size_t collapses = 0, passes = 0;
+  // Provenance: for each input position, the output position it merged into; for each output
+  // triangle, the input triangle it descends from.
+  std::vector<uint32_t> position_map;
+  std::vector<uint32_t> triangle_origin;
+};
+
+// Simplifies `mesh` until a stop condition of `options` holds or no collapse is allowed.
+// Faces with a repeated position are dropped first. Positions on non-manifold edges or with
+// more than one fan of faces never move. Deterministic: the same output for any thread count.
+// Throws UsageError for options out of range.
+SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options);
+
+}  // namespace meshlod
+
+namespace meshlod {
+
+// One level of an LOD chain: a triangle ratio of the *original* count, or an error bound as
+// a fraction of the original's bounding-box diagonal.
+struct LevelTarget {
+  double ratio = 0;           // used when > 0
+  double relative_error = 0;  // used when ratio == 0
+};
+
+struct ChainLevel {
+  SimplifyResult result;       // simplified from the previous level (the original for level 1)
+  double accumulated_error = 0;  // sum of the reached errors down the chain (model units): an
+                                 // upper bound of the quadric error against the original
+  double seconds = 0;            // simplification alone
+};
+
+// Default levels: halve the triangle count each level down to `floor_ratio` of the original.
+std::vector<LevelTarget> halving_levels(double floor_ratio = 0.01);
+
+// Throws UsageError unless the levels are all ratios in (0, 1), strictly decreasing, or all
+// positive errors, strictly increasing.
+void check_levels(const std::vector<LevelTarget>& levels);
+
+// Builds the chain (after check_levels).
+std::vector<ChainLevel> simplify_chain(const Mesh& mesh, const std::vector<LevelTarget>& levels,
+                                       const SimplifyOptions& options);
+
+}  // namespace meshlod

@@ -1,0 +1,573 @@
+// Quadric edge-collapse simplification, in the order it runs:
+//   1. prepare: centre and scale positions to a unit box (float inputs, double quadrics);
+//      drop faces with a repeated position;
+//   2. quadrics: area-weighted face planes, plus constraint planes along open borders and
+//      attribute seams (Garland & Heckbert 1997);
+//   3. passes until a stop condition holds: build position -> triangle adjacency, classify
+//      positions, list the edges, price every edge in parallel (optimal placement, or the
+//      best point on the edge when the quadric is singular), then collapse greedily in cost
+//      order, at most one collapse per position and pass, each checked against the link
+//      condition, face flips, slivers and seam consistency;
+//   4. compact the wedges and positions that survive and return provenance.
+#include "meshlod/simplify.h"
+
+#include <fmt/format.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace meshlod {
+
+namespace {
+
+using Vec3d = Eigen::Vector3d;
+
+// Symmetric 4x4 quadric in the upper triangle: the squared distance to a set of weighted
+// planes is v^T A v + 2 b.v + c. `weight` is the total weight (area) it stands for.
+struct Quadric {
+  double a00 = 0, a01 = 0, a02 = 0, a11 = 0, a12 = 0, a22 = 0, b0 = 0, b1 = 0, b2 = 0, c = 0, weight = 0;
+
+  static Quadric plane(const Vec3d& n, double d, double w) {  // n.x + d = 0, |n| = 1
+    Quadric q;
+    q.a00 = w * n.x() * n.x(), q.a01 = w * n.x() * n.y(), q.a02 = w * n.x() * n.z();
+    q.a11 = w * n.y() * n.y(), q.a12 = w * n.y() * n.z(), q.a22 = w * n.z() * n.z();
+    q.b0 = w * n.x() * d, q.b1 = w * n.y() * d, q.b2 = w * n.z() * d, q.c = w * d * d;
+    q.weight = w;
+    return q;
+  }
+  Quadric& operator+=(const Quadric& o) {
+    a00 += o.a00, a01 += o.a01, a02 += o.a02, a11 += o.a11, a12 += o.a12, a22 += o.a22;
+    b0 += o.b0, b1 += o.b1, b2 += o.b2, c += o.c, weight += o.weight;
+    return *this;
+  }
+  double evaluate(const Vec3d& v) const {
+    const double x = v.x(), y = v.y(), z = v.z();
+    return a00 * x * x + 2 * a01 * x * y + 2 * a02 * x * z + a11 * y * y + 2 * a12 * y * z + a22 * z * z +
+           2 * (b0 * x + b1 * y + b2 * z) + c;
+  }
+  Eigen::Matrix3d matrix() const {
+    Eigen::Matrix3d m;
+    m << a00, a01, a02, a01, a11, a12, a02, a12, a22;
+    return m;
+  }
+  Vec3d vector() const { return {b0, b1, b2}; }
+};
+
+Quadric operator+(Quadric a, const Quadric& b) { return a += b; }
+
+// Error of a quadric at v as a distance: the weighted RMS distance to its planes.
+double quadric_distance(const Quadric& q, const Vec3d& v) {
+  return q.weight > 0 ? std::sqrt(std::max(0.0, q.evaluate(v)) / q.weight) : 0.0;
+}
+
+// The minimiser of q, if the system is well conditioned and the point stays near the edge;
+// otherwise the minimiser on the segment [a, b].
+Vec3d optimal_point(const Quadric& q, const Vec3d& a, const Vec3d& b) {
+  const Eigen::Matrix3d m = q.matrix();
+  // det > eps trace^3 implies smallest / largest eigenvalue > eps (the matrix is positive
+  // semi-definite): a cheap conditioning test. Flat or cylindrical neighbourhoods fail it.
+  const double trace = m.trace();
+  const double det = m.determinant();
+  if (trace > 0 && det > 1e-6 * trace * trace * trace) {
+    const Vec3d v = m.inverse() * -q.vector();
+    const double reach = 2.0 * (b - a).norm();
+    if (v.allFinite() && (v - 0.5 * (a + b)).norm() <= reach) return v;
+  }
+  // Along the segment: minimise q(a + t (b - a)), a quadratic in t.
+  const Vec3d d = b - a;
+  const double curvature = d.dot(m * d);
+  const double slope = d.dot(m * a + q.vector());
+  const double t = curvature > 0 ? std::clamp(-slope / curvature, 0.0, 1.0) : 0.5;
+  return a + t * d;
+}
+
+double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2) {
+  const double lengths = (p1 - p0).squaredNorm() + (p2 - p1).squaredNorm() + (p0 - p2).squaredNorm();
+  const double area = 0.5 * (p1 - p0).cross(p2 - p0).norm();
+  return lengths > 0 ? 4.0 * std::sqrt(3.0) * area / lengths : 0.0;
+}
+
+// Position classes. Only `free` positions move freely; `border` ones move along their border
+// edges only; `fixed` ones (non-manifold spots, locked borders) never move.
+constexpr size_t kMaxValence = 24;
+
+enum class PositionKind : uint8_t { free, border, fixed };
+
+struct Edge {
+  uint32_t a, b;    // positions, a < b
+  uint8_t faces;    // live triangles on the edge (1 = border, 3 = "3 or more")
+};
+
+struct Candidate {
+  uint32_t edge;
+  uint8_t keep;     // 0: v computed by optimal placement; 1: v = position a; 2: v = position b
+  float cost;
+  Vec3d point;
+};
+
+class Simplifier {
+ public:
+  Simplifier(const Mesh& input, const SimplifyOptions& options) : options_(options), input_(input) {}
+
+  SimplifyResult run();
+
+ private:
+  void prepare();
+  void compute_quadrics();
+  bool run_pass();
+  void build_adjacency();
+  void classify_and_list_edges();
+  Candidate price(uint32_t edge_index) const;
+  bool try_collapse(const Candidate& candidate);
+  SimplifyResult finish();
+
+  Vec3d current(uint32_t wedge) const { return positions_[wedge_position_[wedge]]; }
+  size_t live_triangles() const { return live_triangles_; }
+
+  SimplifyOptions options_;
+  const Mesh& input_;
+  Vec3d centre_{0, 0, 0};
+  double scale_ = 1;  // model units per internal unit
+
+  // Working state, all indexed by the input's numbering.
+  std::vector<Vec3d> positions_;
+  std::vector<uint32_t> wedge_position_;
+  std::vector<Triangle> triangles_;  // wedge indices
+  std::vector<uint32_t> triangle_origin_;
+  std::vector<char> triangle_alive_;
+  size_t live_triangles_ = 0;
+  std::vector<Quadric> quadrics_;
+  std::vector<uint32_t> position_forward_;  // merged positions point to their survivor
+  Mesh attributes_;                         // per-wedge attributes, updated on collapse
+
+  // Per pass.
+  std::vector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
+  std::vector<PositionKind> kind_;
+  std::vector<Edge> edges_;
+  std::vector<char> touched_;
+  double max_error_internal_ = 0;
+  double reached_error_ = 0;
+  size_t collapses_ = 0, passes_ = 0;
+  struct Scratch {  // reused by every try_collapse: no allocation per collapse
+    std::vector<std::pair<uint32_t, uint32_t>> pairs;
+    std::vector<uint32_t> a_wedges, b_wedges, neighbours_a, neighbours_b, common;
+  } scratch_;
+};
+
+void Simplifier::prepare() {
+  const BoundingBox box = bounding_box(input_);
+  centre_ = (0.5 * (box.min + box.max)).cast<double>();
+  scale_ = std::max<double>(box.diagonal(), 1e-30);
+  positions_.resize(input_.positions.size());
+  for (size_t p = 0; p < positions_.size(); ++p) positions_[p] = (input_.positions[p].cast<double>() - centre_) / scale_;
+  wedge_position_ = input_.wedge_position;
+  attributes_.normals = input_.normals;
+  attributes_.uvs = input_.uvs;
+  attributes_.colors = input_.colors;
+  for (size_t t = 0; t < input_.triangles.size(); ++t) {
+    const Triangle p = input_.position_triangle(t);
+    if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) continue;
+    triangles_.push_back(input_.triangles[t]);
+    triangle_origin_.push_back(static_cast<uint32_t>(t));
+  }
+  triangle_alive_.assign(triangles_.size(), 1);
+  live_triangles_ = triangles_.size();
+  position_forward_.resize(positions_.size());
+  std::iota(position_forward_.begin(), position_forward_.end(), 0u);
+  max_error_internal_ = options_.max_error / scale_;
+}
+
+void Simplifier::compute_quadrics() {
+  quadrics_.assign(positions_.size(), Quadric{});
+  for (const Triangle& t : triangles_) {
+    const Vec3d p0 = current(t[0]), p1 = current(t[1]), p2 = current(t[2]);
+    const Vec3d cross = (p1 - p0).cross(p2 - p0);
+    const double area = 0.5 * cross.norm();
+    if (!(area > 0)) continue;
+    const Vec3d n = cross.normalized();
+    const Quadric q = Quadric::plane(n, -n.dot(p0), area);
+    for (uint32_t w : t) quadrics_[wedge_position_[w]] += q;
+  }
+  // Constraint planes through border and seam edges, perpendicular to their face, keep those
+  // curves in place. A seam edge is one whose two faces use different wedges at an end.
+  build_adjacency();
+  for (uint32_t a = 0; a < positions_.size(); ++a) {
+    for (uint32_t i = adjacency_offset_[a]; i < adjacency_offset_[a + 1]; ++i) {
+      const Triangle& t = triangles_[adjacency_[i]];
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t wa = t[k], wb = t[(k + 1) % 3];
+        if (wedge_position_[wa] != a) continue;
+        const uint32_t b = wedge_position_[wb];
+        // Find the face on the other side: it runs b -> a.
+        int others = 0;
+        bool seam = false;
+        for (uint32_t j = adjacency_offset_[a]; j < adjacency_offset_[a + 1]; ++j) {
+          const Triangle& u = triangles_[adjacency_[j]];
+          for (int m = 0; m < 3; ++m)
+            if (wedge_position_[u[m]] == b && wedge_position_[u[(m + 1) % 3]] == a) {
+              ++others;
+              seam |= u[m] != wb || u[(m + 1) % 3] != wa;
+            }
+        }
+        if (others == 1 && !seam) continue;
+        const Vec3d pa = positions_[a], pb = positions_[b], pc = current(t[(k + 2) % 3]);
+        const Vec3d face_normal = (pb - pa).cross(pc - pa);
+        const Vec3d n = (pb - pa).cross(face_normal).normalized();
+        if (!n.allFinite()) continue;
+        // Each side adds its own plane for a seam; a border has one side.
+        const Quadric q = Quadric::plane(n, -n.dot(pa), options_.border_weight * (pb - pa).squaredNorm());
+        quadrics_[a] += q;
+        quadrics_[b] += q;
+      }
+    }
+  }
+}
+
+void Simplifier::build_adjacency() {
+  adjacency_offset_.assign(positions_.size() + 1, 0);
+  for (size_t t = 0; t < triangles_.size(); ++t)
+    if (triangle_alive_[t])
+      for (uint32_t w : triangles_[t]) ++adjacency_offset_[wedge_position_[w] + 1];
+  std::partial_sum(adjacency_offset_.begin(), adjacency_offset_.end(), adjacency_offset_.begin());
+  adjacency_.resize(adjacency_offset_.back());
+  std::vector<uint32_t> fill(adjacency_offset_.begin(), adjacency_offset_.end() - 1);
+  for (size_t t = 0; t < triangles_.size(); ++t)
+    if (triangle_alive_[t])
+      for (uint32_t w : triangles_[t]) adjacency_[fill[wedge_position_[w]]++] = static_cast<uint32_t>(t);
+}
+
+// Classifies each position and lists every edge once, from its lower position, with its
+// face count. A position is `fixed` when an edge at it has 3+ faces or its faces form more
+// than one fan; `border` when an edge at it has one face.
+void Simplifier::classify_and_list_edges() {
+  const uint32_t n = static_cast<uint32_t>(positions_.size());
+  kind_.assign(n, PositionKind::free);
+  std::vector<std::vector<Edge>> per_position(n);
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 256), [&](const tbb::blocked_range<uint32_t>& range) {
+    std::vector<std::pair<uint32_t, uint32_t>> ring;  // (neighbour, triangle slot) at this position
+    for (uint32_t a = range.begin(); a < range.end(); ++a) {
+      const uint32_t begin = adjacency_offset_[a], end = adjacency_offset_[a + 1];
+      if (begin == end) continue;
+      ring.clear();
+      for (uint32_t i = begin; i < end; ++i) {
+        const Triangle& t = triangles_[adjacency_[i]];
+        for (int k = 0; k < 3; ++k)
+          if (wedge_position_[t[k]] == a) {
+            ring.push_back({wedge_position_[t[(k + 1) % 3]], i - begin});
+            ring.push_back({wedge_position_[t[(k + 2) % 3]], i - begin});
+          }
+      }
+      std::sort(ring.begin(), ring.end());
+      // Fans: triangles sharing an edge at `a` are joined (tiny union-find over the ring).
+      std::vector<uint32_t> parent(end - begin);
+      std::iota(parent.begin(), parent.end(), 0u);
+      auto find = [&](uint32_t x) {
+        while (parent[x] != x) x = parent[x] = parent[parent[x]];
+        return x;
+      };
+      bool fixed = false, border = false;
+      for (size_t i = 0; i < ring.size();) {
+        size_t j = i;
+        while (j < ring.size() && ring[j].first == ring[i].first) ++j;
+        const size_t faces = j - i;
+        if (faces == 1) border = true;
+        if (faces > 2) fixed = true;
+        if (faces == 2) parent[find(ring[i].second)] = find(ring[i + 1].second);
+        if (ring[i].first > a) per_position[a].push_back({a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(faces, 3))});
+        i = j;
+      }
+      size_t fans = 0;
+      for (uint32_t i = 0; i < parent.size(); ++i) fans += find(i) == i;
+      if (fans > 1) fixed = true;
+      if (border && options_.lock_border) fixed = true;
+      kind_[a] = fixed ? PositionKind::fixed : border ? PositionKind::border : PositionKind::free;
+    }
+  });
+  edges_.clear();
+  for (const auto& list : per_position) edges_.insert(edges_.end(), list.begin(), list.end());
+}
+
+// Where the merged vertex goes and what it costs. A border position may only slide along a
+// border edge, so an interior edge with one border end keeps that end in place.
+Candidate Simplifier::price(uint32_t edge_index) const {
+  const Edge& e = edges_[edge_index];
+  Candidate c{edge_index, 0, std::numeric_limits<float>::infinity(), Vec3d::Zero()};
+  const PositionKind ka = kind_[e.a], kb = kind_[e.b];
+  const bool border_edge = e.faces == 1;
+  if (e.faces > 2) return c;
+  const bool a_moves = ka == PositionKind::free || (ka == PositionKind::border && border_edge);
+  const bool b_moves = kb == PositionKind::free || (kb == PositionKind::border && border_edge);
+  if (!a_moves && !b_moves) return c;
+  // An interior edge joining two border positions would pinch the surface.
+  if (!border_edge && ka != PositionKind::free && kb != PositionKind::free) return c;
+  const Quadric q = quadrics_[e.a] + quadrics_[e.b];
+  const Vec3d& pa = positions_[e.a];
+  const Vec3d& pb = positions_[e.b];
+  if (a_moves && b_moves) {
+    c.point = optimal_point(q, pa, pb);
+  } else {
+    c.keep = a_moves ? 2 : 1;
+    c.point = a_moves ? pb : pa;
+  }
+  c.cost = static_cast<float>(quadric_distance(q, c.point));
+  return c;
+}
+
+bool Simplifier::try_collapse(const Candidate& candidate) {
+  const Edge& e = edges_[candidate.edge];
+  const uint32_t a = e.a, b = e.b;
+  const Vec3d v = candidate.point;
+  auto triangles_of = [&](uint32_t p) {
+    return std::pair(adjacency_.begin() + adjacency_offset_[p], adjacency_.begin() + adjacency_offset_[p + 1]);
+  };
+
+  // Wedge pairing: every face on the edge pairs its wedge at a with its wedge at b. A moving
+  // position's wedges must all be paired, consistently, or a seam through it would be dragged.
+  auto& pairs = scratch_.pairs;  // (wedge at a, wedge at b)
+  auto& a_wedges = scratch_.a_wedges;
+  auto& b_wedges = scratch_.b_wedges;
+  auto& neighbours_a = scratch_.neighbours_a;
+  auto& neighbours_b = scratch_.neighbours_b;
+  auto& common = scratch_.common;
+  for (auto* list : {&a_wedges, &b_wedges, &neighbours_a, &neighbours_b, &common}) list->clear();
+  pairs.clear();
+  size_t shared_faces = 0;
+  for (uint32_t p : {a, b}) {
+    auto [first, last] = triangles_of(p);
+    for (auto it = first; it != last; ++it) {
+      if (!triangle_alive_[*it]) continue;
+      const Triangle& t = triangles_[*it];
+      int ka = -1, kb = -1;
+      for (int k = 0; k < 3; ++k) {
+        if (wedge_position_[t[k]] == a) ka = k;
+        if (wedge_position_[t[k]] == b) kb = k;
+      }
+      if (p == a) {
+        if (ka < 0) continue;  // stale entry
+        a_wedges.push_back(t[ka]);
+        for (int k = 0; k < 3; ++k)
+          if (k != ka) neighbours_a.push_back(wedge_position_[t[k]]);
+        if (kb >= 0) {
+          pairs.push_back({t[ka], t[kb]});
+          ++shared_faces;
+        }
+      } else {
+        if (kb < 0) continue;
+        b_wedges.push_back(t[kb]);
+        for (int k = 0; k < 3; ++k)
+          if (k != kb) neighbours_b.push_back(wedge_position_[t[k]]);
+      }
+    }
+  }
+  if (shared_faces == 0 || shared_faces != e.faces) return false;
+  for (auto* list : {&a_wedges, &b_wedges, &neighbours_a, &neighbours_b}) {
+    std::sort(list->begin(), list->end());
+    list->erase(std::unique(list->begin(), list->end()), list->end());
+  }
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  for (size_t i = 1; i < pairs.size(); ++i)
+    if (pairs[i].first == pairs[i - 1].first) return false;  // one wedge of a split in two at b
+  const bool a_moves = candidate.keep != 1, b_moves = candidate.keep != 2;
+  auto all_paired = [&](const std::vector<uint32_t>& wedges, bool side_a) {
+    for (uint32_t w : wedges) {
+      bool found = false;
+      for (const auto& pr : pairs) found |= (side_a ? pr.first : pr.second) == w;
+      if (!found) return false;
+    }
+    return true;
+  };
+  if (a_moves && !all_paired(a_wedges, true)) return false;
+  if (b_moves && !all_paired(b_wedges, false)) return false;
+  // Two wedges of a merging into one of b would close a seam that ends at a.
+  for (size_t i = 0; i < pairs.size(); ++i)
+    for (size_t j = i + 1; j < pairs.size(); ++j)
+      if (pairs[i].second == pairs[j].second) return false;
+
+  // Link condition: a and b may share only the neighbours opposite the edge, one per face.
+  std::set_intersection(neighbours_a.begin(), neighbours_a.end(), neighbours_b.begin(), neighbours_b.end(),
+                        std::back_inserter(common));
+  if (common.size() != shared_faces) return false;
+  // Valence cap: a position that cannot move (a non-manifold spot) would otherwise swallow
+  // its neighbours pass after pass and become a hub of slivers.
+  if (neighbours_a.size() + neighbours_b.size() - common.size() - 2 > kMaxValence) return false;
+  // A closed component must keep at least a tetrahedron.
+  if (e.faces == 2 && neighbours_a.size() + neighbours_b.size() <= 6) return false;
+
+  // Geometry: no face may flip, turn too far, or become a sliver.
+  const double cos_limit = std::cos(options_.max_normal_change_degrees * M_PI / 180.0);
+  for (uint32_t p : {a, b}) {
+    auto [first, last] = triangles_of(p);
+    for (auto it = first; it != last; ++it) {
+      if (!triangle_alive_[*it]) continue;
+      const Triangle& t = triangles_[*it];
+      Vec3d before[3], after[3];
+      bool has_a = false, has_b = false;
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t q = wedge_position_[t[k]];
+        has_a |= q == a;
+        has_b |= q == b;
+        before[k] = positions_[q];
+        after[k] = (q == a || q == b) ? v : before[k];
+      }
+      if ((has_a && has_b) || (!has_a && !has_b)) continue;  // removed, or stale entry
+      const Vec3d n0 = (before[1] - before[0]).cross(before[2] - before[0]);
+      const Vec3d n1 = (after[1] - after[0]).cross(after[2] - after[0]);
+      const double l0 = n0.norm(), l1 = n1.norm();
+      if (!(l1 > 0)) return false;
+      if (l0 > 0 && n0.dot(n1) < cos_limit * l0 * l1) return false;
+      const double q1 = triangle_quality(after[0], after[1], after[2]);
+      if (q1 < options_.min_triangle_quality && q1 < 0.5 * triangle_quality(before[0], before[1], before[2])) return false;
+    }
+  }
+
+  // Apply: attributes interpolated at v's place along the edge, a's wedges replaced by b's.
+  const Vec3d d = positions_[b] - positions_[a];
+  const double t = d.squaredNorm() > 0 ? std::clamp((v - positions_[a]).dot(d) / d.squaredNorm(), 0.0, 1.0) : 0.0;
+  for (const auto& [wa, wb] : pairs) {
+    if (attributes_.has_normals()) {
+      const Vec3f n = ((1 - t) * attributes_.normals[wa].cast<double>() + t * attributes_.normals[wb].cast<double>()).cast<float>();
+      attributes_.normals[wb] = n.norm() > 0 ? Vec3f(n.normalized()) : attributes_.normals[wb];
+    }
+    for (auto& uv : attributes_.uvs)
+      if (!uv.empty()) uv[wb] = ((1 - t) * uv[wa].cast<double>() + t * uv[wb].cast<double>()).cast<float>();
+    if (attributes_.has_colors())
+      attributes_.colors[wb] = ((1 - t) * attributes_.colors[wa].cast<double>() + t * attributes_.colors[wb].cast<double>()).cast<float>();
+  }
+  auto [first, last] = triangles_of(a);
+  for (auto it = first; it != last; ++it) {
+    if (!triangle_alive_[*it]) continue;
+    Triangle& tri = triangles_[*it];
+    bool has_b = false;
+    for (uint32_t w : tri) has_b |= wedge_position_[w] == b;
+    if (has_b) {
+      triangle_alive_[*it] = 0;
+      --live_triangles_;
+      continue;
+    }
+    for (uint32_t& w : tri)
+      if (wedge_position_[w] == a)
+        for (const auto& pr : pairs)
+          if (pr.first == w) {
+            w = pr.second;
+            break;
+          }
+  }
+  positions_[b] = v;
+  quadrics_[b] += quadrics_[a];
+  position_forward_[a] = b;
+  touched_[a] = touched_[b] = 1;
+  reached_error_ = std::max(reached_error_, double(candidate.cost));
+  ++collapses_;
+  return true;
+}
+
+bool Simplifier::run_pass() {
+  build_adjacency();
+  classify_and_list_edges();
+  std::vector<Candidate> candidates(edges_.size());
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(edges_.size()), 1024),
+                    [&](const tbb::blocked_range<uint32_t>& r) {
+                      for (uint32_t i = r.begin(); i < r.end(); ++i) candidates[i] = price(i);
+                    });
+  candidates.erase(std::remove_if(candidates.begin(), candidates.end(),
+                                  [&](const Candidate& c) { return !(c.cost <= max_error_internal_); }),
+                   candidates.end());
+  if (candidates.empty()) return false;
+  std::sort(candidates.begin(), candidates.end(), [](const Candidate& x, const Candidate& y) {
+    return x.cost != y.cost ? x.cost < y.cost : x.edge < y.edge;
+  });
+  // Collapse the cheaper part of the list only, so that each pass stays close to the greedy
+  // order a priority queue would follow.
+  const float pass_limit = candidates[(candidates.size() - 1) / 2].cost * 1.5f;
+  touched_.assign(positions_.size(), 0);
+  const size_t before = collapses_;
+  // Cheap edges that fail their checks stay cheap: past the limit a pass goes on until it
+  // has done a useful share of work, or the same blocked edges would end every pass.
+  const size_t useful = candidates.size() / 16 + 1;
+  for (const Candidate& c : candidates) {
+    if (options_.target_triangles > 0 && live_triangles_ <= options_.target_triangles) break;
+    if (c.cost > pass_limit && collapses_ - before >= useful) break;
+    const Edge& e = edges_[c.edge];
+    if (touched_[e.a] || touched_[e.b]) continue;
+    try_collapse(c);
+  }
+  ++passes_;
+  // Compact the triangle list for the next pass.
+  size_t kept = 0;
+  for (size_t t = 0; t < triangles_.size(); ++t)
+    if (triangle_alive_[t]) {
+      triangles_[kept] = triangles_[t];
+      triangle_origin_[kept] = triangle_origin_[t];
+      ++kept;
+    }
+  triangles_.resize(kept);
+  triangle_origin_.resize(kept);
+  triangle_alive_.assign(kept, 1);
+  return collapses_ > before;
+}
+
+SimplifyResult Simplifier::finish() {
+  SimplifyResult result;
+  Mesh& out = result.mesh;
+  std::vector<uint32_t> new_wedge(wedge_position_.size(), UINT32_MAX), new_position(positions_.size(), UINT32_MAX);
+  for (const Triangle& t : triangles_)
+    for (uint32_t w : t) {
+      const uint32_t p = wedge_position_[w];
+      if (new_position[p] == UINT32_MAX) {
+        new_position[p] = static_cast<uint32_t>(out.positions.size());
+        out.positions.push_back((positions_[p] * scale_ + centre_).cast<float>());
+      }
+      if (new_wedge[w] == UINT32_MAX) {
+        new_wedge[w] = static_cast<uint32_t>(out.wedge_position.size());
+        out.wedge_position.push_back(new_position[p]);
+        if (attributes_.has_normals()) out.normals.push_back(attributes_.normals[w]);
+        for (int s = 0; s < 2; ++s)
+          if (attributes_.has_uvs(s)) out.uvs[s].push_back(attributes_.uvs[s][w]);
+        if (attributes_.has_colors()) out.colors.push_back(attributes_.colors[w]);
+      }
+    }
+  for (const Triangle& t : triangles_) out.triangles.push_back({new_wedge[t[0]], new_wedge[t[1]], new_wedge[t[2]]});
+  out.materials = input_.materials;
+  if (!input_.triangle_material.empty())
+    for (uint32_t origin : triangle_origin_) out.triangle_material.push_back(input_.triangle_material[origin]);
+  result.triangle_origin = triangle_origin_;
+  result.position_map.resize(positions_.size());
+  for (uint32_t p = 0; p < positions_.size(); ++p) {
+    uint32_t q = p;
+    while (position_forward_[q] != q) q = position_forward_[q];
+    result.position_map[p] = new_position[q];
+  }
+  result.error = reached_error_ * scale_;
+  result.relative_error = reached_error_;
+  result.collapses = collapses_;
+  result.passes = passes_;
+  return result;
+}
+
+SimplifyResult Simplifier::run() {
+  prepare();
+  compute_quadrics();
+  while (!(options_.target_triangles > 0 && live_triangles_ <= options_.target_triangles))
+    if (!run_pass()) break;
+  return finish();
+}
+
+}  // namespace
+
+SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options) {
+  if (!(options.max_error >= 0)) throw UsageError("", "the error bound must be zero or positive");
+  if (!(options.border_weight >= 0) || !std::isfinite(options.border_weight))
+    throw UsageError("", "the border weight must be a finite non-negative number");
+  if (!(options.max_normal_change_degrees > 0 && options.max_normal_change_degrees <= 180))
+    throw UsageError("", "the normal-change limit must be in (0, 180] degrees");
+  if (!(options.min_triangle_quality >= 0 && options.min_triangle_quality < 1))
+    throw UsageError("", "the triangle-quality limit must be in [0, 1)");
+  return Simplifier(mesh, options).run();
+}
+
+}  // namespace meshlod
