@@ -2,7 +2,10 @@
 # skip (exit 0) when that directory is absent. `make bench` runs them through scripts/bench.sh.
 find_package(CGAL REQUIRED)
 find_package(assimp REQUIRED CONFIG)
-find_package(VTK REQUIRED COMPONENTS IOPLY IOGeometry CommonCore CommonDataModel CommonExecutionModel)
+find_package(VTK REQUIRED COMPONENTS IOPLY IOGeometry CommonCore CommonDataModel CommonExecutionModel
+  FiltersCore ChartsCore ViewsContext2D RenderingContext2D RenderingContextOpenGL2 RenderingOpenGL2
+  RenderingFreeType InteractionStyle IOImage)
+find_package(meshoptimizer REQUIRED CONFIG)
 
 # Reader speed and robustness, per format: benchmarks/results/readers.md.
 add_executable(bench_readers bench_readers.cpp)
@@ -14,3 +17,16 @@ target_include_directories(bench_readers PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
 target_compile_definitions(bench_readers PRIVATE
   MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   MESHLOD_MALFORMED_DIR="${PROJECT_SOURCE_DIR}/tests/data/malformed")
+
+# Simplifier against its peers, accuracy, speed and memory: benchmarks/results/simplify.md and
+# simplify_<model>.png (VTK charts, rendered offscreen through X: scripts/bench.sh provides xvfb).
+add_executable(bench_simplify bench_simplify.cpp)
+target_link_libraries(bench_simplify PRIVATE
+  meshlod::simplify meshlod::core CGAL::CGAL OpenMeshCore OpenMeshTools meshoptimizer::meshoptimizer TBB::tbb
+  VTK::FiltersCore VTK::CommonCore VTK::CommonDataModel VTK::ChartsCore VTK::ViewsContext2D
+  VTK::RenderingContext2D VTK::RenderingContextOpenGL2 VTK::RenderingOpenGL2 VTK::RenderingFreeType
+  VTK::InteractionStyle VTK::IOImage)
+# Registers VTK's OpenGL and font back ends; without it the chart has nothing to render with.
+vtk_module_autoinit(TARGETS bench_simplify MODULES
+  VTK::RenderingContextOpenGL2 VTK::RenderingOpenGL2 VTK::RenderingFreeType VTK::InteractionStyle)
+target_compile_definitions(bench_simplify PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -10,10 +10,17 @@ mkdir -p benchmarks/results
 # One line per benchmark: executable and report. Append new benchmarks here.
 benchmarks=(
   "bench_readers benchmarks/results/readers.md"
+  "bench_simplify benchmarks/results/simplify.md"
 )
+
+# bench_simplify draws its chart with VTK, which renders offscreen only through X: without a
+# display it runs under a virtual one.
+display_wrapper() {
+  if [ "$1" = bench_simplify ] && [ -z "${DISPLAY:-}" ]; then echo "xvfb-run -a"; fi
+}
 
 for entry in "${benchmarks[@]}"; do
   read -r name report <<<"$entry"
   echo "== $name -> $report"
-  "$bin/$name" "$report"
+  $(display_wrapper "$name") "$bin/$name" "$report"
 done

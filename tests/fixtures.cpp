@@ -56,6 +56,47 @@ Mesh make_cube(bool textured, const std::string& texture_path) {
   return m;
 }
 
+Mesh make_textured_cube(int n, const std::string& texture_path) {
+  Mesh m;
+  std::map<std::array<int, 3>, uint32_t> position_of;  // lattice point -> position
+  auto position = [&](const std::array<int, 3>& lattice) {
+    auto [it, inserted] = position_of.emplace(lattice, uint32_t(m.positions.size()));
+    if (inserted) m.positions.emplace_back(float(lattice[0]) / n, float(lattice[1]) / n, float(lattice[2]) / n);
+    return it->second;
+  };
+  // Each face: an axis, a side, and two in-plane axes ordered so the normal points outwards.
+  for (int f = 0; f < 6; ++f) {
+    const int axis = f / 2, side = f % 2;
+    int u = (axis + 1) % 3, v = (axis + 2) % 3;
+    if (side == 0) std::swap(u, v);
+    Vec3f normal(0, 0, 0);
+    normal[axis] = side ? 1.0f : -1.0f;
+    const uint32_t first = uint32_t(m.wedge_position.size());
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i <= n; ++i) {
+        std::array<int, 3> lattice{};
+        lattice[axis] = side * n;
+        lattice[u] = i;
+        lattice[v] = j;
+        add_wedge(m, position(lattice));
+        m.normals.push_back(normal);
+        m.uvs[0].emplace_back((f % 3 + float(i) / n) / 3.0f, (f / 3 + float(j) / n) / 2.0f);
+      }
+    auto w = [&](int i, int j) { return first + uint32_t(j * (n + 1) + i); };
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        m.triangles.push_back({w(i, j), w(i + 1, j), w(i + 1, j + 1)});
+        m.triangles.push_back({w(i, j), w(i + 1, j + 1), w(i, j + 1)});
+      }
+  }
+  Material material;
+  material.name = "atlas";
+  material.base_color_texture.path = texture_path;
+  m.materials.push_back(material);
+  m.triangle_material.assign(m.triangles.size(), 0);
+  return m;
+}
+
 Mesh make_uv_sphere(int rings, int segments, float radius) {
   Mesh m;
   // Positions: the two poles, then (rings - 1) latitude circles.

@@ -11,6 +11,10 @@ namespace meshlod::test {
 // and UV seams on every edge: 24 wedges) and material 0 uses `texture_path` as base color.
 Mesh make_cube(bool textured = false, const std::string& texture_path = "");
 
+// Unit cube with each face an n x n grid, each face with its own wedges (normal and UV
+// seams along all 12 cube edges) in a 3 x 2 atlas, material 0 using `texture_path`.
+Mesh make_textured_cube(int n, const std::string& texture_path = "");
+
 // Latitude-longitude sphere: `rings` bands, `segments` around. Normals and UVs per wedge; the
 // UV seam at longitude 0 and the poles give positions with several wedges.
 Mesh make_uv_sphere(int rings, int segments, float radius = 1.0f);

@@ -392,6 +392,14 @@ bool Simplifier::try_collapse(const Candidate& candidate) {
   std::set_intersection(neighbours_a.begin(), neighbours_a.end(), neighbours_b.begin(), neighbours_b.end(),
                         std::back_inserter(common));
   if (common.size() != shared_faces) return false;
+  // Merging an interior position into a border one must not join the border to itself
+  // through the interior: that would pinch the surface at the border.
+  const uint32_t moving = candidate.keep == 2 ? a : candidate.keep == 1 ? b : UINT32_MAX;
+  if (moving != UINT32_MAX && kind_[moving == a ? b : a] != PositionKind::free)
+    for (uint32_t c : moving == a ? neighbours_a : neighbours_b)
+      if (c != a && c != b && kind_[c] != PositionKind::free &&
+          !std::binary_search(common.begin(), common.end(), c))
+        return false;
   // Valence cap: a position that cannot move (a non-manifold spot) would otherwise swallow
   // its neighbours pass after pass and become a hub of slivers.
   if (neighbours_a.size() + neighbours_b.size() - common.size() - 2 > kMaxValence) return false;
@@ -475,7 +483,7 @@ bool Simplifier::run_pass() {
                       for (uint32_t i = r.begin(); i < r.end(); ++i) candidates[i] = price(i);
                     });
   candidates.erase(std::remove_if(candidates.begin(), candidates.end(),
-                                  [&](const Candidate& c) { return !(c.cost <= max_error_internal_); }),
+                                  [&](const Candidate& c) { return !std::isfinite(c.cost) || c.cost > max_error_internal_; }),
                    candidates.end());
   if (candidates.empty()) return false;
   std::sort(candidates.begin(), candidates.end(), [](const Candidate& x, const Candidate& y) {

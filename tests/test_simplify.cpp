@@ -1,0 +1,229 @@
+// The simplifier's promises: topology kept, no flips, seams closed, borders in place, targets
+// reached, errors honest, attributes carried, output deterministic, dirty scans survive.
+#include "fixtures.h"
+#include "meshlod/closest_point.h"
+#include "meshlod/io.h"
+#include "meshlod/metrics.h"
+#include "meshlod/simplify.h"
+#include "meshlod/topology.h"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+namespace meshlod {
+namespace {
+
+SimplifyResult simplify_to(const Mesh& mesh, double ratio, SimplifyOptions options = {}) {
+  options.target_triangles = std::max<size_t>(1, size_t(ratio * mesh.triangles.size()));
+  return simplify(mesh, options);
+}
+
+// Fraction of output faces facing against the original surface at the closest original
+// point of their centre.
+double flipped_fraction(const Mesh& original, const Mesh& lod) {
+  const SurfaceQuery query(original);
+  size_t flipped = 0;
+  for (size_t t = 0; t < lod.triangles.size(); ++t) {
+    const Vec3f centre = (lod.corner_position(t, 0) + lod.corner_position(t, 1) + lod.corner_position(t, 2)) / 3.0f;
+    const SurfacePoint hit = query.closest_point(centre);
+    if (triangle_area_vector(lod, t).dot(triangle_area_vector(original, hit.triangle)) < 0) ++flipped;
+  }
+  return double(flipped) / lod.triangles.size();
+}
+
+TEST(Simplify, ClosedManifoldKeepsGenusAndOrientation) {
+  for (const Mesh& mesh : {test::make_icosphere(5), test::make_torus(96, 48)}) {
+    const TopologyInfo before = analyze_topology(mesh);
+    // 0.03 is about 100 triangles for the torus: coarser, a chord face can lie closer to the
+    // opposite wall of the tube than to its own, and the flip proxy below stops meaning much.
+    for (double ratio : {0.1, 0.03}) {
+      const SimplifyResult r = simplify_to(mesh, ratio);
+      const TopologyInfo after = analyze_topology(r.mesh);
+      EXPECT_TRUE(after.is_closed_manifold()) << "ratio " << ratio;
+      EXPECT_EQ(after.genus, before.genus) << "ratio " << ratio;
+      EXPECT_EQ(after.inconsistently_oriented_edges, 0u);
+      EXPECT_EQ(after.degenerate_faces, 0u);
+      // Exact for the convex sphere; on the torus's saddle-shaped inner ring the proxy can
+      // flag a face or two of a very coarse level.
+      EXPECT_LE(flipped_fraction(mesh, r.mesh), mesh.positions.size() == 10242 ? 0.0 : 0.01);
+    }
+  }
+}
+
+TEST(Simplify, ReachesTheTargetWithinOnePercent) {
+  const Mesh sphere = test::make_icosphere(6);  // 81,920 triangles
+  for (size_t target : {8192u, 820u}) {
+    SimplifyOptions o;
+    o.target_triangles = target;
+    const size_t got = simplify(sphere, o).mesh.triangles.size();
+    EXPECT_LE(got, target);
+    EXPECT_GE(got, target * 0.99);
+  }
+}
+
+// Seams: welding by position (which is what topology does) must find no border anywhere.
+TEST(Simplify, SeamsStayClosedOnTexturedCubeAndUvSphere) {
+  const Mesh cube = test::make_textured_cube(16);
+  const Mesh sphere = test::make_uv_sphere(64, 128);
+  for (const Mesh* mesh : {&cube, &sphere}) {
+    for (double ratio : {0.25, 0.05}) {
+      const SimplifyResult r = simplify_to(*mesh, ratio);
+      const TopologyInfo info = analyze_topology(r.mesh);
+      EXPECT_EQ(info.boundary_edges, 0u) << "ratio " << ratio;
+      EXPECT_EQ(info.non_manifold_edges, 0u);
+      EXPECT_TRUE(r.mesh.has_uvs());
+      EXPECT_LT(r.mesh.triangles.size(), mesh->triangles.size() * ratio * 1.5);
+    }
+  }
+  // The cube's 12 edges and 8 corners are seams between its faces: they keep their shape,
+  // so the simplified cube is still exactly the cube.
+  const SimplifyResult r = simplify_to(cube, 0.05);
+  const SurfaceDistance d = measure_distance(cube, r.mesh);
+  EXPECT_LT(d.symmetric.max, 1e-4);
+}
+
+// UVs are carried: at points of the simplified sphere, the interpolated UV matches the UV of
+// the original surface at the closest point (texture distortion stays bounded).
+TEST(Simplify, UvSphereKeepsTextureCoordinates) {
+  const Mesh sphere = test::make_uv_sphere(64, 128);
+  const SimplifyResult r = simplify_to(sphere, 0.1);
+  const SurfaceQuery query(sphere);
+  double sum = 0, worst = 0;
+  size_t count = 0;
+  for (size_t t = 0; t < r.mesh.triangles.size(); ++t) {
+    const auto& tri = r.mesh.triangles[t];
+    for (const Vec3f& bc : {Vec3f(1 / 3.f, 1 / 3.f, 1 / 3.f), Vec3f(0.6f, 0.2f, 0.2f), Vec3f(0.2f, 0.2f, 0.6f)}) {
+      const Vec3f p = bc[0] * r.mesh.corner_position(t, 0) + bc[1] * r.mesh.corner_position(t, 1) +
+                      bc[2] * r.mesh.corner_position(t, 2);
+      const Vec2f uv = bc[0] * r.mesh.uvs[0][tri[0]] + bc[1] * r.mesh.uvs[0][tri[1]] + bc[2] * r.mesh.uvs[0][tri[2]];
+      const SurfacePoint hit = query.closest_point(p);
+      const auto& o = sphere.triangles[hit.triangle];
+      const float u = hit.barycentric[0], v = hit.barycentric[1];
+      const Vec2f expected = (1 - u - v) * sphere.uvs[0][o[0]] + u * sphere.uvs[0][o[1]] + v * sphere.uvs[0][o[2]];
+      const double error = (uv - expected).norm();
+      sum += error;
+      worst = std::max(worst, error);
+      ++count;
+    }
+  }
+  EXPECT_LT(sum / count, 0.01);  // 1% of the texture on average
+  EXPECT_LT(worst, 0.06);
+}
+
+TEST(Simplify, OpenBordersStayOnTheirLines) {
+  const Mesh grid = test::make_grid(40);
+  const SimplifyResult r = simplify_to(grid, 0.05);
+  const TopologyInfo info = analyze_topology(r.mesh);
+  EXPECT_EQ(info.boundary_loops, 1u);
+  // Border positions of the output lie on the square's sides; corners survive.
+  for (const Vec3f& p : r.mesh.positions) EXPECT_NEAR(p.z(), 0.0f, 1e-6f);
+  int corners = 0;
+  auto near = [](float x, float target) { return std::abs(x - target) < 1e-6f; };
+  for (const Vec3f& p : r.mesh.positions)
+    corners += (near(p.x(), 0) || near(p.x(), 1)) && (near(p.y(), 0) || near(p.y(), 1));
+  EXPECT_EQ(corners, 4);
+  const SurfaceDistance d = measure_distance(grid, r.mesh);
+  EXPECT_LT(d.symmetric.max, 1e-5);  // a plane simplifies exactly
+
+  SimplifyOptions locked;
+  locked.lock_border = true;
+  const SimplifyResult l = simplify_to(grid, 0.05, locked);
+  const TopologyInfo li = analyze_topology(l.mesh);
+  EXPECT_EQ(li.boundary_edges, 160u);  // every border edge kept
+  EXPECT_EQ(li.boundary_loops, 1u);
+  EXPECT_EQ(li.non_manifold_vertices, 0u);
+}
+
+TEST(Simplify, StopsAtTheErrorBoundAndReportsHonestErrors) {
+  MESHLOD_REQUIRE_SHARED(path, "stanford_bunny/bun_zipper.ply");
+  const Mesh bunny = load_mesh(path);
+  const double diagonal = bounding_box(bunny).diagonal();
+  SimplifyOptions o;
+  o.max_error = 0.001 * diagonal;
+  const SimplifyResult r = simplify(bunny, o);
+  EXPECT_LE(r.error, o.max_error);
+  EXPECT_LT(r.mesh.triangles.size(), bunny.triangles.size() / 4);
+  // The reported error and the measured one agree in order of magnitude.
+  const SurfaceDistance d = measure_distance(bunny, r.mesh);
+  EXPECT_GT(r.error, d.symmetric.rms / 10);
+  EXPECT_LT(r.error, d.symmetric.max * 10);
+}
+
+TEST(Simplify, ScansKeepTopologyAndReachTargets) {
+  for (const char* name : {"stanford_bunny/bun_zipper.ply", "cyberware_horse/horse.ply",
+                           "stanford_armadillo_libigl/armadillo.obj"}) {
+    MESHLOD_REQUIRE_SHARED(path, name);
+    const Mesh mesh = load_mesh(path);
+    const TopologyInfo before = analyze_topology(mesh);
+    for (double ratio : {0.1, 0.01}) {
+      const SimplifyResult r = simplify_to(mesh, ratio);
+      const TopologyInfo after = analyze_topology(r.mesh);
+      const size_t target = size_t(ratio * mesh.triangles.size());
+      EXPECT_LE(r.mesh.triangles.size(), target) << name;
+      EXPECT_GE(r.mesh.triangles.size(), target * 0.99) << name;
+      EXPECT_EQ(after.genus, before.genus) << name;
+      EXPECT_EQ(after.boundary_loops, before.boundary_loops) << name;
+      EXPECT_EQ(after.non_manifold_edges, 0u) << name;
+      // Thin parts (ears, claws) can put a face's closest original point on the other side of
+      // the sheet, so the proxy tolerates a handful of faces; a fold would show as many.
+      EXPECT_LT(flipped_fraction(mesh, r.mesh), 0.005) << name;
+    }
+  }
+}
+
+TEST(Simplify, DirtyScansSimplifyWithoutNewNonManifoldElements) {
+  for (const char* name : {"ggg_angel/Angel.ply", "stanford_dragon/dragon_vrip_res2.ply"}) {
+    MESHLOD_REQUIRE_SHARED(path, name);
+    const Mesh mesh = load_mesh(path);
+    const TopologyInfo before = analyze_topology(mesh);
+    const SimplifyResult r = simplify_to(mesh, 0.1);
+    const TopologyInfo after = analyze_topology(r.mesh);
+    EXPECT_LE(after.non_manifold_edges, before.non_manifold_edges) << name;
+    EXPECT_LE(after.non_manifold_vertices, before.non_manifold_vertices) << name;
+    EXPECT_LT(r.mesh.triangles.size(), mesh.triangles.size() / 5) << name;
+  }
+}
+
+TEST(Simplify, SameOutputForAnyThreadCount) {
+  MESHLOD_REQUIRE_SHARED(path, "lee_perry_smith/LeePerrySmith.obj");
+  const Mesh head = load_mesh(path);
+  SimplifyResult one, two;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = simplify_to(head, 0.1);
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    two = simplify_to(head, 0.1);
+  }
+  EXPECT_EQ(one.mesh.positions, two.mesh.positions);
+  EXPECT_EQ(one.mesh.triangles, two.mesh.triangles);
+  EXPECT_EQ(one.mesh.uvs[0], two.mesh.uvs[0]);
+  EXPECT_EQ(one.mesh.normals, two.mesh.normals);
+  EXPECT_EQ(one.error, two.error);
+}
+
+TEST(Simplify, ChainLevelsDecreaseAndAccumulate) {
+  const Mesh sphere = test::make_icosphere(5);
+  const std::vector<ChainLevel> chain = simplify_chain(sphere, halving_levels(0.05), {});
+  ASSERT_EQ(chain.size(), 4u);  // 0.5, 0.25, 0.125, 0.0625
+  for (size_t i = 1; i < chain.size(); ++i) {
+    EXPECT_LT(chain[i].result.mesh.triangles.size(), chain[i - 1].result.mesh.triangles.size());
+    EXPECT_GE(chain[i].accumulated_error, chain[i - 1].accumulated_error);
+  }
+  EXPECT_THROW(check_levels({{0.5, 0}, {0.6, 0}}), UsageError);
+  EXPECT_THROW(check_levels({{0, 0}}), UsageError);
+  EXPECT_THROW(check_levels({{1.5, 0}}), UsageError);
+}
+
+TEST(Simplify, ProvenanceMapsEveryInputPosition) {
+  const Mesh torus = test::make_torus(48, 24);
+  const SimplifyResult r = simplify_to(torus, 0.1);
+  ASSERT_EQ(r.position_map.size(), torus.positions.size());
+  for (uint32_t p : r.position_map) EXPECT_LT(p, r.mesh.positions.size());
+  ASSERT_EQ(r.triangle_origin.size(), r.mesh.triangles.size());
+  for (uint32_t t : r.triangle_origin) EXPECT_LT(t, torus.triangles.size());
+}
+
+}  // namespace
+}  // namespace meshlod
