@@ -9,6 +9,7 @@ find_package(CLI11 QUIET CONFIG)
 find_package(embree 3 REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(tinyobjloader REQUIRED)
+find_package(assimp REQUIRED)
 
 # CGAL ships a FindOpenMesh module that can shadow OpenMesh's own config file.
 find_package(OpenMesh REQUIRED CONFIG)

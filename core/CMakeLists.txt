@@ -3,6 +3,7 @@ add_library(meshlod_core
   src/io_load.cpp
   src/io_obj.cpp
   src/io_openmesh.cpp
+  src/io_stl.cpp
   src/io_gltf.cpp
   src/io_save.cpp
   src/topology.cpp
@@ -12,4 +13,7 @@ add_library(meshlod::core ALIAS meshlod_core)
 target_include_directories(meshlod_core PUBLIC include)
 target_link_libraries(meshlod_core
   PUBLIC Eigen3::Eigen
-  PRIVATE fmt::fmt TBB::tbb embree OpenMeshCore TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader meshlod::oiio)
+  PRIVATE TinyGLTF::TinyGLTF fmt::fmt TBB::tbb embree OpenMeshCore tinyobjloader::tinyobjloader meshlod::oiio
+  # Last: Debian's assimp pulls in libdraco, which exports a tinygltf of its own; the
+  # dynamic linker must find libtinygltf's symbols first.
+  assimp::assimp)

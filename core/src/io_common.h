@@ -12,12 +12,16 @@ void finish_load(Mesh& mesh, const std::string& path, const LoadOptions& options
                  LoadReport& report);
 
 void read_obj(const std::string& path, Mesh& mesh, LoadReport& report);
-void read_with_openmesh(const std::string& path, Mesh& mesh, LoadReport& report);
+void read_with_openmesh(const std::string& path, Mesh& mesh, LoadReport& report);  // PLY, OFF
+void read_stl(const std::string& path, Mesh& mesh, LoadReport& report);
 void read_gltf(const std::string& path, Mesh& mesh, LoadReport& report);
 
 // Opens each material texture with OpenImageIO; throws InputError naming the texture.
 void check_textures(const Mesh& mesh, const std::string& path);
 
 std::string read_file(const std::string& path);
+
+// True when the whole token is a number (strtod's syntax).
+bool is_number(const std::string& token);
 
 }  // namespace meshlod::detail

@@ -204,8 +204,10 @@ Mesh load_mesh(const std::string& path, const LoadOptions& options, LoadReport* 
   Mesh mesh;
   if (r.format == "obj") {
     detail::read_obj(path, mesh, r);
-  } else if (r.format == "ply" || r.format == "off" || r.format == "stl") {
+  } else if (r.format == "ply" || r.format == "off") {
     detail::read_with_openmesh(path, mesh, r);
+  } else if (r.format == "stl") {
+    detail::read_stl(path, mesh, r);
   } else if (r.format == "gltf" || r.format == "glb") {
     detail::read_gltf(path, mesh, r);
   } else {

@@ -1,4 +1,4 @@
-// PLY, OFF and STL through OpenMesh's readers. Instead of OpenMesh's half-edge mesh, which
+// PLY and OFF through OpenMesh's readers. Instead of OpenMesh's half-edge mesh, which
 // must reject or split non-manifold faces, a BaseImporter of our own receives the parsed
 // vertices and faces as they are and stores them in meshlod's flat arrays: dirty scans keep
 // every face, and nothing is built that the next stage would throw away.
@@ -139,11 +139,7 @@ class FlatImporter final : public OMIO::BaseImporter {
   size_t faces_ = 0;
 };
 
-// OpenMesh's readers trust their input: they loop over whatever counts a header declares and
-// ignore failed number conversions (a garbage token in an ASCII PLY can make them allocate
-// without bound). These checks run first and reject what the readers would mishandle:
-// counts the file's size cannot hold, non-numeric tokens where numbers belong, and binary
-// STL files whose size disagrees with their triangle count.
+}  // namespace
 
 bool is_number(const std::string& token) {
   if (token.empty()) return false;
@@ -152,16 +148,38 @@ bool is_number(const std::string& token) {
   return end == token.c_str() + token.size();
 }
 
+namespace {
+
+// OpenMesh's readers trust their input: they loop over whatever counts a header declares and
+// ignore failed number conversions (a garbage token in an ASCII PLY can make them allocate
+// without bound). These checks run first and reject what the readers would mishandle:
+// counts the file's size cannot hold and non-numeric tokens where numbers belong.
+
 // Every token from the current position on must be a number; '#' starts a comment (OFF).
+// One pass over the bytes with strtod: this runs before every ASCII PLY and OFF load.
 void check_numeric_tokens(std::istream& in, const std::string& path, const char* format) {
-  std::string line;
-  for (size_t line_number = 1; std::getline(in, line); ++line_number) {
-    std::istringstream words(line.substr(0, line.find('#')));
-    std::string token;
-    while (words >> token)
-      if (!is_number(token))
-        throw InputError(path, fmt::format("malformed {} data: '{}' is not a number (line {} of the body)", format,
-                                           token.substr(0, 32), line_number));
+  const std::string body((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const char* p = body.c_str();  // NUL-terminated, so strtod stops at the end
+  size_t line = 1;
+  while (*p) {
+    if (*p == '\n') ++line;
+    if (std::isspace(static_cast<unsigned char>(*p))) {
+      ++p;
+      continue;
+    }
+    if (*p == '#') {
+      while (*p && *p != '\n') ++p;
+      continue;
+    }
+    char* end = nullptr;
+    std::strtod(p, &end);
+    if (end == p || (*end && !std::isspace(static_cast<unsigned char>(*end)))) {
+      const char* stop = p;
+      while (*stop && !std::isspace(static_cast<unsigned char>(*stop)) && stop - p < 32) ++stop;
+      throw InputError(path, fmt::format("malformed {} data: '{}' is not a number (line {} of the body)", format,
+                                         std::string(p, stop), line));
+    }
+    p = end;
   }
 }
 
@@ -215,30 +233,6 @@ void check_off(const std::string& path, size_t file_size) {
   if (!binary) check_numeric_tokens(in, path, "OFF");
 }
 
-void check_stl(const std::string& path, size_t file_size) {
-  std::ifstream in(path, std::ios::binary);
-  char header[84] = {};
-  in.read(header, sizeof header);
-  const size_t got = static_cast<size_t>(in.gcount());
-  uint32_t triangles = 0;
-  if (got == sizeof header) std::memcpy(&triangles, header + 80, 4);
-  // OpenMesh's own rule: a file of exactly 84 + 50 n bytes is binary, anything else ASCII.
-  if (got == sizeof header && file_size == 84 + 50 * size_t(triangles)) return;
-  if (std::string(header, std::min<size_t>(got, 5)) != "solid")
-    throw InputError(path, fmt::format("truncated or malformed binary STL: header declares {} triangles ({} bytes), "
-                                       "the file has {} bytes", triangles, 84 + 50 * size_t(triangles), file_size));
-  // ASCII: the three words after "vertex" and "normal" must be numbers.
-  in.clear();
-  in.seekg(0);
-  std::string token;
-  while (in >> token) {
-    if (token != "vertex" && token != "normal") continue;
-    for (int k = 0; k < 3; ++k)
-      if (!(in >> token) || !is_number(token))
-        throw InputError(path, fmt::format("malformed ASCII STL: '{}' is not a number", token.substr(0, 32)));
-  }
-}
-
 }  // namespace
 
 void read_with_openmesh(const std::string& path, Mesh& mesh, LoadReport& report) {
@@ -248,8 +242,7 @@ void read_with_openmesh(const std::string& path, Mesh& mesh, LoadReport& report)
   const size_t file_size = static_cast<size_t>(probe.tellg());
   if (file_size == 0) throw InputError(path, "the file is empty");
   if (format == "ply") check_ply(path, file_size);
-  else if (format == "off") check_off(path, file_size);
-  else check_stl(path, file_size);
+  else check_off(path, file_size);
 
   // OpenMesh reports parse problems on its own streams; meshlod reports them itself.
   omerr().disable();
@@ -262,8 +255,8 @@ void read_with_openmesh(const std::string& path, Mesh& mesh, LoadReport& report)
   // A short file makes the reader take face data for vertices, so missing vertices explain a
   // failure or a bad index better than the symptom does; with all vertices present, a bad
   // index is the problem itself.
-  const bool vertices_missing = importer.saw_reserve && format != "stl" && mesh.positions.size() != importer.claimed_vertices;
-  const bool faces_missing = importer.saw_reserve && format != "stl" && importer.n_faces() != importer.claimed_faces;
+  const bool vertices_missing = importer.saw_reserve && mesh.positions.size() != importer.claimed_vertices;
+  const bool faces_missing = importer.saw_reserve && importer.n_faces() != importer.claimed_faces;
   const std::string truncated = fmt::format("truncated or inconsistent: header declares {} vertices and {} faces, "
                                             "the file holds {} and {}", importer.claimed_vertices,
                                             importer.claimed_faces, mesh.positions.size(), importer.n_faces());
