@@ -419,14 +419,15 @@ Format glb_format(const std::string& data) {
 // STL and OFF read the dragon as write_derived_files converts it; their counts are set there.
 Format stl_format(const std::string& dir) {
   Format f = make_format("STL", dir + "/dragon.stl",
-                         "the dragon written as binary STL by `CGAL::IO::write_polygon_soup`", 0, kOpenMeshPath);
+                         "the dragon written as binary STL by `CGAL::IO::write_polygon_soup`", 0,
+                         "assimp's STL reader (no post-processing) feeding meshlod's flat arrays");
   f.hostile = {{"stl_bin_truncated.stl", "truncated", false}};
-  f.candidates = {meshlod_pipeline("OpenMesh reader → flat importer"),
-                  meshlod_choice(meshlod::detail::read_with_openmesh, "OpenMesh", "OpenMesh reader → flat importer"),
-                  openmesh_trimesh(Role::same_library),
+  f.candidates = {meshlod_pipeline("assimp reader → flat arrays"),
+                  meshlod_choice(meshlod::detail::read_stl, "assimp", "assimp reader → flat arrays, with meshlod's checks"),
+                  openmesh_trimesh(Role::alternative),
                   cgal_soup(),
                   {"VTK `vtkSTLReader`", "VTK", Role::alternative, read_vtk<vtkSTLReader>, "merges points (default)"}};
-  add_assimp(f, true);
+  add_assimp(f, false);
   return f;
 }
 
