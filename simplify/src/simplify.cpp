@@ -246,10 +246,15 @@ void Simplifier::build_adjacency() {
 void Simplifier::classify_and_list_edges() {
   const uint32_t n = static_cast<uint32_t>(positions_.size());
   kind_.assign(n, PositionKind::free);
-  std::vector<std::vector<Edge>> per_position(n);
-  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 256), [&](const tbb::blocked_range<uint32_t>& range) {
+  // Fixed chunks, each with its own edge list, concatenated in order: deterministic for any
+  // thread count, and no allocation per position.
+  constexpr uint32_t chunk = 4096;
+  std::vector<std::vector<Edge>> per_chunk((n + chunk - 1) / chunk);
+  tbb::parallel_for(uint32_t(0), uint32_t(per_chunk.size()), [&](uint32_t c) {
     std::vector<std::pair<uint32_t, uint32_t>> ring;  // (neighbour, triangle slot) at this position
-    for (uint32_t a = range.begin(); a < range.end(); ++a) {
+    std::vector<uint32_t> parent;
+    std::vector<Edge>& out = per_chunk[c];
+    for (uint32_t a = c * chunk; a < std::min(n, (c + 1) * chunk); ++a) {
       const uint32_t begin = adjacency_offset_[a], end = adjacency_offset_[a + 1];
       if (begin == end) continue;
       ring.clear();
@@ -263,7 +268,7 @@ void Simplifier::classify_and_list_edges() {
       }
       std::sort(ring.begin(), ring.end());
       // Fans: triangles sharing an edge at `a` are joined (tiny union-find over the ring).
-      std::vector<uint32_t> parent(end - begin);
+      parent.resize(end - begin);
       std::iota(parent.begin(), parent.end(), 0u);
       auto find = [&](uint32_t x) {
         while (parent[x] != x) x = parent[x] = parent[parent[x]];
@@ -277,7 +282,7 @@ void Simplifier::classify_and_list_edges() {
         if (faces == 1) border = true;
         if (faces > 2) fixed = true;
         if (faces == 2) parent[find(ring[i].second)] = find(ring[i + 1].second);
-        if (ring[i].first > a) per_position[a].push_back({a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(faces, 3))});
+        if (ring[i].first > a) out.push_back({a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(faces, 3))});
         i = j;
       }
       size_t fans = 0;
@@ -288,7 +293,7 @@ void Simplifier::classify_and_list_edges() {
     }
   });
   edges_.clear();
-  for (const auto& list : per_position) edges_.insert(edges_.end(), list.begin(), list.end());
+  for (const auto& list : per_chunk) edges_.insert(edges_.end(), list.begin(), list.end());
 }
 
 // Where the merged vertex goes and what it costs. A border position may only slide along a
@@ -482,22 +487,24 @@ bool Simplifier::run_pass() {
                     [&](const tbb::blocked_range<uint32_t>& r) {
                       for (uint32_t i = r.begin(); i < r.end(); ++i) candidates[i] = price(i);
                     });
-  candidates.erase(std::remove_if(candidates.begin(), candidates.end(),
-                                  [&](const Candidate& c) { return !std::isfinite(c.cost) || c.cost > max_error_internal_; }),
-                   candidates.end());
-  if (candidates.empty()) return false;
-  std::sort(candidates.begin(), candidates.end(), [](const Candidate& x, const Candidate& y) {
-    return x.cost != y.cost ? x.cost < y.cost : x.edge < y.edge;
-  });
+  // Sort small (cost, index) keys rather than the candidates themselves.
+  std::vector<std::pair<float, uint32_t>> order;
+  order.reserve(candidates.size());
+  for (uint32_t i = 0; i < candidates.size(); ++i)
+    if (std::isfinite(candidates[i].cost) && candidates[i].cost <= max_error_internal_)
+      order.push_back({candidates[i].cost, i});
+  if (order.empty()) return false;
+  std::sort(order.begin(), order.end());
   // Collapse the cheaper part of the list only, so that each pass stays close to the greedy
   // order a priority queue would follow.
-  const float pass_limit = candidates[(candidates.size() - 1) / 2].cost * 1.5f;
+  const float pass_limit = order[(order.size() - 1) / 2].first * 1.5f;
   touched_.assign(positions_.size(), 0);
   const size_t before = collapses_;
   // Cheap edges that fail their checks stay cheap: past the limit a pass goes on until it
   // has done a useful share of work, or the same blocked edges would end every pass.
-  const size_t useful = candidates.size() / 16 + 1;
-  for (const Candidate& c : candidates) {
+  const size_t useful = order.size() / 16 + 1;
+  for (const auto& [cost, index] : order) {
+    const Candidate& c = candidates[index];
     if (options_.target_triangles > 0 && live_triangles_ <= options_.target_triangles) break;
     if (c.cost > pass_limit && collapses_ - before >= useful) break;
     const Edge& e = edges_[c.edge];
