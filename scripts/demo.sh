@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
-# make demo: runs the pipeline on the scan shipped in the repo and writes out/.
+# make demo: runs what meshlod can do today on the scan shipped in the repo; writes out/.
 set -euo pipefail
 bin=$1 input=$2 out=$3
 mkdir -p "$out"
 echo "== meshlod info $input"
 "$bin/meshlod" info "$input"
 "$bin/meshlod" info --json "$input" > "$out/info.json"
-echo "== meshlod measure $input $input (a mesh against itself: 0)"
-"$bin/meshlod" measure --json "$input" "$input" > "$out/measure-self.json"
-"$bin/meshlod" measure "$input" "$input"
-echo "wrote $out/info.json $out/measure-self.json"
+echo "== meshlod simplify to 10% (seams kept, texture carried into the GLB)"
+"$bin/meshlod" simplify "$input" "$out/head-10pct.glb" --ratio 0.1 --report "$out/head-10pct.json"
+echo "== meshlod measure original vs 10% level"
+"$bin/meshlod" measure "$input" "$out/head-10pct.glb"
+echo "== meshlod chain: halve down to 1%"
+"$bin/meshlod" chain "$input" "$out/chain"
+echo "wrote $out/info.json, $out/head-10pct.glb (+ .json report), $out/chain/lod*.glb and $out/chain/report.json"

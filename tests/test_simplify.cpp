@@ -110,6 +110,29 @@ TEST(Simplify, UvSphereKeepsTextureCoordinates) {
   EXPECT_LT(worst, 0.06);
 }
 
+// Hoppe's attribute quadrics reproduce a linear attribute field exactly: on a curved sheet
+// whose color is a linear ramp in x, every surviving wedge's color equals the ramp at its new
+// position (an endpoint's color, or a lerp along the edge, would not).
+TEST(Simplify, AttributesTakeTheQuadricOptimum) {
+  Mesh sheet = test::make_grid(40);
+  for (Vec3f& p : sheet.positions) p.z() = 0.2f * std::sin(3.0f * p.x()) * std::cos(2.0f * p.y());
+  for (uint32_t w = 0; w < sheet.wedge_count(); ++w) {
+    const float x = sheet.positions[sheet.wedge_position[w]].x();
+    sheet.colors.emplace_back(x, 1.0f - x, 0.5f, 1.0f);
+  }
+  const SimplifyResult r = simplify_to(sheet, 0.1);
+  ASSERT_TRUE(r.mesh.has_colors());
+  double worst = 0;
+  for (uint32_t w = 0; w < r.mesh.wedge_count(); ++w) {
+    const float x = r.mesh.positions[r.mesh.wedge_position[w]].x();
+    worst = std::max({worst, double(std::abs(r.mesh.colors[w][0] - x)), double(std::abs(r.mesh.colors[w][1] - (1 - x)))});
+  }
+  EXPECT_LT(worst, 1e-3);
+  SimplifyOptions bad;
+  bad.uv_weight = -1;
+  EXPECT_THROW(simplify(sheet, bad), UsageError);
+}
+
 TEST(Simplify, OpenBordersStayOnTheirLines) {
   const Mesh grid = test::make_grid(40);
   const SimplifyResult r = simplify_to(grid, 0.05);

@@ -7,6 +7,8 @@
 #include <tbb/global_control.h>
 
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
@@ -68,6 +70,24 @@ void print_measure_text(const nlohmann::ordered_json& m) {
   }
 }
 
+// "--weights normal=W,uv=W,color=W": every name known, every value finite and >= 0.
+void apply_weights(const std::vector<std::string>& items, SimplifyOptions& options) {
+  for (const std::string& item : items) {
+    const size_t eq = item.find('=');
+    const std::string name = item.substr(0, eq);
+    double* target = name == "normal" ? &options.normal_weight
+                     : name == "uv"   ? &options.uv_weight
+                     : name == "color" ? &options.color_weight
+                                       : nullptr;
+    if (!target || eq == std::string::npos) throw UsageError("", "--weights takes normal=W, uv=W and color=W");
+    char* end = nullptr;
+    const double value = std::strtod(item.c_str() + eq + 1, &end);
+    if (*end != '\0' || end == item.c_str() + eq + 1 || !(value >= 0) || !std::isfinite(value))
+      throw UsageError("", "--weights: '" + item + "' needs a finite value >= 0");
+    *target = value;
+  }
+}
+
 int run(int argc, char** argv) {
   CLI::App app{"meshlod: quadric simplification LOD chains with appearance-preserving attribute transfer"};
   app.require_subcommand(1);
@@ -81,6 +101,7 @@ int run(int argc, char** argv) {
   SimplifyOptions simplify_options;
   std::string chain_in, chain_out, chain_format;
   std::vector<double> chain_ratios, chain_errors;
+  std::vector<std::string> attribute_weights;
   std::string measure_a, measure_b;
   MeasureOptions measure_options;
 
@@ -131,6 +152,10 @@ int run(int argc, char** argv) {
              ->check(CLI::PositiveNumber);
          stop->require_option(1);
          sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
+         sub.add_option("--weights", attribute_weights,
+                        "Attribute weights, e.g. normal=0.001,uv=0.01,color=0.001 (cost of one unit of change "
+                        "relative to one bounding-box diagonal of geometric error)")
+             ->delimiter(',');
          sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
          sub.add_option("--report", report_path, "Write a JSON report of the level (with measured Hausdorff distances)");
        },
@@ -139,6 +164,7 @@ int run(int argc, char** argv) {
            throw UsageError("", "--ratio must be above 0");
          const Mesh mesh = load_mesh(simplify_in);
          SimplifyOptions options = simplify_options;
+         apply_weights(attribute_weights, options);
          const double diagonal = bounding_box(mesh).diagonal();
          if (ratio > 0) options.target_triangles = std::max<size_t>(1, size_t(std::llround(ratio * mesh.triangles.size())));
          if (target_triangles > 0) options.target_triangles = target_triangles;
@@ -172,6 +198,7 @@ int run(int argc, char** argv) {
          sub.add_option("--format", chain_format, "Level file format: glb, ply or obj (default glb)")
              ->check(CLI::IsMember({"glb", "ply", "obj"}));
          sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
+         sub.add_option("--weights", attribute_weights, "Attribute weights, as for simplify")->delimiter(',');
          sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
          sub.add_option("--report", report_path, "Report path (default OUTDIR/report.json)");
        },
@@ -181,6 +208,7 @@ int run(int argc, char** argv) {
          for (double e : chain_errors) targets.push_back({0, e});
          if (targets.empty()) targets = halving_levels(0.01);
          check_levels(targets);  // bad usage is reported before any file is read
+         apply_weights(attribute_weights, simplify_options);
          const Mesh mesh = load_mesh(chain_in);
          const std::vector<ChainLevel> chain = simplify_chain(mesh, targets, simplify_options);
          std::filesystem::create_directories(chain_out);

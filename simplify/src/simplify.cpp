@@ -85,6 +85,32 @@ Vec3d optimal_point(const Quadric& q, const Vec3d& a, const Vec3d& b) {
   return a + t * d;
 }
 
+// Attribute quadrics after Hoppe ("New quadric metric for simplifying meshes with appearance
+// attributes", 1999): each face carries, per attribute channel j, the linear field
+// s_j(p) = g_j.p + d_j that interpolates its corners; a wedge sums area * (s_j(v) - s)^2 over
+// the faces around it. For a vertex at v the best attribute value is s_j* = (e_j.v + f_j) / w
+// and what is left is the attribute error. Channels are pre-multiplied by their weight.
+struct AttributeChannel {
+  double m00 = 0, m01 = 0, m02 = 0, m11 = 0, m12 = 0, m22 = 0;  // sum a g g^T
+  Vec3d gd = Vec3d::Zero();  // sum a d g
+  Vec3d e = Vec3d::Zero();   // sum a g
+  double dd = 0, f = 0;      // sum a d^2, sum a d
+};
+
+void add(AttributeChannel& a, const AttributeChannel& b) {
+  a.m00 += b.m00, a.m01 += b.m01, a.m02 += b.m02, a.m11 += b.m11, a.m12 += b.m12, a.m22 += b.m22;
+  a.gd += b.gd, a.e += b.e, a.dd += b.dd, a.f += b.f;
+}
+
+// Value and leftover error of one channel at v, for total weight w.
+std::pair<double, double> channel_optimum(const AttributeChannel& c, double w, const Vec3d& v) {
+  const double predicted = c.e.dot(v) + c.f;  // w * s*
+  const double vmv = c.m00 * v.x() * v.x() + 2 * c.m01 * v.x() * v.y() + 2 * c.m02 * v.x() * v.z() +
+                     c.m11 * v.y() * v.y() + 2 * c.m12 * v.y() * v.z() + c.m22 * v.z() * v.z();
+  const double error = vmv + 2 * c.gd.dot(v) + c.dd - predicted * predicted / w;
+  return {predicted / w, std::max(0.0, error)};
+}
+
 double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2) {
   const double lengths = (p1 - p0).squaredNorm() + (p2 - p1).squaredNorm() + (p0 - p2).squaredNorm();
   const double area = 0.5 * (p1 - p0).cross(p2 - p0).norm();
@@ -105,8 +131,9 @@ struct Edge {
 struct Candidate {
   uint32_t edge;
   uint8_t keep;     // 0: v computed by optimal placement; 1: v = position a; 2: v = position b
-  float cost;
+  float cost;       // what orders the collapses: geometry and weighted attributes
   Vec3d point;
+  float distance;   // the geometric part: what error bounds and reports speak of
 };
 
 class Simplifier {
@@ -143,6 +170,24 @@ class Simplifier {
   std::vector<Quadric> quadrics_;
   std::vector<uint32_t> position_forward_;  // merged positions point to their survivor
   Mesh attributes_;                         // per-wedge attributes, updated on collapse
+  // Attribute channels (normal xyz, uv0, uv1, rgba) with their weights, and per wedge
+  // `channels_.size()` attribute quadrics plus the area they stand for.
+  struct Channel {
+    std::vector<Vec3f>* normals = nullptr;
+    std::vector<Vec2f>* uvs = nullptr;
+    std::vector<Vec4f>* colors = nullptr;
+    int component = 0;
+    double weight = 1;
+    float get(uint32_t w) const {
+      return normals ? (*normals)[w][component] : uvs ? (*uvs)[w][component] : (*colors)[w][component];
+    }
+    void set(uint32_t w, float value) const {
+      (normals ? (*normals)[w][component] : uvs ? (*uvs)[w][component] : (*colors)[w][component]) = value;
+    }
+  };
+  std::vector<Channel> channels_;
+  std::vector<AttributeChannel> attribute_quadrics_;  // wedge * channels + channel
+  std::vector<double> attribute_weight_;              // per wedge
 
   // Per pass.
   std::vector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
@@ -168,6 +213,12 @@ void Simplifier::prepare() {
   attributes_.normals = input_.normals;
   attributes_.uvs = input_.uvs;
   attributes_.colors = input_.colors;
+  for (int k = 0; k < 3 && attributes_.has_normals(); ++k)
+    channels_.push_back({&attributes_.normals, nullptr, nullptr, k, options_.normal_weight});
+  for (auto& uv : attributes_.uvs)
+    for (int k = 0; k < 2 && !uv.empty(); ++k) channels_.push_back({nullptr, &uv, nullptr, k, options_.uv_weight});
+  for (int k = 0; k < 4 && attributes_.has_colors(); ++k)
+    channels_.push_back({nullptr, nullptr, &attributes_.colors, k, options_.color_weight});
   for (size_t t = 0; t < input_.triangles.size(); ++t) {
     const Triangle p = input_.position_triangle(t);
     if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) continue;
@@ -183,6 +234,8 @@ void Simplifier::prepare() {
 
 void Simplifier::compute_quadrics() {
   quadrics_.assign(positions_.size(), Quadric{});
+  attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), AttributeChannel{});
+  attribute_weight_.assign(channels_.empty() ? 0 : wedge_position_.size(), 0.0);
   for (const Triangle& t : triangles_) {
     const Vec3d p0 = current(t[0]), p1 = current(t[1]), p2 = current(t[2]);
     const Vec3d cross = (p1 - p0).cross(p2 - p0);
@@ -191,6 +244,30 @@ void Simplifier::compute_quadrics() {
     const Vec3d n = cross.normalized();
     const Quadric q = Quadric::plane(n, -n.dot(p0), area);
     for (uint32_t w : t) quadrics_[wedge_position_[w]] += q;
+    if (channels_.empty()) continue;
+    // Gradient of each channel within the face: g.(p1-p0) = s1-s0, g.(p2-p0) = s2-s0, g.n = 0.
+    Eigen::Matrix3d frame;
+    frame.row(0) = p1 - p0;
+    frame.row(1) = p2 - p0;
+    frame.row(2) = n;
+    const Eigen::Matrix3d inverse = frame.inverse();
+    if (!inverse.allFinite()) continue;
+    for (size_t j = 0; j < channels_.size(); ++j) {
+      const Channel& ch = channels_[j];
+      const double s0 = ch.weight * ch.get(t[0]), s1 = ch.weight * ch.get(t[1]), s2 = ch.weight * ch.get(t[2]);
+      const Vec3d g = inverse * Vec3d(s1 - s0, s2 - s0, 0.0);
+      const double d = s0 - g.dot(p0);
+      for (uint32_t w : t) {
+        AttributeChannel& c = attribute_quadrics_[w * channels_.size() + j];
+        c.m00 += area * g.x() * g.x(), c.m01 += area * g.x() * g.y(), c.m02 += area * g.x() * g.z();
+        c.m11 += area * g.y() * g.y(), c.m12 += area * g.y() * g.z(), c.m22 += area * g.z() * g.z();
+        c.gd += area * d * g;
+        c.e += area * g;
+        c.dd += area * d * d;
+        c.f += area * d;
+      }
+    }
+    for (uint32_t w : t) attribute_weight_[w] += area;
   }
   // Constraint planes through border and seam edges, perpendicular to their face, keep those
   // curves in place. A seam edge is one whose two faces use different wedges at an end.
@@ -300,7 +377,8 @@ void Simplifier::classify_and_list_edges() {
 // border edge, so an interior edge with one border end keeps that end in place.
 Candidate Simplifier::price(uint32_t edge_index) const {
   const Edge& e = edges_[edge_index];
-  Candidate c{edge_index, 0, std::numeric_limits<float>::infinity(), Vec3d::Zero()};
+  Candidate c{edge_index, 0, std::numeric_limits<float>::infinity(), Vec3d::Zero(),
+              std::numeric_limits<float>::infinity()};
   const PositionKind ka = kind_[e.a], kb = kind_[e.b];
   const bool border_edge = e.faces == 1;
   if (e.faces > 2) return c;
@@ -318,7 +396,30 @@ Candidate Simplifier::price(uint32_t edge_index) const {
     c.keep = a_moves ? 2 : 1;
     c.point = a_moves ? pb : pa;
   }
-  c.cost = static_cast<float>(quadric_distance(q, c.point));
+  c.distance = static_cast<float>(quadric_distance(q, c.point));
+  c.cost = c.distance;
+  if (!channels_.empty()) {
+    // Wedge pairs of the faces on the edge; each merged pair leaves an attribute error.
+    double squared = q.weight > 0 ? std::max(0.0, q.evaluate(c.point)) / q.weight : 0.0;
+    for (uint32_t i = adjacency_offset_[e.a]; i < adjacency_offset_[e.a + 1]; ++i) {
+      const Triangle& t = triangles_[adjacency_[i]];
+      int ka = -1, kb = -1;
+      for (int k = 0; k < 3; ++k) {
+        if (wedge_position_[t[k]] == e.a) ka = k;
+        if (wedge_position_[t[k]] == e.b) kb = k;
+      }
+      if (ka < 0 || kb < 0) continue;
+      const uint32_t wa = t[ka], wb = t[kb];
+      const double w = attribute_weight_[wa] + attribute_weight_[wb];
+      if (!(w > 0)) continue;
+      for (size_t j = 0; j < channels_.size(); ++j) {
+        AttributeChannel merged = attribute_quadrics_[wa * channels_.size() + j];
+        add(merged, attribute_quadrics_[wb * channels_.size() + j]);
+        squared += channel_optimum(merged, w, c.point).second / w;
+      }
+    }
+    c.cost = static_cast<float>(std::sqrt(squared));
+  }
   return c;
 }
 
@@ -438,18 +539,19 @@ bool Simplifier::try_collapse(const Candidate& candidate) {
     }
   }
 
-  // Apply: attributes interpolated at v's place along the edge, a's wedges replaced by b's.
-  const Vec3d d = positions_[b] - positions_[a];
-  const double t = d.squaredNorm() > 0 ? std::clamp((v - positions_[a]).dot(d) / d.squaredNorm(), 0.0, 1.0) : 0.0;
+  // Apply: each surviving wedge takes the attribute values its merged quadric prefers at v;
+  // a's wedges are replaced by b's.
   for (const auto& [wa, wb] : pairs) {
-    if (attributes_.has_normals()) {
-      const Vec3f n = ((1 - t) * attributes_.normals[wa].cast<double>() + t * attributes_.normals[wb].cast<double>()).cast<float>();
-      attributes_.normals[wb] = n.norm() > 0 ? Vec3f(n.normalized()) : attributes_.normals[wb];
+    if (channels_.empty()) break;
+    const double w = attribute_weight_[wa] + attribute_weight_[wb];
+    for (size_t j = 0; j < channels_.size(); ++j) {
+      AttributeChannel& merged = attribute_quadrics_[wb * channels_.size() + j];
+      add(merged, attribute_quadrics_[wa * channels_.size() + j]);
+      if (w > 0 && channels_[j].weight > 0)
+        channels_[j].set(wb, static_cast<float>(channel_optimum(merged, w, v).first / channels_[j].weight));
     }
-    for (auto& uv : attributes_.uvs)
-      if (!uv.empty()) uv[wb] = ((1 - t) * uv[wa].cast<double>() + t * uv[wb].cast<double>()).cast<float>();
-    if (attributes_.has_colors())
-      attributes_.colors[wb] = ((1 - t) * attributes_.colors[wa].cast<double>() + t * attributes_.colors[wb].cast<double>()).cast<float>();
+    attribute_weight_[wb] = w;
+    if (attributes_.has_normals() && attributes_.normals[wb].norm() > 0) attributes_.normals[wb].normalize();
   }
   auto [first, last] = triangles_of(a);
   for (auto it = first; it != last; ++it) {
@@ -474,7 +576,7 @@ bool Simplifier::try_collapse(const Candidate& candidate) {
   quadrics_[b] += quadrics_[a];
   position_forward_[a] = b;
   touched_[a] = touched_[b] = 1;
-  reached_error_ = std::max(reached_error_, double(candidate.cost));
+  reached_error_ = std::max(reached_error_, double(candidate.distance));
   ++collapses_;
   return true;
 }
@@ -491,7 +593,7 @@ bool Simplifier::run_pass() {
   std::vector<std::pair<float, uint32_t>> order;
   order.reserve(candidates.size());
   for (uint32_t i = 0; i < candidates.size(); ++i)
-    if (std::isfinite(candidates[i].cost) && candidates[i].cost <= max_error_internal_)
+    if (std::isfinite(candidates[i].cost) && candidates[i].distance <= max_error_internal_)
       order.push_back({candidates[i].cost, i});
   if (order.empty()) return false;
   std::sort(order.begin(), order.end());
@@ -580,6 +682,8 @@ SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options) {
     throw UsageError("", "the border weight must be a finite non-negative number");
   if (!(options.max_normal_change_degrees > 0 && options.max_normal_change_degrees <= 180))
     throw UsageError("", "the normal-change limit must be in (0, 180] degrees");
+  for (double w : {options.normal_weight, options.uv_weight, options.color_weight})
+    if (!(w >= 0) || !std::isfinite(w)) throw UsageError("", "attribute weights must be finite and non-negative");
   if (!(options.min_triangle_quality >= 0 && options.min_triangle_quality < 1))
     throw UsageError("", "the triangle-quality limit must be in [0, 1)");
   return Simplifier(mesh, options).run();

@@ -23,6 +23,13 @@ struct SimplifyOptions {
   // Weight of the constraint planes along open borders and attribute seams, relative to the
   // faces' own planes (GH97 use a large factor; 10 keeps borders within a hair of their place).
   double border_weight = 10.0;
+  // Attribute weights (Hoppe 1999 attribute quadrics): how much one unit of attribute change
+  // (a normal component, a UV unit, a color channel in [0,1]) costs compared with one
+  // bounding-box diagonal of geometric error: with the defaults a 1% UV shift, or a change of
+  // 0.1 in a normal component, costs as much as 0.01% of the diagonal. Chosen on the head scan
+  // (10%): they trade a 10% higher geometric RMS for attribute-aware placement. 0 leaves the
+  // attribute out of the cost (the surviving wedge then keeps its own values).
+  double normal_weight = 0.001, uv_weight = 0.01, color_weight = 0.001;
   // Reject a collapse that turns any face normal by more than this (degrees).
   double max_normal_change_degrees = 80.0;
   // Reject a collapse that makes a triangle this thin or thinner (quality 4*sqrt(3)*area /
