@@ -23,6 +23,14 @@
 
 namespace {
 
+// AddressSanitizer reserves terabytes of address space up front, so under it the 4 GiB cap
+// would fail every run; ASan's own allocation checks stand in for it there.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr const char* kMemoryLimit = "";
+#else
+constexpr const char* kMemoryLimit = "ulimit -v 4194304; ";
+#endif
+
 struct Case {
   std::string file;
   int exit_code = 0;
@@ -75,7 +83,7 @@ Outcome run_info(const std::string& path) {
   // limit turns allocating for a header's claimed counts into a fast failure rather than
   // gigabytes of RAM (a good load needs well under 1 GiB). "2>&1 >/dev/null" sends stderr
   // into the pipe and discards stdout.
-  const std::string command = "ulimit -v 4194304; timeout 10 " + quoted(MESHLOD_BINARY) + " info " +
+  const std::string command = std::string(kMemoryLimit) + "timeout 10 " + quoted(MESHLOD_BINARY) + " info " +
                               quoted(path) + " 2>&1 >/dev/null";
   Outcome outcome;
   FILE* pipe = popen(command.c_str(), "r");
