@@ -47,6 +47,7 @@
 #include <vtkContextView.h>
 #include <vtkFloatArray.h>
 #include <vtkIdTypeArray.h>
+#include <vtkLogger.h>
 #include <vtkNew.h>
 #include <vtkOutputWindow.h>
 #include <vtkPNGWriter.h>
@@ -105,7 +106,10 @@ constexpr int kRuns = 3;                    // median of 3 for the fast tools
 constexpr double kSlowMs = 5000;            // a tool slower than this runs once
 constexpr double kCountTolerance = 0.01;    // the "same output triangle count (±1%)"
 constexpr int kCalibrations = 6;            // attempts to bring a peer within the tolerance
-constexpr unsigned kChildSeconds = 1800;    // a peer stuck on a model stops instead of the run
+// A peer stuck on a model stops instead of the run (CGAL's triangle policies looped forever on
+// dragon_vrip_res2): 2 minutes plus 8 per million input triangles, several times what the
+// slowest child (simplification, calibration and measuring) needs on a busy 2-core machine.
+constexpr double kChildSeconds = 120, kChildSecondsPerTriangle = 480e-6;
 constexpr double kAccuracyAim = 0.9;        // "aim for 10% better than the best"
 constexpr double kAllCoresSpeedup = 1.6;    // all cores vs meshopt_simplify, largest model
 constexpr double kBytesPerVertex = 160;     // peak working memory per input vertex
@@ -211,7 +215,7 @@ class MeshlodSimplification : public Simplification {
  private:
   const meshlod::Mesh& input_;
   meshlod::SimplifyOptions options_;
-  std::optional<tbb::global_control> limit_;  // lives exactly as long as the measured call
+  std::optional<tbb::global_control> limit_;  // for this object's lifetime: warm-up and the call
   meshlod::SimplifyResult result_;
 };
 
@@ -285,8 +289,8 @@ class CgalSimplification : public Simplification {
     for (const meshlod::Vec3f& p : input.positions) points.emplace_back(p.x(), p.y(), p.z());
     std::vector<std::array<size_t, 3>> polygons;
     for (const meshlod::Triangle& t : input.triangles) polygons.push_back({t[0], t[1], t[2]});
-    // Surface_mesh must be manifold: orienting the soup duplicates the vertices of non-manifold
-    // edges and fans, as CGAL's documentation prescribes for scans.
+    // Surface_mesh must be manifold: orienting the soup first duplicates the points of
+    // non-manifold edges and vertices, so that no face of a raw scan is lost.
     if (!PMP::is_polygon_soup_a_polygon_mesh(polygons)) PMP::orient_polygon_soup(points, polygons);
     PMP::polygon_soup_to_polygon_mesh(points, polygons, mesh_);
     input_triangles_ = mesh_.number_of_faces();
@@ -544,6 +548,7 @@ struct Outcome {
   double peak_bytes = 0;        // the largest over the runs
   double hausdorff = 0, mean = 0, rms = 0;  // % of the original's diagonal
   uint64_t output_hash = 0;
+  bool errors_reused = false;   // the output equals an earlier row's, whose errors it takes
   double child_seconds = 0;     // the whole child, calibration and measuring included
 
   double median_ms() const {
@@ -608,15 +613,41 @@ Attempt calibrated_attempt(const Tool& tool, const meshlod::Mesh& input, size_t 
     if (too_few > 0 && too_many != SIZE_MAX) next = too_few + (too_many - too_few) / 2;
     if (next <= too_few || next >= too_many) break;  // no request left between the two
     Attempt a = attempt(tool, input, next);
-    last_request = next, last_count = a.output.triangles.size();
+    const size_t count = a.output.triangles.size();
     if (miss(a) < miss(best)) best = std::move(a), request = next;
+    if (count == last_count) break;  // the same count for another request: the tool's own limit
+    last_request = next, last_count = count;
   }
   return best;
 }
 
-void fill_outcome(Outcome& out, const Tool& tool, const meshlod::Mesh& original, const meshlod::Mesh& input,
-                  size_t target) {
-  Attempt first = calibrated_attempt(tool, input, target, out.request);
+// One tool on one model at one ratio.
+struct Job {
+  const Tool* tool;
+  const meshlod::Mesh* original;  // the geometry every tool gets
+  const meshlod::Mesh* loaded;    // as loaded, for meshlod_attributes
+  size_t target;
+  std::vector<Outcome> earlier;   // this case's rows so far
+};
+
+// Measuring the distance takes far longer than most simplifications; an output identical to an
+// earlier row's (meshlod's two thread counts) takes that row's errors.
+void measure_errors(Outcome& out, const Job& job, const meshlod::Mesh& output) {
+  for (const Outcome& e : job.earlier)
+    if (e.ok() && e.output_hash == out.output_hash && e.output_triangles == out.output_triangles) {
+      out.hausdorff = e.hausdorff, out.mean = e.mean, out.rms = e.rms, out.errors_reused = true;
+      return;
+    }
+  const meshlod::SurfaceDistance d = meshlod::measure_distance(*job.original, output);
+  out.hausdorff = d.percent(d.symmetric.max);
+  out.mean = d.percent(d.symmetric.mean);
+  out.rms = d.percent(std::max(d.a_to_b.stats.rms, d.b_to_a.stats.rms));
+}
+
+void fill_outcome(Outcome& out, const Job& job) {
+  const Tool& tool = *job.tool;
+  const meshlod::Mesh& input = tool.uses_loaded_mesh ? *job.loaded : *job.original;
+  Attempt first = calibrated_attempt(tool, input, job.target, out.request);
   out.tool_input_triangles = first.tool_input_triangles;
   out.ms[0] = first.ms;
   out.peak_bytes = first.peak_bytes;
@@ -630,10 +661,7 @@ void fill_outcome(Outcome& out, const Tool& tool, const meshlod::Mesh& original,
   }
   out.output_triangles = output.triangles.size();
   out.output_hash = geometry_hash(output);
-  const meshlod::SurfaceDistance d = meshlod::measure_distance(original, output);
-  out.hausdorff = d.percent(d.symmetric.max);
-  out.mean = d.percent(d.symmetric.mean);
-  out.rms = d.percent(std::max(d.a_to_b.stats.rms, d.b_to_a.stats.rms));
+  measure_errors(out, job, output);
 }
 
 void write_all(int fd, const void* data, size_t bytes) {
@@ -659,16 +687,19 @@ size_t read_all(int fd, void* data, size_t bytes) {
   return received;
 }
 
-[[noreturn]] void run_child(int fd, const Tool& tool, const meshlod::Mesh& original, const meshlod::Mesh& loaded,
-                            size_t target) {
+unsigned child_seconds(const meshlod::Mesh& input) {
+  return unsigned(kChildSeconds + kChildSecondsPerTriangle * double(input.triangles.size()));
+}
+
+[[noreturn]] void run_child(int fd, const Job& job) {
   // The peers' progress chatter would garble the report on stdout.
   const int null = open("/dev/null", O_WRONLY);
   dup2(null, STDOUT_FILENO);
-  alarm(kChildSeconds);
+  alarm(child_seconds(*job.original));
   const Stopwatch watch;
   Outcome out;
   try {
-    fill_outcome(out, tool, original, tool.uses_loaded_mesh ? loaded : original, target);
+    fill_outcome(out, job);
   } catch (const std::exception& e) {
     std::snprintf(out.failure, sizeof out.failure, "%s", e.what());
   }
@@ -685,7 +716,7 @@ std::string signal_name(int signal) {
 // Runs the tool in a child: a crash, a hang or a runaway allocation in a peer is recorded as
 // that tool's failure. The parent never starts a thread (TBB and Embree run in the children
 // only), so every child starts with a working TBB.
-Outcome isolated(const Tool& tool, const meshlod::Mesh& original, const meshlod::Mesh& loaded, size_t target) {
+Outcome isolated(const Job& job) {
   Outcome out;
   int fds[2];
   if (pipe(fds) != 0) {
@@ -698,7 +729,7 @@ Outcome isolated(const Tool& tool, const meshlod::Mesh& original, const meshlod:
   const pid_t pid = fork();
   if (pid == 0) {
     close(fds[0]);
-    run_child(fds[1], tool, original, loaded, target);
+    run_child(fds[1], job);
   }
   close(fds[1]);
   const size_t received = pid > 0 ? read_all(fds[0], &out, sizeof out) : 0;
@@ -711,7 +742,7 @@ Outcome isolated(const Tool& tool, const meshlod::Mesh& original, const meshlod:
     std::snprintf(out.failure, sizeof out.failure, "fork failed");
   else if (WIFSIGNALED(status))
     std::snprintf(out.failure, sizeof out.failure, "%s",
-                  (WTERMSIG(status) == SIGALRM ? "timeout after " + std::to_string(kChildSeconds) + " s"
+                  (WTERMSIG(status) == SIGALRM ? "timeout after " + std::to_string(child_seconds(*job.original)) + " s"
                                                : "crashed (" + signal_name(WTERMSIG(status)) + ")")
                       .c_str());
   else if (received != sizeof out)
@@ -725,8 +756,8 @@ Outcome isolated(const Tool& tool, const meshlod::Mesh& original, const meshlod:
 struct Row {
   const Tool* tool;
   Outcome outcome;
-  bool on_target() const { return outcome.ok() && within_tolerance(outcome.output_triangles, target); }
   size_t target = 0;
+  bool on_target() const { return outcome.ok() && within_tolerance(outcome.output_triangles, target); }
 };
 
 struct Case {
@@ -864,6 +895,7 @@ std::string notes(const Case& c, const Row& row) {
   if (o.tool_input_triangles != c.input_triangles && !row.tool->uses_loaded_mesh)
     parts.push_back("its structure holds " + with_commas(o.tool_input_triangles) + " input triangles");
   if (o.counts_varied) parts.push_back("**the runs gave different counts**");
+  if (o.errors_reused) parts.push_back("output identical to an earlier row's: errors taken from it");
   return joined(parts, "; ");
 }
 
@@ -934,29 +966,35 @@ void write_summary(std::ostream& out, const std::vector<Case>& cases, const std:
   out << "- **Aim** (errors 10% below the best peer's): met in " << aims << " of " << aim_cases << " comparisons.\n";
 }
 
-// What deserves a second look: failures, counts off the target, runs that disagree.
+// What deserves a second look, one line per case: failures, counts off the target, runs that
+// disagree, meshlod's thread counts disagreeing.
 void write_observations(std::ostream& out, const std::vector<Case>& cases) {
-  std::vector<std::string> lines;
+  bool any = false;
   for (const Case& c : cases) {
-    const std::string where = c.model + " at " + ratio_text(c.ratio) + ": ";
+    std::vector<std::string> failed, off, varied;
+    for (const Row& row : c.rows) {
+      const Outcome& o = row.outcome;
+      if (!o.ok()) failed.push_back(row.tool->name + " (" + o.failure + ")");
+      else if (!row.on_target()) off.push_back(row.tool->name + " " + with_commas(o.output_triangles));
+      if (o.ok() && o.counts_varied) varied.push_back(row.tool->name);
+    }
+    std::vector<std::string> parts;
     const Row* one = c.with_role(Role::meshlod_one_thread);
     const Row* all = c.with_role(Role::meshlod_all_cores);
     if (one && all && one->outcome.ok() && all->outcome.ok() && one->outcome.output_hash != all->outcome.output_hash)
-      lines.push_back(where + "**meshlod's output differs between 1 thread and all cores** (" +
-                      with_commas(one->outcome.output_triangles) + " vs " + with_commas(all->outcome.output_triangles) +
-                      " triangles), although simplify.h promises the same output for any thread count.");
-    for (const Row& row : c.rows) {
-      if (!row.outcome.ok()) lines.push_back(where + row.tool->name + " failed: " + row.outcome.failure + ".");
-      else if (!row.on_target())
-        lines.push_back(where + row.tool->name + " gave " + with_commas(row.outcome.output_triangles) +
-                        " triangles for a target of " + with_commas(c.target) + ", outside ±1%" +
-                        (is_contender(row.tool->role) ? ", so it is left out of the best peer." : "."));
-      if (row.outcome.ok() && row.outcome.counts_varied)
-        lines.push_back(where + row.tool->name + " gave different triangle counts in its runs.");
-    }
+      parts.push_back("**meshlod's output differs between 1 thread and all cores**, although simplify.h promises "
+                      "the same output for any thread count");
+    if (!failed.empty()) parts.push_back("**failed**: " + joined(failed, ", "));
+    if (!off.empty())
+      parts.push_back("outside ±1% of the target (contenders among them are left out of the best peer): " +
+                      joined(off, ", "));
+    if (!varied.empty()) parts.push_back("different counts between runs: " + joined(varied, ", "));
+    if (parts.empty()) continue;
+    any = true;
+    out << "- " << c.model << " at " << ratio_text(c.ratio) << " (target " << with_commas(c.target)
+        << "): " << joined(parts, "; ") << ".\n";
   }
-  if (lines.empty()) lines.push_back("Every tool reached every target within ±1% and nothing failed.");
-  for (const std::string& line : lines) out << "- " << line << "\n";
+  if (!any) out << "- Every tool reached every target within ±1% and nothing failed.\n";
 }
 
 void write_report(std::ostream& out, const std::vector<Case>& cases, const std::vector<std::string>& plots,
@@ -987,7 +1025,9 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
       << "Hausdorff, `H mean` = symmetric mean, `RMS` = the larger one-sided RMS, all in % of the original's "
       << "bounding-box diagonal. `H vs best peer` = H / the smallest H among the contenders (meshopt_simplify, the "
       << "three CGAL policies, OpenMesh, VTK) that reached the target ±1%; meshopt_simplifySloppy is shown but is "
-      << "not a contender. `meshlod with attributes` (models with normals, UVs or colours) keeps seams and "
+      << "not a contender. A child still running after " << fixed(kChildSeconds / 60, 0) << " minutes + "
+      << fixed(kChildSecondsPerTriangle * 1e6 / 60, 0) << " per million input triangles is stopped (`timeout`). "
+      << "`meshlod with attributes` (models with normals, UVs or colours) keeps seams and "
       << "attributes as the CLI does; it is shown only. On a shared machine absolute times vary by about 1.5×: "
       << "compare rows within one table.\n\n"
       << "## Summary\n\n"
@@ -1074,7 +1114,8 @@ void plot_model(const std::vector<Case>& cases, const std::string& model, const 
       table->SetValue(static_cast<vtkIdType>(i), 0, points[i].first);
       table->SetValue(static_cast<vtkIdType>(i), 1, points[i].second);
     }
-    vtkPlot* line = chart->AddPlot(vtkChart::LINE);
+    // A line needs two points (with --quick each tool has one): then a marker alone.
+    vtkPlot* line = chart->AddPlot(points.size() > 1 ? vtkChart::LINE : vtkChart::POINTS);
     line->SetInputData(table, 0, 1);
     line->SetColor(kColors[t][0], kColors[t][1], kColors[t][2], 255);
     line->SetWidth(is_meshlod(tools[t].role) ? 4.0f : 2.0f);
@@ -1152,6 +1193,7 @@ void quiet_libraries() {
   omlog().disable();
   omout().disable();
   vtkOutputWindow::GetInstance()->SetDisplayModeToNever();
+  vtkLogger::SetStderrVerbosity(vtkLogger::VERBOSITY_OFF);
 }
 
 std::string plot_name(const std::string& output, const std::string& model) {
@@ -1183,7 +1225,9 @@ int run(const std::string& output, const std::vector<std::string>& args) {
       for (const Tool& tool : tools) {
         if (tool.uses_loaded_mesh && !has_attributes(loaded)) continue;
         std::cerr << "bench_simplify: " << model.name << " " << ratio_text(ratio) << " " << tool.name << ": ";
-        Row row{&tool, isolated(tool, original, loaded, c.target), c.target};
+        Job job{&tool, &original, &loaded, c.target, {}};
+        for (const Row& earlier : c.rows) job.earlier.push_back(earlier.outcome);
+        Row row{&tool, isolated(job), c.target};
         const Outcome& o = row.outcome;
         if (o.ok())
           std::cerr << with_commas(o.output_triangles) << " triangles, " << fixed(o.median_ms(), 0) << " ms, H "
