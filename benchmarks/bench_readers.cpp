@@ -11,6 +11,7 @@
 // inlined. The pragma must precede every include for that location to be covered.
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 
+#include "machine_info.h"
 #include "io_common.h"  // internal to core/: meshlod's reader steps without welding
 #include "meshlod/io.h"
 
@@ -68,6 +69,10 @@
 #include <string>
 #include <thread>
 #include <vector>
+
+using meshlod::bench::cpu_model;
+using meshlod::bench::load_average;
+using meshlod::bench::today;
 
 namespace {
 
@@ -741,29 +746,6 @@ void write_conclusion(std::ostream& out, const FormatResult& result) {
           << ", so the gap is meshlod's own work around the library (conversion, checks), not the library.";
   write_what_if(out, result);
   out << "\n";
-}
-
-std::string cpu_model() {
-  std::ifstream cpuinfo("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(cpuinfo, line))
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown CPU";
-}
-
-// The 1-minute load average: how busy the shared machine was while the timings ran.
-std::string load_average() {
-  std::ifstream loadavg("/proc/loadavg");
-  std::string one_minute = "unknown";
-  loadavg >> one_minute;
-  return one_minute;
-}
-
-std::string today() {
-  const std::time_t now = std::time(nullptr);
-  char date[16];
-  std::strftime(date, sizeof date, "%Y-%m-%d", std::localtime(&now));
-  return date;
 }
 
 void write_report(std::ostream& out, const std::vector<FormatResult>& results, const std::string& load_before,

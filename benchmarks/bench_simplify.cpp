@@ -17,6 +17,7 @@
 // must precede every include for that location to be covered.
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 
+#include "machine_info.h"
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
 #include "meshlod/simplify.h"
@@ -97,6 +98,10 @@
 #include <string>
 #include <thread>
 #include <vector>
+
+using meshlod::bench::cpu_model;
+using meshlod::bench::load_average;
+using meshlod::bench::today;
 
 namespace {
 
@@ -859,28 +864,6 @@ Verdict memory_verdict(const Case& c) {
 
 // ---------------------------------------------------------------------------------------------
 // Report.
-
-std::string cpu_model() {
-  std::ifstream cpuinfo("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(cpuinfo, line))
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown CPU";
-}
-
-std::string load_average() {
-  std::ifstream loadavg("/proc/loadavg");
-  std::string one_minute = "unknown";
-  loadavg >> one_minute;
-  return one_minute;
-}
-
-std::string today() {
-  const std::time_t now = std::time(nullptr);
-  char date[16];
-  std::strftime(date, sizeof date, "%Y-%m-%d", std::localtime(&now));
-  return date;
-}
 
 std::string ratio_text(double ratio) { return fixed(ratio, ratio < 0.1 ? 2 : 1); }
 
