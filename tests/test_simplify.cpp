@@ -32,20 +32,24 @@ double flipped_fraction(const Mesh& original, const Mesh& lod) {
 }
 
 TEST(Simplify, ClosedManifoldKeepsGenusAndOrientation) {
-  for (const Mesh& mesh : {test::make_icosphere(5), test::make_torus(96, 48)}) {
-    const TopologyInfo before = analyze_topology(mesh);
+  // The flip proxy is exact on the convex sphere; on the torus's saddle-shaped inner ring it
+  // can flag a face or two of a very coarse level.
+  struct Case {
+    Mesh mesh;
+    double allowed_flipped;
+  };
+  for (const Case& c : {Case{test::make_icosphere(5), 0.0}, Case{test::make_torus(96, 48), 0.01}}) {
+    const TopologyInfo before = analyze_topology(c.mesh);
     // 0.03 is about 100 triangles for the torus: coarser, a chord face can lie closer to the
-    // opposite wall of the tube than to its own, and the flip proxy below stops meaning much.
+    // opposite wall of the tube than to its own, and the flip proxy stops meaning much.
     for (double ratio : {0.1, 0.03}) {
-      const SimplifyResult r = simplify_to(mesh, ratio);
+      const SimplifyResult r = simplify_to(c.mesh, ratio);
       const TopologyInfo after = analyze_topology(r.mesh);
       EXPECT_TRUE(after.is_closed_manifold()) << "ratio " << ratio;
       EXPECT_EQ(after.genus, before.genus) << "ratio " << ratio;
       EXPECT_EQ(after.inconsistently_oriented_edges, 0u);
       EXPECT_EQ(after.degenerate_faces, 0u);
-      // Exact for the convex sphere; on the torus's saddle-shaped inner ring the proxy can
-      // flag a face or two of a very coarse level.
-      EXPECT_LE(flipped_fraction(mesh, r.mesh), mesh.positions.size() == 10242 ? 0.0 : 0.01);
+      EXPECT_LE(flipped_fraction(c.mesh, r.mesh), c.allowed_flipped);
     }
   }
 }
