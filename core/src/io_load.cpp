@@ -9,8 +9,6 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
-#include <string_view>
-#include <unordered_map>
 
 namespace meshlod {
 
@@ -43,19 +41,36 @@ uint32_t float_bits(float value) {
   return bits;
 }
 
-// Assigns each distinct row of `stride` words an id in first-seen order.
+// Assigns each distinct row of `stride` words an id in first-seen order. An open-addressing
+// table of row indices (linear probing, power-of-two size, at most half full): welding is most
+// of load_mesh's time on big scans, and this is several times faster than a node-based map.
 std::vector<uint32_t> weld_rows(const std::vector<uint32_t>& rows, size_t stride, size_t& unique) {
   const size_t count = stride ? rows.size() / stride : 0;
-  std::unordered_map<std::string_view, uint32_t> ids;
-  ids.reserve(count);
+  size_t capacity = 16;
+  while (capacity < 2 * count) capacity *= 2;
+  constexpr uint32_t empty = UINT32_MAX;
+  std::vector<uint32_t> slot_row(capacity, empty);  // the first row seen with this content
   std::vector<uint32_t> id(count);
-  const char* base = reinterpret_cast<const char*>(rows.data());
+  const size_t bytes = stride * sizeof(uint32_t);
+  unique = 0;
   for (size_t i = 0; i < count; ++i) {
-    std::string_view key(base + i * stride * sizeof(uint32_t), stride * sizeof(uint32_t));
-    auto [it, inserted] = ids.emplace(key, static_cast<uint32_t>(ids.size()));
-    id[i] = it->second;
+    const uint32_t* row = rows.data() + i * stride;
+    uint64_t hash = 0x9e3779b97f4a7c15ull;
+    for (size_t k = 0; k < stride; ++k) hash = (hash ^ row[k]) * 0xff51afd7ed558ccdull;
+    hash ^= hash >> 32;
+    for (size_t s = hash & (capacity - 1);; s = (s + 1) & (capacity - 1)) {
+      const uint32_t other = slot_row[s];
+      if (other == empty) {
+        slot_row[s] = static_cast<uint32_t>(i);
+        id[i] = static_cast<uint32_t>(unique++);
+        break;
+      }
+      if (std::memcmp(rows.data() + size_t(other) * stride, row, bytes) == 0) {
+        id[i] = id[other];
+        break;
+      }
+    }
   }
-  unique = ids.size();
   return id;
 }
 
