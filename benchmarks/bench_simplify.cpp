@@ -110,7 +110,7 @@ namespace fs = std::filesystem;
 constexpr int kRuns = 3;                    // median of 3 for the fast tools
 constexpr double kSlowMs = 5000;            // a tool slower than this runs once
 constexpr double kCountTolerance = 0.01;    // the "same output triangle count (±1%)"
-constexpr int kCalibrations = 6;            // attempts to bring a peer within the tolerance
+constexpr int kCalibrations = 10;           // attempts to bring a peer within the tolerance
 // A peer stuck on a model stops instead of the run (CGAL's triangle policies looped forever on
 // dragon_vrip_res2): 2 minutes plus 8 per million input triangles, several times what the
 // slowest child (simplification, calibration and measuring) needs on a busy 2-core machine.
@@ -491,7 +491,11 @@ std::vector<Tool> all_tools() {
       {"meshlod with attributes", "`meshlod::simplify` on the mesh as loaded (seams and attributes kept), all cores",
        Role::meshlod_attributes, meshlod(false), true},
       {"meshopt", "`meshopt_simplify`, target_error 1 (unbounded)", Role::reference, meshopt(false)},
-      {"meshopt_sloppy", "`meshopt_simplifySloppy`, target_error 1", Role::extra_peer, meshopt(true)},
+      {"meshopt_sloppy",
+       "`meshopt_simplifySloppy`, target_error 1; its counts come in steps (on the bunny at 0.1, 6,831 or 7,172 "
+       "triangles for every request from 6,945 to 7,299), so it cannot always land within ±1%: the closest count "
+       "found is kept",
+       Role::extra_peer, meshopt(true)},
       {"cgal_lt", "CGAL `edge_collapse`, Lindstrom–Turk (default policies)", Role::peer,
        cgal(CgalPolicy::lindstrom_turk)},
       {"cgal_gh_plane", "CGAL `edge_collapse`, `GarlandHeckbert_plane_policies`", Role::peer,
@@ -620,7 +624,10 @@ Attempt calibrated_attempt(const Tool& tool, const meshlod::Mesh& input, size_t 
     Attempt a = attempt(tool, input, next);
     const size_t count = a.output.triangles.size();
     if (miss(a) < miss(best)) best = std::move(a), request = next;
-    if (count == last_count) break;  // the same count for another request: the tool's own limit
+    // Still above a smaller request than before: the tool stops on its own limits, and asking for
+    // fewer triangles again would not help. (Sloppy's counts come in steps, so a repeated count
+    // below the request only means the step is not reached yet.)
+    if (count == last_count && count > next && next < last_request) break;
     last_request = next, last_count = count;
   }
   return best;
