@@ -20,6 +20,7 @@
 #include "machine_info.h"
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
+#include "meshlod/repair.h"
 #include "meshlod/simplify.h"
 
 #include <meshoptimizer.h>
@@ -213,7 +214,13 @@ class MeshlodSimplification : public Simplification {
     options_.target_triangles = request;
     if (one_thread) limit_.emplace(tbb::global_control::max_allowed_parallelism, 1);
   }
-  void simplify() override { result_ = meshlod::simplify(input_, options_); }
+  // The repair the CLI runs first (dropping duplicate faces, splitting non-manifold spots)
+  // is part of the timed call.
+  void simplify() override {
+    meshlod::Mesh repaired = input_;
+    meshlod::repair_mesh(repaired);
+    result_ = meshlod::simplify(repaired, options_);
+  }
   meshlod::Mesh output() override { return std::move(result_.mesh); }
   size_t input_triangles() const override { return input_.triangles.size(); }
 
@@ -486,8 +493,8 @@ std::vector<Tool> all_tools() {
     return [policy](const meshlod::Mesh& m, size_t n) { return std::make_unique<CgalSimplification>(m, n, policy); };
   };
   return {
-      {"meshlod 1 thread", "`meshlod::simplify`, TBB limited to 1 thread", Role::meshlod_one_thread, meshlod(true)},
-      {"meshlod all cores", "`meshlod::simplify`, all cores", Role::meshlod_all_cores, meshlod(false)},
+      {"meshlod 1 thread", "`meshlod::repair_mesh` on a copy, then `meshlod::simplify`, TBB limited to 1 thread", Role::meshlod_one_thread, meshlod(true)},
+      {"meshlod all cores", "`meshlod::repair_mesh` on a copy, then `meshlod::simplify`, all cores", Role::meshlod_all_cores, meshlod(false)},
       {"meshlod with attributes", "`meshlod::simplify` on the mesh as loaded (seams and attributes kept), all cores",
        Role::meshlod_attributes, meshlod(false), true},
       {"meshopt", "`meshopt_simplify`, target_error 1 (unbounded)", Role::reference, meshopt(false)},

@@ -1,3 +1,5 @@
+find_package(CGAL REQUIRED)  # repair: orient_polygon_soup
+
 add_library(meshlod_core
   src/mesh.cpp
   src/io_load.cpp
@@ -7,13 +9,14 @@ add_library(meshlod_core
   src/io_gltf.cpp
   src/io_save.cpp
   src/topology.cpp
+  src/repair.cpp
   src/closest_point.cpp
   src/metrics.cpp)
 add_library(meshlod::core ALIAS meshlod_core)
 target_include_directories(meshlod_core PUBLIC include)
 target_link_libraries(meshlod_core
   PUBLIC Eigen3::Eigen
-  PRIVATE TinyGLTF::TinyGLTF fmt::fmt TBB::tbb embree OpenMeshCore tinyobjloader::tinyobjloader meshlod::oiio
+  PRIVATE CGAL::CGAL TinyGLTF::TinyGLTF fmt::fmt TBB::tbb embree OpenMeshCore tinyobjloader::tinyobjloader meshlod::oiio
   # Last: Debian's assimp pulls in libdraco, which exports a tinygltf of its own; the
   # dynamic linker must find libtinygltf's symbols first.
   assimp::assimp)

@@ -4,6 +4,7 @@
 #include "meshlod/closest_point.h"
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
+#include "meshlod/repair.h"
 #include "meshlod/simplify.h"
 #include "meshlod/topology.h"
 
@@ -209,6 +210,20 @@ TEST(Simplify, DirtyScansSimplifyWithoutNewNonManifoldElements) {
     EXPECT_LE(after.non_manifold_vertices, before.non_manifold_vertices) << name;
     EXPECT_LT(r.mesh.triangles.size(), mesh.triangles.size() / 5) << name;
   }
+}
+
+// The dragon at its second resolution has 1,489 duplicate faces and 2,534 non-manifold edges:
+// unrepaired, the simplifier must leave those spots and stops at 6% of the faces; repaired,
+// it reaches 4%.
+TEST(Simplify, RepairedDirtyScanSimplifiesFurther) {
+  MESHLOD_REQUIRE_SHARED(path, "stanford_dragon/dragon_vrip_res2.ply");
+  Mesh mesh = load_mesh(path);
+  const SimplifyResult raw = simplify_to(mesh, 0.04);
+  EXPECT_GT(raw.mesh.triangles.size(), mesh.triangles.size() * 0.05);
+  const RepairReport repair = repair_mesh(mesh);
+  EXPECT_EQ(repair.dropped_duplicates, 1489u);
+  const SimplifyResult repaired = simplify_to(mesh, 0.04);
+  EXPECT_LE(repaired.mesh.triangles.size(), std::llround(mesh.triangles.size() * 0.04 * 1.01));
 }
 
 TEST(Simplify, SameOutputForAnyThreadCount) {

@@ -2,6 +2,7 @@
 // README's independent count.
 #include "fixtures.h"
 #include "meshlod/io.h"
+#include "meshlod/repair.h"
 #include "meshlod/topology.h"
 
 #include <gtest/gtest.h>
@@ -94,6 +95,60 @@ TEST(Topology, SharedScansMatchTheDataReadme) {
   const TopologyInfo ci = analyze_topology(load_mesh(coral));
   EXPECT_EQ(ci.boundary_edges, 0u);
   EXPECT_EQ(ci.non_manifold_edges, 31u);
+}
+
+
+// Repair: what it drops and splits, on small cases whose answer is known.
+TEST(Repair, DropsDuplicateAndDegenerateFacesAndSplitsNonManifoldSpots) {
+  Mesh grid = test::make_grid(2);
+  const size_t faces = grid.triangles.size();
+  grid.triangles.push_back(grid.triangles[3]);
+  grid.triangles.push_back({grid.triangles[0][0], grid.triangles[0][0], grid.triangles[0][1]});
+  RepairReport report = repair_mesh(grid);
+  EXPECT_EQ(report.dropped_duplicates, 1u);
+  EXPECT_EQ(report.dropped_degenerate, 1u);
+  EXPECT_EQ(report.split_positions, 0u);
+  EXPECT_EQ(grid.triangles.size(), faces);
+  EXPECT_EQ(report.lines().size(), 2u);
+
+  // Three pages on one edge: after the split no edge has three faces, and no face is lost.
+  Mesh book;
+  book.positions = {{0, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {-1, 0, 0}};
+  for (uint32_t p = 0; p < 5; ++p) book.wedge_position.push_back(p);
+  book.uvs[0] = {{0, 0}, {0, 1}, {1, 0}, {0.5f, 0.5f}, {1, 1}};
+  book.triangles = {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}};
+  report = repair_mesh(book);
+  validate(book, "book");
+  EXPECT_GT(report.split_positions, 0u);
+  EXPECT_EQ(book.triangles.size(), 3u);
+  EXPECT_EQ(analyze_topology(book).non_manifold_edges, 0u);
+  EXPECT_EQ(analyze_topology(book).non_manifold_vertices, 0u);
+  // Every corner keeps its point and its UV.
+  EXPECT_EQ(book.positions[book.wedge_position[book.triangles[2][2]]], Vec3f(-1, 0, 0));
+  EXPECT_EQ(book.uvs[0][book.triangles[2][2]], Vec2f(1, 1));
+
+  // A bow tie becomes two separate triangles.
+  Mesh bowtie;
+  bowtie.positions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {-1, 0, 0}, {-1, -1, 0}};
+  for (uint32_t p = 0; p < 5; ++p) bowtie.wedge_position.push_back(p);
+  bowtie.triangles = {{0, 1, 2}, {0, 3, 4}};
+  report = repair_mesh(bowtie);
+  EXPECT_EQ(report.split_positions, 1u);
+  EXPECT_EQ(analyze_topology(bowtie).non_manifold_vertices, 0u);
+  EXPECT_EQ(analyze_topology(bowtie).connected_components, 2u);
+}
+
+TEST(Repair, OrientsAFlippedFaceAndLeavesCleanMeshesAlone) {
+  Mesh grid = test::make_grid(3);
+  std::swap(grid.triangles[4][1], grid.triangles[4][2]);
+  const RepairReport report = repair_mesh(grid);
+  EXPECT_EQ(report.flipped_faces, 1u);
+  EXPECT_EQ(analyze_topology(grid).inconsistently_oriented_edges, 0u);
+
+  Mesh torus = test::make_torus(24, 12);
+  const Mesh before = torus;
+  EXPECT_FALSE(repair_mesh(torus).changed());
+  EXPECT_EQ(torus.triangles, before.triangles);
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 // The meshlod command line: a table of subcommands over the library calls. Every failure is
 // one line, "meshlod <command>: <file>: <problem>", and a documented exit code (reports.h).
+#include "meshlod/repair.h"
 #include "meshlod/reports.h"
 
 #include <CLI/CLI.hpp>
@@ -71,6 +72,14 @@ void print_measure_text(const nlohmann::ordered_json& m) {
 }
 
 // "--weights normal=W,uv=W,color=W": every name known, every value finite and >= 0.
+// Scans with duplicate faces or non-manifold spots are repaired before simplification (the
+// simplifier would have to leave those spots as they are); what changed is said on stdout.
+RepairReport repair_and_tell(const std::string& file, Mesh& mesh) {
+  const RepairReport repair = repair_mesh(mesh);
+  for (const std::string& line : repair.lines()) fmt::print("{}: repaired: {}\n", file, line);
+  return repair;
+}
+
 void apply_weights(const std::vector<std::string>& items, SimplifyOptions& options) {
   for (const std::string& item : items) {
     const size_t eq = item.find('=');
@@ -162,7 +171,8 @@ int run(int argc, char** argv) {
        [&] {
          if (ratio == 0 && target_triangles == 0 && error_relative == 0 && error_absolute == 0)
            throw UsageError("", "--ratio must be above 0");
-         const Mesh mesh = load_mesh(simplify_in);
+         Mesh mesh = load_mesh(simplify_in);
+         const RepairReport repair = repair_and_tell(simplify_in, mesh);
          SimplifyOptions options = simplify_options;
          apply_weights(attribute_weights, options);
          const double diagonal = bounding_box(mesh).diagonal();
@@ -177,7 +187,8 @@ int run(int argc, char** argv) {
          if (!report_path.empty()) {
            nlohmann::ordered_json report;
            report["input"] = {{"file", simplify_in}, {"triangles", mesh.triangles.size()},
-                              {"vertices", mesh.positions.size()}, {"diagonal", diagonal}};
+                              {"vertices", mesh.positions.size()}, {"diagonal", diagonal},
+                              {"repairs", repair.lines()}};
            report["level"] = level_json(result, result.error, seconds, measure_distance(mesh, result.mesh));
            write_file_atomically(report_path, report.dump(2) + "\n");
          }
@@ -209,13 +220,15 @@ int run(int argc, char** argv) {
          if (targets.empty()) targets = halving_levels(0.01);
          check_levels(targets);  // bad usage is reported before any file is read
          apply_weights(attribute_weights, simplify_options);
-         const Mesh mesh = load_mesh(chain_in);
+         Mesh mesh = load_mesh(chain_in);
+         const RepairReport repair = repair_and_tell(chain_in, mesh);
          const std::vector<ChainLevel> chain = simplify_chain(mesh, targets, simplify_options);
          std::filesystem::create_directories(chain_out);
          const std::string ext = chain_format.empty() ? "glb" : chain_format;
          nlohmann::ordered_json report;
          report["input"] = {{"file", chain_in}, {"triangles", mesh.triangles.size()},
-                            {"vertices", mesh.positions.size()}, {"diagonal", bounding_box(mesh).diagonal()}};
+                            {"vertices", mesh.positions.size()}, {"diagonal", bounding_box(mesh).diagonal()},
+                            {"repairs", repair.lines()}};
          report["levels"] = nlohmann::ordered_json::array();
          for (size_t i = 0; i < chain.size(); ++i) {
            const std::string file = fmt::format("{}/lod{}.{}", chain_out, i + 1, ext);

@@ -1,0 +1,128 @@
+#include "meshlod/repair.h"
+
+#include "meshlod/topology.h"
+
+#include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
+#include <CGAL/Simple_cartesian.h>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <numeric>
+#include <unordered_map>
+
+namespace meshlod {
+
+namespace {
+
+// Keeps the faces of `mesh` for which keep[f] is set, with their materials.
+void keep_faces(Mesh& mesh, const std::vector<char>& keep) {
+  size_t kept = 0;
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+    if (!keep[f]) continue;
+    mesh.triangles[kept] = mesh.triangles[f];
+    if (!mesh.triangle_material.empty()) mesh.triangle_material[kept] = mesh.triangle_material[f];
+    ++kept;
+  }
+  mesh.triangles.resize(kept);
+  if (!mesh.triangle_material.empty()) mesh.triangle_material.resize(kept);
+}
+
+// Drops faces that repeat a position and faces whose positions an earlier face already uses.
+void drop_degenerate_and_duplicates(Mesh& mesh, RepairReport& report) {
+  const size_t n = mesh.triangles.size();
+  std::vector<char> keep(n, 1);
+  std::vector<std::pair<Triangle, uint32_t>> keys;  // sorted positions, face
+  keys.reserve(n);
+  for (size_t f = 0; f < n; ++f) {
+    Triangle p = mesh.position_triangle(f);
+    if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) {
+      keep[f] = 0;
+      ++report.dropped_degenerate;
+      continue;
+    }
+    std::sort(p.begin(), p.end());
+    keys.push_back({p, static_cast<uint32_t>(f)});
+  }
+  std::sort(keys.begin(), keys.end());
+  for (size_t i = 1; i < keys.size(); ++i)
+    if (keys[i].first == keys[i - 1].first) {
+      keep[keys[i].second] = 0;
+      ++report.dropped_duplicates;
+    }
+  if (report.dropped_degenerate + report.dropped_duplicates > 0) keep_faces(mesh, keep);
+}
+
+bool needs_orienting(const Mesh& mesh) {
+  const TopologyInfo info = analyze_topology(mesh);
+  return info.non_manifold_edges > 0 || info.non_manifold_vertices > 0 || info.inconsistently_oriented_edges > 0;
+}
+
+// CGAL orients the soup of position triangles, duplicating positions where the surface is
+// not manifold; new positions are copies appended after the existing ones. Each corner's
+// wedge then moves to the corner's new position (a new wedge when the position changed).
+void orient(Mesh& mesh, RepairReport& report) {
+  using Point = CGAL::Simple_cartesian<double>::Point_3;
+  std::vector<Point> points;
+  points.reserve(mesh.positions.size());
+  for (const Vec3f& p : mesh.positions) points.emplace_back(p.x(), p.y(), p.z());
+  std::vector<std::array<size_t, 3>> polygons(mesh.triangles.size());
+  for (size_t f = 0; f < polygons.size(); ++f) {
+    const Triangle p = mesh.position_triangle(f);
+    polygons[f] = {p[0], p[1], p[2]};
+  }
+  const size_t original_points = points.size();
+  CGAL::Polygon_mesh_processing::orient_polygon_soup(points, polygons);
+  if (polygons.size() != mesh.triangles.size())
+    throw std::runtime_error("repair: orienting the faces changed their number");
+
+  for (size_t p = original_points; p < points.size(); ++p)
+    mesh.positions.emplace_back(float(points[p].x()), float(points[p].y()), float(points[p].z()));
+  report.split_positions = points.size() - original_points;
+
+  // A corner's new position is either its own or a copy with the same coordinates.
+  std::unordered_map<uint64_t, uint32_t> moved_wedge;  // (wedge << 32 | new position) -> wedge
+  auto wedge_at = [&](uint32_t wedge, uint32_t position) -> uint32_t {
+    if (mesh.wedge_position[wedge] == position) return wedge;
+    const uint64_t key = (uint64_t(wedge) << 32) | position;
+    auto [it, inserted] = moved_wedge.try_emplace(key, static_cast<uint32_t>(mesh.wedge_position.size()));
+    if (inserted) {
+      mesh.wedge_position.push_back(position);
+      if (mesh.has_normals()) mesh.normals.push_back(mesh.normals[wedge]);
+      for (auto& uv : mesh.uvs)
+        if (!uv.empty()) uv.push_back(uv[wedge]);
+      if (mesh.has_colors()) mesh.colors.push_back(mesh.colors[wedge]);
+    }
+    return it->second;
+  };
+  for (size_t f = 0; f < polygons.size(); ++f) {
+    const Triangle old = mesh.triangles[f];
+    std::array<int, 3> corner{};  // the old corner at each new corner: the one at the same point
+    for (int k = 0; k < 3; ++k) {
+      const Vec3f& at = mesh.positions[polygons[f][k]];
+      for (int c = 0; c < 3; ++c)
+        if (mesh.positions[mesh.wedge_position[old[c]]] == at) corner[k] = c;
+    }
+    for (int k = 0; k < 3; ++k) mesh.triangles[f][k] = wedge_at(old[corner[k]], static_cast<uint32_t>(polygons[f][k]));
+    if ((corner[1] - corner[0] + 3) % 3 != 1) ++report.flipped_faces;
+  }
+}
+
+}  // namespace
+
+std::vector<std::string> RepairReport::lines() const {
+  std::vector<std::string> out;
+  if (dropped_degenerate) out.push_back(fmt::format("dropped {} faces that repeat a position", dropped_degenerate));
+  if (dropped_duplicates) out.push_back(fmt::format("dropped {} duplicate faces", dropped_duplicates));
+  if (split_positions) out.push_back(fmt::format("split {} non-manifold positions", split_positions));
+  if (flipped_faces) out.push_back(fmt::format("reversed {} faces to orient the surface", flipped_faces));
+  return out;
+}
+
+RepairReport repair_mesh(Mesh& mesh) {
+  RepairReport report;
+  drop_degenerate_and_duplicates(mesh, report);
+  if (needs_orienting(mesh)) orient(mesh, report);
+  return report;
+}
+
+}  // namespace meshlod
