@@ -8,6 +8,7 @@ add_library(meshlod_core
   src/io_stl.cpp
   src/io_gltf.cpp
   src/io_save.cpp
+  src/io_save_lod.cpp
   src/topology.cpp
   src/repair.cpp
   src/closest_point.cpp

@@ -21,7 +21,11 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libmeshoptimizer-dev libtinyobjloader-dev libassimp-dev
   xvfb xauth
+  # JavaScript test oracles (the npm packages below)
+  nodejs
 )
+# Debian's nodejs needs its npm package; NodeSource's bundles npm.
+command -v npm >/dev/null 2>&1 || packages+=(npm)
 if [ "${1:-}" = "--bench" ]; then
   packages+=(meshlab)
 fi
@@ -31,13 +35,24 @@ for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 
-if [ ${#missing[@]} -eq 0 ]; then
-  exit 0
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "install-deps: installing ${missing[*]}" >&2
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-echo "install-deps: installing ${missing[*]}" >&2
-SUDO=""
-[ "$(id -u)" -eq 0 ] || SUDO="sudo"
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+# npm packages the tests use as oracles, pinned, in .npm-tools/ of the repository (ignored by
+# git). Installed once; the tests skip with a message naming this script when they are absent.
+npm_packages=(gltf-validator@2.0.0-dev.3.10)
+npm_root="$(cd "$(dirname "$0")/.." && pwd)/.npm-tools"
+npm_missing=()
+for p in "${npm_packages[@]}"; do
+  [ -d "$npm_root/node_modules/${p%@*}" ] || npm_missing+=("$p")
+done
+if [ ${#npm_missing[@]} -gt 0 ]; then
+  echo "install-deps: npm install ${npm_missing[*]}" >&2
+  npm install --silent --no-audit --no-fund --prefix "$npm_root" "${npm_missing[@]}"
+fi

@@ -3,6 +3,10 @@
 
 #include "meshlod/io.h"
 
+namespace tinygltf {
+class Model;
+}
+
 namespace meshlod::detail {
 
 // Readers fill a Mesh with one wedge per source vertex or corner and no welding; finish_load
@@ -20,6 +24,11 @@ void read_gltf(const std::string& path, Mesh& mesh, LoadReport& report);
 void check_textures(const Mesh& mesh, const std::string& path);
 
 std::string read_file(const std::string& path);
+
+// The glTF model of one mesh (shared vertex streams, one primitive per material, textures
+// embedded), and a model as GLB bytes.
+tinygltf::Model gltf_model(const Mesh& mesh, const std::string& path);
+std::string encode_glb(const tinygltf::Model& model);
 
 // True when the whole token is a number (strtod's syntax).
 bool is_number(const std::string& token);

@@ -1,5 +1,6 @@
 // The meshlod command line: a table of subcommands over the library calls. Every failure is
 // one line, "meshlod <command>: <file>: <problem>", and a documented exit code (reports.h).
+#include "build_command.h"
 #include "meshlod/repair.h"
 #include "meshlod/reports.h"
 
@@ -71,6 +72,14 @@ void print_measure_text(const nlohmann::ordered_json& m) {
   }
 }
 
+// --levels or --errors, at most one: the chain's levels.
+void add_level_options(CLI::App& sub, std::vector<double>& ratios, std::vector<double>& errors) {
+  auto* levels = sub.add_option_group("levels", "At most one level list (default: halve down to 1%)");
+  levels->add_option("--levels", ratios, "Triangle ratios of the original, decreasing (0.5,0.25,...)")->delimiter(',');
+  levels->add_option("--errors", errors, "Error bounds as fractions of the diagonal, increasing")->delimiter(',');
+  levels->require_option(0, 1);
+}
+
 // "--weights normal=W,uv=W,color=W": every name known, every value finite and >= 0.
 // Scans with duplicate faces or non-manifold spots are repaired before simplification (the
 // simplifier would have to leave those spots as they are); what changed is said on stdout.
@@ -113,6 +122,8 @@ int run(int argc, char** argv) {
   std::vector<std::string> attribute_weights;
   std::string measure_a, measure_b;
   MeasureOptions measure_options;
+  BuildArguments build;
+  bool no_timings = false;
 
   const std::vector<Command> commands = {
       {"info", "Counts, attributes, bounds and topology of a mesh file",
@@ -200,12 +211,7 @@ int run(int argc, char** argv) {
        [&](CLI::App& sub) {
          sub.add_option("IN", chain_in, "Input mesh")->required();
          sub.add_option("OUTDIR", chain_out, "Output directory (created if missing)")->required();
-         auto* levels = sub.add_option_group("levels", "At most one level list (default: halve down to 1%)");
-         levels->add_option("--levels", chain_ratios, "Triangle ratios of the original, decreasing (0.5,0.25,...)")
-             ->delimiter(',');
-         levels->add_option("--errors", chain_errors, "Error bounds as fractions of the diagonal, increasing")
-             ->delimiter(',');
-         levels->require_option(0, 1);
+         add_level_options(sub, chain_ratios, chain_errors);
          sub.add_option("--format", chain_format, "Level file format: glb, ply or obj (default glb)")
              ->check(CLI::IsMember({"glb", "ply", "obj"}));
          sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
@@ -242,6 +248,33 @@ int run(int argc, char** argv) {
                       chain[i].seconds);
          }
          write_file_atomically(report_path.empty() ? chain_out + "/report.json" : report_path, report.dump(2) + "\n");
+       }},
+      {"build", "Build an engine-ready LOD asset: chain, measure, GLB with MSFT_lod, JSON report",
+       [&](CLI::App& sub) {
+         sub.add_option("IN", build.inputs, "Input meshes (OBJ, PLY, OFF, STL, glTF, GLB)");
+         sub.add_option("-o,--output", build.output, "Output GLB (one input)");
+         sub.add_option("--outdir", build.outdir, "Output directory: one GLB per input, named after it");
+         sub.add_option("--manifest", build.manifest, "JSON list of {\"input\": ..., \"output\": ...} (paths relative to it)");
+         add_level_options(sub, chain_ratios, chain_errors);
+         sub.add_option("--report", build.report, "Report path (one input; default OUT.report.json)");
+         sub.add_flag("--split", build.split, "One GLB per level: OUT_LOD0.glb, OUT_LOD1.glb, ...");
+         sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
+         sub.add_option("--weights", attribute_weights, "Attribute weights, as for simplify")->delimiter(',');
+         sub.add_option("--viewport-height", build.options.viewport_height_pixels,
+                        "Viewport height in pixels the screen coverages are computed for (default 1080)")
+             ->check(CLI::Range(1.0, 1e6));
+         sub.add_flag("--no-timings", no_timings, "Leave the seconds out of the report (byte-identical reports)");
+         sub.add_option("--jobs", build.jobs, "Assets built at the same time (default 1)")->check(CLI::Range(1, 1024));
+         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
+         sub.add_flag("--quiet", build.quiet, "No progress and no table");
+       },
+       [&] {
+         for (double r : chain_ratios) build.options.levels.push_back({r, 0});
+         for (double e : chain_errors) build.options.levels.push_back({0, e});
+         apply_weights(attribute_weights, simplify_options);
+         build.options.simplify = simplify_options;
+         build.options.timings = !no_timings;
+         run_build(build);
        }},
   };
 

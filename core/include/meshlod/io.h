@@ -42,6 +42,18 @@ Mesh load_mesh(const std::string& path, const LoadOptions& options = {},
 // structure and materials. GLB embeds the material textures.
 void save_mesh(const Mesh& mesh, const std::string& path);
 
+// One asset, several levels of detail, as glTF 2.0 / GLB with Microsoft's MSFT_lod
+// extension: the scene holds one node, LOD0, whose extension lists the nodes of the coarser
+// levels, and whose extras.MSFT_screencoverage gives, for each level, the smallest screen
+// coverage at which it is shown (one value per level; the last one is 0: the coarsest level
+// is never culled). Viewers that ignore the extension show LOD0. Textures with identical bytes
+// are stored once. Written atomically, like save_mesh.
+struct LodAssetLevel {
+  const Mesh* mesh = nullptr;
+  double min_screen_coverage = 0;  // in [0, 1], decreasing from level to level
+};
+void save_lod_glb(const std::vector<LodAssetLevel>& levels, const std::string& path);
+
 // Writes `bytes` to `path` through a temporary file and a rename.
 void write_file_atomically(const std::string& path, const std::string& bytes);
 

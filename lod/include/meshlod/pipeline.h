@@ -1,0 +1,67 @@
+// meshlod lod: `meshlod build`, one asset in, one engine-ready LOD asset and its report out.
+//
+// The stages, in order: load, repair, simplify the chain (each level from the previous one),
+// measure every level against the original in both directions, derive each level's screen
+// coverage from its measured error, write the GLB (MSFT_lod, or one file per level) and the
+// report. Everything is computed before anything is written, and every file is written to a
+// temporary name and renamed: a failed build leaves no output behind.
+#pragma once
+
+#include "meshlod/io.h"
+#include "meshlod/metrics.h"
+#include "meshlod/repair.h"
+#include "meshlod/simplify.h"
+
+#include <nlohmann/json.hpp>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace meshlod {
+
+struct BuildOptions {
+  std::vector<LevelTarget> levels;  // empty: halve down to 1%
+  SimplifyOptions simplify;         // its stop conditions are set per level
+  // The display the screen coverages are computed for (see switch_threshold).
+  double viewport_height_pixels = 1080;
+  bool timings = true;  // seconds per stage in the report (the one non-deterministic part)
+};
+
+struct BuiltLevel {
+  SimplifyResult result;
+  double accumulated_error = 0;
+  SurfaceDistance measured;      // against the original, both directions
+  double simplify_seconds = 0, measure_seconds = 0;
+};
+
+struct BuiltAsset {
+  std::string input;
+  Mesh original;  // as loaded and repaired
+  LoadReport load;
+  RepairReport repair;
+  std::vector<BuiltLevel> levels;  // the coarser levels; LOD0 is the original
+  // Per level, LOD0 first: the smallest screen coverage (projected height / viewport height)
+  // at which it is shown, the coverage below which the next level's measured error projects
+  // to at most one pixel; in [0, 1], decreasing, 0 for the coarsest level.
+  std::vector<double> screen_coverage;
+  double load_seconds = 0;
+};
+
+// Called with a stage name and the fraction of the whole build done, in [0, 1].
+using Progress = std::function<void(const std::string& stage, double done)>;
+
+// Runs every stage but the writing. Throws InputError / UsageError like the rest of meshlod.
+BuiltAsset build_asset(const std::string& input, const BuildOptions& options, const Progress& progress = {});
+
+// The report (schema in README.md, "meshlod build").
+nlohmann::ordered_json build_report(const BuiltAsset& asset, const BuildOptions& options,
+                                    const std::vector<std::string>& outputs);
+
+// The files the asset is written to: OUT.glb, or with `split` OUT_LOD0.glb, OUT_LOD1.glb, ...
+std::vector<std::string> asset_outputs(const BuiltAsset& asset, const std::string& output, bool split);
+
+// Writes the outputs (atomically, each).
+void write_asset(const BuiltAsset& asset, const std::vector<std::string>& outputs);
+
+}  // namespace meshlod

@@ -1,0 +1,150 @@
+// `meshlod build`: the GLB's MSFT_lod structure, the report, determinism, --split, batches
+// with a failing asset, and the Khronos glTF-Validator as the judge of the files.
+#include "fixtures.h"
+#include "meshlod/io.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+namespace meshlod {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string meshlod_binary = MESHLOD_BINARY;
+const std::string head = std::string(MESHLOD_SOURCE_DIR) + "/data/lee_perry_smith/LeePerrySmith.obj";
+
+std::string read_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// The JSON chunk of a GLB (the first chunk, after the 12-byte header and its 8-byte header).
+nlohmann::json glb_json(const std::string& path) {
+  const std::string bytes = read_bytes(path);
+  EXPECT_GT(bytes.size(), 20u);
+  uint32_t length = 0;
+  std::memcpy(&length, bytes.data() + 12, 4);
+  return nlohmann::json::parse(bytes.substr(20, length));
+}
+
+TEST(Build, WritesMsftLodGlbAndReport) {
+  const std::string dir = test::make_temp_dir("build-head");
+  const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.25,0.05 --no-timings");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("LOD2"), std::string::npos) << r.out;
+
+  const nlohmann::json gltf = glb_json(dir + "/head.glb");
+  EXPECT_EQ(gltf["extensionsUsed"], nlohmann::json::array({"MSFT_lod"}));
+  EXPECT_EQ(gltf["scenes"][0]["nodes"], nlohmann::json::array({0}));
+  EXPECT_EQ(gltf["nodes"][0]["extensions"]["MSFT_lod"]["ids"], nlohmann::json::array({1, 2}));
+  EXPECT_EQ(gltf["meshes"].size(), 3u);
+  EXPECT_EQ(gltf["images"].size(), 2u);  // the color and normal maps, stored once for all levels
+  const auto coverage = gltf["nodes"][0]["extras"]["MSFT_screencoverage"];
+  ASSERT_EQ(coverage.size(), 3u);
+  EXPECT_GT(coverage[0].get<double>(), coverage[1].get<double>());
+  EXPECT_GT(coverage[1].get<double>(), 0.0);
+  EXPECT_EQ(coverage[2].get<double>(), 0.0);
+
+  const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/head.report.json"));
+  ASSERT_EQ(report["levels"].size(), 3u);
+  const size_t input = report["input"]["triangles"];
+  for (int level : {1, 2}) {
+    const auto& l = report["levels"][level];
+    const double ratio = level == 1 ? 0.25 : 0.05;
+    EXPECT_NEAR(l["triangles"].get<double>(), ratio * input, 0.01 * ratio * input);
+    for (const char* side : {"a_to_b", "b_to_a"}) EXPECT_GT(l["hausdorff"][side]["max"].get<double>(), 0.0);
+    EXPECT_EQ(l["screen_coverage"], coverage[level]);
+    EXPECT_FALSE(l.contains("seconds"));  // --no-timings
+  }
+  EXPECT_EQ(report["levels"][0]["screen_coverage"], coverage[0]);
+  // A viewer that ignores MSFT_lod sees LOD0, the original.
+  EXPECT_EQ(load_mesh(dir + "/head.glb").triangles.size(), input);
+  fs::remove_all(dir);
+}
+
+TEST(Build, SameBytesForAnyRunAndThreadCount) {
+  const std::string dir = test::make_temp_dir("build-determinism");
+  // Runs into the same path, one after the other, so that the reports name the same output.
+  std::vector<std::string> glbs, reports;
+  for (int threads : {1, 2, 2}) {
+    const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + dir +
+                                     "/head.glb --levels 0.3,0.1 --no-timings --quiet --threads " + std::to_string(threads));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_TRUE(r.out.empty());  // --quiet
+    glbs.push_back(read_bytes(dir + "/head.glb"));
+    reports.push_back(read_bytes(dir + "/head.report.json"));
+  }
+  for (size_t i = 1; i < glbs.size(); ++i) {
+    EXPECT_TRUE(glbs[i] == glbs[0]) << "run " << i;
+    EXPECT_TRUE(reports[i] == reports[0]) << "run " << i;
+  }
+  fs::remove_all(dir);
+}
+
+TEST(Build, SplitWritesOneFilePerLevel) {
+  const std::string dir = test::make_temp_dir("build-split");
+  const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.5,0.1 --split --quiet");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/head.glb"));
+  const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/head.report.json"));
+  for (int level = 0; level < 3; ++level) {
+    const std::string file = dir + "/head_LOD" + std::to_string(level) + ".glb";
+    ASSERT_TRUE(fs::exists(file)) << file;
+    EXPECT_EQ(load_mesh(file).triangles.size(), report["levels"][level]["triangles"].get<size_t>());
+  }
+  fs::remove_all(dir);
+}
+
+// One bad asset in a batch: its one-line error, a non-zero exit, nothing written for it, and
+// the good assets built all the same.
+TEST(Build, BatchReportsAFailedAssetAndBuildsTheOthers) {
+  const std::string dir = test::make_temp_dir("build-batch");
+  save_mesh(test::make_torus(32, 16), dir + "/torus.ply");
+  { std::ofstream(dir + "/broken.ply") << "ply\nformat ascii 1.0\nelement vertex 3\n"; }
+  const auto r = test::run_command(meshlod_binary + " build " + dir + "/torus.ply " + dir + "/broken.ply " + dir +
+                                   "/missing.obj --outdir " + dir + "/out --jobs 2 --levels 0.5");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(fs::exists(dir + "/out/torus.glb"));
+  EXPECT_TRUE(fs::exists(dir + "/out/torus.report.json"));
+  EXPECT_FALSE(fs::exists(dir + "/out/broken.glb"));
+  EXPECT_FALSE(fs::exists(dir + "/out/missing.glb"));
+  EXPECT_NE(r.err.find("meshlod build: " + dir + "/broken.ply: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("meshlod build: " + dir + "/missing.obj: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("2 of 3 assets failed"), std::string::npos) << r.err;
+  EXPECT_NE(r.out.find("torus.glb"), std::string::npos) << r.out;
+  size_t files = 0;
+  for (const auto& entry : fs::directory_iterator(dir + "/out")) files += entry.is_regular_file();
+  EXPECT_EQ(files, 2u);  // no temporary left behind
+
+  const auto single = test::run_command(meshlod_binary + " build " + dir + "/broken.ply -o " + dir + "/b.glb");
+  EXPECT_EQ(single.exit_code, 1);
+  EXPECT_EQ(std::count(single.err.begin(), single.err.end(), '\n'), 1) << single.err;
+  EXPECT_EQ(single.err.rfind("meshlod build: " + dir + "/broken.ply: ", 0), 0u) << single.err;
+  EXPECT_EQ(test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/t.obj").exit_code, 2);
+  EXPECT_EQ(test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/t.glb --levels 0.5,0.7").exit_code, 2);
+  fs::remove_all(dir);
+}
+
+// The Khronos validator, installed by scripts/install-deps.sh.
+TEST(Build, GlbPassesTheKhronosValidator) {
+  const std::string modules = std::string(MESHLOD_SOURCE_DIR) + "/.npm-tools/node_modules";
+  if (!fs::exists(modules + "/gltf-validator")) GTEST_SKIP() << "gltf-validator missing: run scripts/install-deps.sh";
+  const std::string dir = test::make_temp_dir("build-validator");
+  save_mesh(test::make_torus(48, 24), dir + "/torus.ply");
+  ASSERT_EQ(test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/torus.glb --quiet").exit_code, 0);
+  const auto v = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/gltf_validate.mjs " + modules +
+                                   " " + dir + "/torus.glb");
+  ASSERT_EQ(v.exit_code, 0) << v.err;
+  const nlohmann::json result = nlohmann::json::parse(v.out);
+  EXPECT_EQ(result["errors"], 0) << v.out;
+  EXPECT_EQ(result["warnings"], 0) << v.out;
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace meshlod
