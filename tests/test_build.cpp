@@ -146,5 +146,35 @@ TEST(Build, GlbPassesTheKhronosValidator) {
   fs::remove_all(dir);
 }
 
+
+// cmake/MeshLOD.cmake in a tiny Ninja project: the first build makes the LODs, the second does
+// nothing, and an options change builds them again.
+TEST(Build, CMakeModuleRebuildsOnlyWhenSomethingChanged) {
+  const std::string dir = test::make_temp_dir("build-cmake");
+  save_mesh(test::make_torus(32, 16), dir + "/torus.ply");
+  const std::string source = std::string(MESHLOD_SOURCE_DIR);
+  auto configure = [&](const std::string& options) {
+    return test::run_command("cmake -G Ninja -S " + source + "/tests/cmake_module -B " + dir + "/build -DMESHLOD_SOURCE_DIR=" +
+                             source + " -DMESHLOD_EXECUTABLE=" + meshlod_binary + " -DASSET=" + dir + "/torus.ply" +
+                             " '-DLOD_OPTIONS=" + options + "'");
+  };
+  const std::string build = "cmake --build " + dir + "/build";
+  ASSERT_EQ(configure("--levels;0.5").exit_code, 0);
+  auto r = test::run_command(build);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("meshlod: LODs of"), std::string::npos) << r.out;
+  const nlohmann::json first = nlohmann::json::parse(read_bytes(dir + "/build/asset.report.json"));
+  EXPECT_EQ(first["levels"].size(), 2u);
+  r = test::run_command(build);
+  ASSERT_EQ(r.exit_code, 0);
+  EXPECT_NE(r.out.find("no work to do"), std::string::npos) << r.out;
+  ASSERT_EQ(configure("--levels;0.5,0.2").exit_code, 0);
+  r = test::run_command(build);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("meshlod: LODs of"), std::string::npos) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(read_bytes(dir + "/build/asset.report.json"))["levels"].size(), 3u);
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace meshlod
