@@ -30,3 +30,8 @@ target_link_libraries(bench_simplify PRIVATE
 vtk_module_autoinit(TARGETS bench_simplify MODULES
   VTK::RenderingContextOpenGL2 VTK::RenderingOpenGL2 VTK::RenderingFreeType VTK::InteractionStyle)
 target_compile_definitions(bench_simplify PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+# The simplifier on a 14M-triangle subdivided scan: time and peak memory, benchmarks/results/scale.md.
+add_executable(bench_scale bench_scale.cpp)
+target_link_libraries(bench_scale PRIVATE meshlod::simplify meshlod::core fmt::fmt TBB::tbb)
+target_compile_definitions(bench_scale PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

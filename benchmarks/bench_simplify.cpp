@@ -103,6 +103,7 @@
 using meshlod::bench::cpu_model;
 using meshlod::bench::load_average;
 using meshlod::bench::today;
+using meshlod::bench::PeakMemory;
 
 namespace {
 
@@ -526,30 +527,6 @@ class Stopwatch {
  private:
   using Clock = std::chrono::steady_clock;
   Clock::time_point start_ = Clock::now();
-};
-
-// A field of /proc/self/status, in bytes.
-double status_bytes(const std::string& field) {
-  std::ifstream status("/proc/self/status");
-  std::string line;
-  while (std::getline(status, line))
-    if (line.rfind(field + ":", 0) == 0) return 1024.0 * std::stod(line.substr(field.size() + 1));
-  throw std::runtime_error("/proc/self/status has no " + field);
-}
-
-// Peak resident memory of a call over the resident memory just before it. Freed heap memory is
-// returned to the system first, or the call could reuse pages already counted in the baseline.
-class PeakMemory {
- public:
-  PeakMemory() {
-    malloc_trim(0);
-    std::ofstream("/proc/self/clear_refs") << "5";  // VmHWM restarts from the current VmRSS
-    baseline_ = status_bytes("VmRSS");
-  }
-  double increase() const { return std::max(0.0, status_bytes("VmHWM") - baseline_); }
-
- private:
-  double baseline_ = 0;
 };
 
 // What a child reports through its pipe: plain data only.
