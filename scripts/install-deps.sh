@@ -46,11 +46,12 @@ fi
 
 # npm packages the tests use as oracles, pinned, in .npm-tools/ of the repository (ignored by
 # git). Installed once; the tests skip with a message naming this script when they are absent.
-npm_packages=(gltf-validator@2.0.0-dev.3.10)
+npm_packages=(gltf-validator@2.0.0-dev.3.10 @babylonjs/core@9.33.1 @babylonjs/loaders@9.33.1)
 npm_root="$(cd "$(dirname "$0")/.." && pwd)/.npm-tools"
 npm_missing=()
 for p in "${npm_packages[@]}"; do
-  [ -d "$npm_root/node_modules/${p%@*}" ] || npm_missing+=("$p")
+  name="${p%@*}"
+  [ -d "$npm_root/node_modules/$name" ] || npm_missing+=("$p")
 done
 if [ ${#npm_missing[@]} -gt 0 ]; then
   echo "install-deps: npm install ${npm_missing[*]}" >&2

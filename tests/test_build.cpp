@@ -44,6 +44,7 @@ TEST(Build, WritesMsftLodGlbAndReport) {
   EXPECT_EQ(gltf["nodes"][0]["extensions"]["MSFT_lod"]["ids"], nlohmann::json::array({1, 2}));
   EXPECT_EQ(gltf["meshes"].size(), 3u);
   EXPECT_EQ(gltf["images"].size(), 2u);  // the color and normal maps, stored once for all levels
+  EXPECT_EQ(gltf["materials"].size(), 1u);  // equal materials are shared
   const auto coverage = gltf["nodes"][0]["extras"]["MSFT_screencoverage"];
   ASSERT_EQ(coverage.size(), 3u);
   EXPECT_GT(coverage[0].get<double>(), coverage[1].get<double>());
@@ -173,6 +174,26 @@ TEST(Build, CMakeModuleRebuildsOnlyWhenSomethingChanged) {
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   EXPECT_NE(r.out.find("meshlod: LODs of"), std::string::npos) << r.out;
   EXPECT_EQ(nlohmann::json::parse(read_bytes(dir + "/build/asset.report.json"))["levels"].size(), 3u);
+  fs::remove_all(dir);
+}
+
+// A real engine: Babylon.js's glTF loader (NullEngine, under node) loads the MSFT_lod GLB level
+// by level, coarsest first, and ends with LOD0 and its two textures.
+TEST(Build, BabylonLoadsEveryLevel) {
+  const std::string modules = std::string(MESHLOD_SOURCE_DIR) + "/.npm-tools/node_modules";
+  if (!fs::exists(modules + "/@babylonjs/loaders")) GTEST_SKIP() << "Babylon.js missing: run scripts/install-deps.sh";
+  const std::string dir = test::make_temp_dir("build-babylon");
+  ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.25,0.05 --quiet").exit_code, 0);
+  const auto r = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/babylon_load.mjs " + modules +
+                                   " " + dir + "/head.glb");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json loaded = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+  EXPECT_EQ(loaded["uses_msft_lod"], true);
+  EXPECT_EQ(loaded["lods_loaded"], nlohmann::json::array({0, 1, 2})) << r.out;
+  ASSERT_EQ(loaded["meshes"].size(), 1u) << r.out;
+  const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/head.report.json"));
+  EXPECT_EQ(loaded["meshes"][0]["triangles"], report["levels"][0]["triangles"]);
+  EXPECT_EQ(loaded["meshes"][0]["textures"], 2);
   fs::remove_all(dir);
 }
 

@@ -53,30 +53,46 @@ int append_model(tinygltf::Model& whole, const tinygltf::Model& part) {
     image_index[i] = static_cast<int>(whole.images.size());
     whole.images.push_back(copy);
   }
-  const int samplers = static_cast<int>(whole.samplers.size());
-  whole.samplers.insert(whole.samplers.end(), part.samplers.begin(), part.samplers.end());
-  const int textures = static_cast<int>(whole.textures.size());
+  // Samplers and textures: reuse equal ones too, so that the levels' materials point at the
+  // same textures.
+  std::vector<int> sampler_index;
+  for (const tinygltf::Sampler& sampler : part.samplers) {
+    auto same = [&](const tinygltf::Sampler& other) {
+      return other.minFilter == sampler.minFilter && other.magFilter == sampler.magFilter &&
+             other.wrapS == sampler.wrapS && other.wrapT == sampler.wrapT;
+    };
+    const auto found = std::find_if(whole.samplers.begin(), whole.samplers.end(), same);
+    sampler_index.push_back(static_cast<int>(found - whole.samplers.begin()));
+    if (found == whole.samplers.end()) whole.samplers.push_back(sampler);
+  }
+  std::vector<int> texture_index;
   for (tinygltf::Texture texture : part.textures) {
     texture.source = image_index[texture.source];
-    if (texture.sampler >= 0) texture.sampler += samplers;
-    whole.textures.push_back(texture);
+    if (texture.sampler >= 0) texture.sampler = sampler_index[texture.sampler];
+    const auto found = std::find_if(whole.textures.begin(), whole.textures.end(), [&](const tinygltf::Texture& other) {
+      return other.source == texture.source && other.sampler == texture.sampler;
+    });
+    texture_index.push_back(static_cast<int>(found - whole.textures.begin()));
+    if (found == whole.textures.end()) whole.textures.push_back(texture);
   }
-  const int materials = static_cast<int>(whole.materials.size());
+  std::vector<int> material_index;  // equal materials are shared too
   for (tinygltf::Material material : part.materials) {
     for (tinygltf::TextureInfo* info : {&material.pbrMetallicRoughness.baseColorTexture,
                                         &material.pbrMetallicRoughness.metallicRoughnessTexture,
                                         &material.emissiveTexture})
-      if (info->index >= 0) info->index += textures;
-    if (material.normalTexture.index >= 0) material.normalTexture.index += textures;
-    if (material.occlusionTexture.index >= 0) material.occlusionTexture.index += textures;
-    whole.materials.push_back(material);
+      if (info->index >= 0) info->index = texture_index[info->index];
+    if (material.normalTexture.index >= 0) material.normalTexture.index = texture_index[material.normalTexture.index];
+    if (material.occlusionTexture.index >= 0) material.occlusionTexture.index = texture_index[material.occlusionTexture.index];
+    const auto found = std::find(whole.materials.begin(), whole.materials.end(), material);
+    material_index.push_back(static_cast<int>(found - whole.materials.begin()));
+    if (found == whole.materials.end()) whole.materials.push_back(material);
   }
   const int first_mesh = static_cast<int>(whole.meshes.size());
   for (tinygltf::Mesh mesh : part.meshes) {
     for (tinygltf::Primitive& primitive : mesh.primitives) {
       for (auto& [name, accessor] : primitive.attributes) accessor += accessors;
       if (primitive.indices >= 0) primitive.indices += accessors;
-      if (primitive.material >= 0) primitive.material += materials;
+      if (primitive.material >= 0) primitive.material = material_index[primitive.material];
     }
     whole.meshes.push_back(mesh);
   }
