@@ -25,6 +25,7 @@ include(cmake/Dependencies.cmake)
 add_subdirectory(core)
 add_subdirectory(simplify)
 add_subdirectory(lod)
+add_subdirectory(viewer)
 
 if(MESHLOD_BUILD_TESTS)
   enable_testing()

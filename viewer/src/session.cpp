@@ -1,0 +1,123 @@
+// Opening what the viewer shows: the chain's files, the meshes, the error maps and their range.
+#include "meshlod/io.h"
+#include "meshlod/viewer.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+namespace meshlod {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// The first of `candidates` that exists, or "".
+std::string first_existing(const std::vector<fs::path>& candidates) {
+  for (const fs::path& p : candidates)
+    if (!p.empty() && fs::is_regular_file(p)) return p.string();
+  return "";
+}
+
+std::string recorded_string(const nlohmann::json& value, const std::string& report, const std::string& key) {
+  if (!value.is_string()) throw InputError(report, "'" + key + "' is missing or not a string");
+  return value.get<std::string>();
+}
+
+}  // namespace
+
+ViewerInputs read_chain_directory(const std::string& dir, const std::string& original) {
+  const fs::path report_path = fs::path(dir) / "report.json";
+  const std::string report = report_path.string();
+  std::ifstream file(report_path);
+  if (!file) throw InputError(report, "cannot be read (is " + dir + " a `meshlod chain` directory?)");
+  nlohmann::json doc;
+  try {
+    file >> doc;
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(report, std::string("not valid JSON: ") + e.what());
+  }
+  if (!doc.is_object() || !doc["levels"].is_array() || doc["levels"].empty())
+    throw InputError(report, "has no 'levels' list (is it a `meshlod chain` report?)");
+
+  ViewerInputs inputs;
+  for (size_t i = 0; i < doc["levels"].size(); ++i) {
+    const fs::path recorded =
+        recorded_string(doc["levels"][i]["file"], report, "levels[" + std::to_string(i) + "].file");
+    inputs.levels.push_back(first_existing({fs::path(dir) / recorded.filename(), recorded}));
+    if (inputs.levels.back().empty())
+      throw InputError(report, "level file " + recorded.string() + " not found in " + dir + " nor as recorded");
+  }
+  if (!original.empty()) {
+    inputs.original = original;
+    return inputs;
+  }
+  if (!doc["input"].is_object() || !doc["input"]["file"].is_string())
+    throw InputError(report, "does not record the original ('input.file'); pass --original");
+  const fs::path recorded = doc["input"]["file"].get<std::string>();
+  inputs.original = first_existing({recorded, fs::path(dir).parent_path() / recorded.filename()});
+  if (inputs.original.empty())
+    throw InputError(report, "original " + recorded.string() + " not found; pass --original");
+  return inputs;
+}
+
+ViewerSession open_session(const ViewerInputs& inputs, const SessionOptions& options) {
+  if (inputs.levels.empty()) throw UsageError("", "no level to show: give at least one LOD file");
+  if (!(options.range_max >= 0) || !std::isfinite(options.range_max))
+    throw UsageError("", "--range must be a finite distance >= 0");
+  ViewerSession session;
+  session.original_path = inputs.original;
+  session.original = load_mesh(inputs.original);
+  session.diagonal = bounding_box(session.original).diagonal();
+  session.direction = options.direction;
+
+  // On the original, every level's map shares one resampled surface and one closest-point
+  // structure per level; on the levels, one resampled surface per level and one structure on
+  // the original.
+  std::shared_ptr<const ResampledSurface> original_samples;
+  std::unique_ptr<SurfaceQuery> original_query;
+  if (options.direction == ErrorDirection::original)
+    original_samples = std::make_shared<ResampledSurface>(resample_surface(session.original, options.resample));
+  else
+    original_query = std::make_unique<SurfaceQuery>(session.original);
+
+  for (const std::string& path : inputs.levels) {
+    ViewerLevel level;
+    level.path = path;
+    level.mesh = load_mesh(path);
+    const SurfaceDistance measured = measure_distance(session.original, level.mesh);
+    if (options.direction == ErrorDirection::original) {
+      level.error.surface = original_samples;
+      level.error.distance = distances_to(original_samples->points, SurfaceQuery(level.mesh));
+      level.measured = measured.a_to_b.stats;
+    } else {
+      auto samples = std::make_shared<ResampledSurface>(resample_surface(level.mesh, options.resample));
+      level.error.distance = distances_to(samples->points, *original_query);
+      level.error.surface = std::move(samples);
+      level.measured = measured.b_to_a.stats;
+    }
+    session.levels.push_back(std::move(level));
+  }
+
+  session.range_max = options.range_max;
+  if (session.range_max == 0)
+    for (const ViewerLevel& level : session.levels)
+      session.range_max = std::max(session.range_max, double(level.error.max_distance()));
+  // A chain identical to its original still needs a non-empty range for the colour map.
+  if (!(session.range_max > 0)) session.range_max = 1e-6 * std::max(session.diagonal, 1e-30);
+  return session;
+}
+
+ViewDirection parse_view_direction(const std::string& name) {
+  static const std::pair<const char*, ViewDirection> names[] = {
+      {"front", ViewDirection::front}, {"back", ViewDirection::back}, {"left", ViewDirection::left},
+      {"right", ViewDirection::right}, {"top", ViewDirection::top},   {"bottom", ViewDirection::bottom},
+      {"iso", ViewDirection::iso}};
+  for (const auto& [text, view] : names)
+    if (name == text) return view;
+  throw UsageError("", "--view must be front, back, left, right, top, bottom or iso, not '" + name + "'");
+}
+
+}  // namespace meshlod
