@@ -39,12 +39,16 @@ class LevelScene {
       : session_(session), options_(options), original_actors_(session.original) {
     const int width = options.width, height = options.height;
     const int panels_height = static_cast<int>(height * 0.72);
-    const int panel_width = width / 3;
+    // The scalar bar has a strip of its own right of the error map, so it never covers the mesh.
+    const int legend_width = std::max(150, width / 11);
+    const int panel_width = (width - legend_width) / 3;
     original_panel_ = detail::make_panel(window, width, height, 0, 0, panel_width, panels_height, panel_background);
     level_panel_ =
         detail::make_panel(window, width, height, panel_width, 0, panel_width, panels_height, panel_background);
-    error_panel_ = detail::make_panel(window, width, height, 2 * panel_width, 0, width - 2 * panel_width, panels_height,
-                                      panel_background);
+    error_panel_ =
+        detail::make_panel(window, width, height, 2 * panel_width, 0, panel_width, panels_height, panel_background);
+    auto legend_panel = detail::make_panel(window, width, height, 3 * panel_width, 0, width - 3 * panel_width,
+                                           panels_height, panel_background);
     histogram_panel_ = detail::make_panel(window, width, height, 0, panels_height, width, height - panels_height,
                                           histogram_background);
 
@@ -54,11 +58,7 @@ class LevelScene {
 
     const int font = std::max(11, height / 50);
     lookup_table_ = detail::make_error_lookup_table(session.range_max, session.diagonal, scale_ticks);
-    auto bar = detail::make_scalar_bar(lookup_table_, scale_ticks, "distance\n(units | % diag.)", light_text, font);
-    bar->SetPosition(0.76, 0.08);
-    bar->SetPosition2(0.22, 0.7);
-    bar->SetBarRatio(0.25);
-    error_panel_->AddActor2D(bar);
+    detail::make_legend(legend_panel, lookup_table_, scale_ticks, "distance\nunits | % diag.", light_text, font);
 
     original_label_ = detail::make_label(light_text, font);
     level_label_ = detail::make_label(light_text, font);

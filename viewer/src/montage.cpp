@@ -11,7 +11,7 @@ namespace meshlod {
 namespace {
 
 constexpr int gap = 8;             // pixels between and around the panels
-constexpr int legend_width = 230;  // pixels, right of the panels
+constexpr int legend_width = 200;  // pixels, right of the panels
 constexpr int scale_ticks = 5;
 constexpr double light_text[3] = {0.95, 0.95, 0.95};
 constexpr double dark_text[3] = {0.1, 0.1, 0.1};
@@ -57,13 +57,9 @@ RenderedImage render_montage(const ViewerSession& session, const MontageOptions&
 
   auto legend = detail::make_panel(window, width, height, width - legend_width, 0, legend_width, height,
                                    fraction(montage_separator_rgb));
-  const std::string title = on_level ? "distance of each LOD\nto the original\n(units | % diag.)"
-                                     : "distance of the original\nto each LOD\n(units | % diag.)";
-  auto bar = detail::make_scalar_bar(lookup_table, scale_ticks, title, dark_text, std::max(12, font));
-  bar->SetPosition(0.08, 0.06);
-  bar->SetPosition2(0.88, 0.88);
-  bar->SetBarRatio(0.22);
-  legend->AddActor2D(bar);
+  const std::string title = on_level ? "distance of each\nLOD to the original\n\nunits | % diag."
+                                     : "distance of the\noriginal to each LOD\n\nunits | % diag.";
+  detail::make_legend(legend, lookup_table, scale_ticks, title, dark_text, std::max(12, font));
   return detail::grab_pixels(window);
 }
 

@@ -258,27 +258,37 @@ void show_error_colours(vtkActor* actor, bool on) {
   property->SetInterpolationToGouraud();
 }
 
-vtkSmartPointer<vtkScalarBarActor> make_scalar_bar(vtkLookupTable* lookup_table, int ticks, const std::string& title,
-                                                   const double text_rgb[3], int font_pixels) {
+vtkSmartPointer<vtkScalarBarActor> make_scalar_bar(vtkLookupTable* lookup_table, int ticks, const double text_rgb[3],
+                                                   int font_pixels) {
   auto bar = make<vtkScalarBarActor>();
   bar->SetLookupTable(lookup_table);
   bar->SetNumberOfLabels(ticks);
   bar->SetLabelFormat("%-#6.3g");
-  bar->SetTitle(title.c_str());
   bar->DrawAnnotationsOn();
   bar->SetDrawTickLabels(true);
   bar->SetUnconstrainedFontSize(true);
   bar->SetMaximumNumberOfColors(256);
-  for (vtkTextProperty* text :
-       {bar->GetTitleTextProperty(), bar->GetLabelTextProperty(), bar->GetAnnotationTextProperty()}) {
+  for (vtkTextProperty* text : {bar->GetLabelTextProperty(), bar->GetAnnotationTextProperty()}) {
     text->SetColor(text_rgb[0], text_rgb[1], text_rgb[2]);
     text->SetFontSize(font_pixels);
     text->ShadowOff();
     text->BoldOff();
     text->ItalicOff();
   }
-  bar->GetTitleTextProperty()->SetFontSize(font_pixels + 2);
   return bar;
+}
+
+void make_legend(vtkRenderer* legend, vtkLookupTable* lookup_table, int ticks, const std::string& title,
+                 const double text_rgb[3], int font_pixels) {
+  auto label = make_label(text_rgb, font_pixels);
+  label->SetInput(title.c_str());
+  legend->AddActor2D(label);
+  auto bar = make_scalar_bar(lookup_table, ticks, text_rgb, font_pixels);
+  // The box starts mid-strip: the % labels are drawn left of it.
+  bar->SetPosition(0.4, 0.04);
+  bar->SetPosition2(0.58, 0.76);
+  bar->SetBarRatio(0.25);
+  legend->AddActor2D(bar);
 }
 
 vtkSmartPointer<vtkTextActor> make_label(const double text_rgb[3], int font_pixels) {

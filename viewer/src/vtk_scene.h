@@ -60,9 +60,14 @@ vtkSmartPointer<vtkActor> make_error_actor(const ErrorMap& map, vtkLookupTable* 
 // With error colours off, the same surface plain and lit.
 void show_error_colours(vtkActor* actor, bool on);
 
-// A vertical scalar bar: ticks in model units on one side, % of the diagonal on the other.
-vtkSmartPointer<vtkScalarBarActor> make_scalar_bar(vtkLookupTable* lookup_table, int ticks, const std::string& title,
-                                                   const double text_rgb[3], int font_pixels);
+// A vertical scalar bar: ticks in model units on the right, % of the diagonal on the left (outside
+// the actor's box: leave room there). Untitled; the caller labels it (see make_legend).
+vtkSmartPointer<vtkScalarBarActor> make_scalar_bar(vtkLookupTable* lookup_table, int ticks, const double text_rgb[3],
+                                                   int font_pixels);
+
+// The scalar bar with its title above, filling `legend` (a renderer of its own).
+void make_legend(vtkRenderer* legend, vtkLookupTable* lookup_table, int ticks, const std::string& title,
+                 const double text_rgb[3], int font_pixels);
 
 vtkSmartPointer<vtkTextActor> make_label(const double text_rgb[3], int font_pixels);
 
