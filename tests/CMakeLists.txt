@@ -28,3 +28,16 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_malformed.cpp)
 endif()
 meshlod_add_test(test_simplify meshlod::simplify TBB::tbb)
 meshlod_add_test(test_cli)
+
+# The viewer renders through X even off screen: with_display.sh gives it a virtual display
+# (xvfb-run) when there is none, for discovery and for every test; one X server at a time.
+if(TARGET meshlod-view)
+  add_executable(test_viewer test_viewer.cpp)
+  target_link_libraries(test_viewer PRIVATE meshlod_test_fixtures meshlod::viewer meshlod::oiio GTest::gtest_main)
+  target_compile_definitions(test_viewer PRIVATE
+    MESHLOD_BINARY="$<TARGET_FILE:meshlod>"
+    MESHLOD_VIEW_BINARY="$<TARGET_FILE:meshlod-view>")
+  add_dependencies(test_viewer meshlod meshlod-view)
+  set_target_properties(test_viewer PROPERTIES CROSSCOMPILING_EMULATOR ${CMAKE_CURRENT_SOURCE_DIR}/with_display.sh)
+  gtest_discover_tests(test_viewer DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 RESOURCE_LOCK x_display)
+endif()

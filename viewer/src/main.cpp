@@ -48,8 +48,6 @@ ViewerInputs resolve_inputs(const Arguments& args) {
 }
 
 void run(const Arguments& args) {
-  if (!std::getenv("DISPLAY") || !*std::getenv("DISPLAY"))
-    throw UsageError("", "no X display (DISPLAY is not set): run it under xvfb-run -a for --screenshot and --montage");
   SessionOptions session_options;
   session_options.direction = args.direction == "original" ? ErrorDirection::original : ErrorDirection::lod;
   session_options.range_max = args.range;
@@ -62,6 +60,9 @@ void run(const Arguments& args) {
   if (args.level < 1 || args.level > inputs.levels.size())
     throw UsageError("", fmt::format("--level must be from 1 to {}", inputs.levels.size()));
   render.level = args.level - 1;
+  // VTK's X11 render windows need a display even off screen.
+  if (!std::getenv("DISPLAY") || !*std::getenv("DISPLAY"))
+    throw UsageError("", "no X display (DISPLAY is not set): run it under xvfb-run -a for --screenshot and --montage");
 
   const ViewerSession session = open_session(inputs, session_options);
   if (!args.screenshot.empty()) write_png(render_level(session, render), args.screenshot);

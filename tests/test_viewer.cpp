@@ -1,0 +1,251 @@
+// meshlod-view: screenshots and montages of a small chain, read back and checked pixel by pixel.
+// The chain is a convex ellipsoid (every surface point facing the camera is visible), built by
+// the real `meshlod chain`. Needs an X display: CTest runs this under tests/with_display.sh.
+#include "fixtures.h"
+#include "meshlod/io.h"
+#include "meshlod/viewer.h"
+
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+
+namespace meshlod::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr int chain_levels = 3;
+
+bool have_display() {
+  const char* display = std::getenv("DISPLAY");
+  return display && *display;
+}
+
+#define MESHLOD_REQUIRE_DISPLAY() \
+  if (!have_display()) GTEST_SKIP() << "no X display (and no xvfb-run to make one): viewer test skipped"
+
+// An ellipsoid with axes 1.5, 1 and 0.7: convex, with a curvature that varies over the surface,
+// so the levels' errors do too. Returns the chain directory.
+std::string make_chain(const std::string& name) {
+  const std::string dir = make_temp_dir(name);
+  Mesh ellipsoid = make_icosphere(4);
+  for (Vec3f& p : ellipsoid.positions) p = p.cwiseProduct(Vec3f(1.5f, 1.0f, 0.7f));
+  ellipsoid.normals.clear();
+  const std::string original = dir + "/ellipsoid.ply";
+  save_mesh(ellipsoid, original);
+  const CommandResult chain =
+      run_command(std::string(MESHLOD_BINARY) + " chain " + original + " " + dir + "/chain --levels 0.2,0.05,0.012");
+  EXPECT_EQ(chain.exit_code, 0) << chain.err;
+  return dir + "/chain";
+}
+
+RenderedImage read_png(const std::string& path) {
+  RenderedImage image;
+  auto input = OIIO::ImageInput::open(path);
+  if (!input) {
+    ADD_FAILURE() << path << ": " << OIIO::geterror();
+    return image;
+  }
+  image.width = input->spec().width;
+  image.height = input->spec().height;
+  image.rgb.resize(size_t(image.width) * image.height * 3);
+  EXPECT_TRUE(input->read_image(0, 0, 0, 3, OIIO::TypeDesc::UINT8, image.rgb.data()));
+  return image;
+}
+
+CommandResult run_viewer(const std::string& arguments) {
+  return run_command(std::string(MESHLOD_VIEW_BINARY) + " " + arguments);
+}
+
+bool near(const std::array<uint8_t, 3>& a, const std::array<uint8_t, 3>& b, int tolerance = 2) {
+  for (int c = 0; c < 3; ++c)
+    if (std::abs(int(a[c]) - int(b[c])) > tolerance) return false;
+  return true;
+}
+
+// Where `rgb` lies on the error colour map (0 cold, 1 hot), and how far (0-255 units) it is from
+// the map's nearest colour.
+std::pair<double, double> position_on_colour_map(const std::array<uint8_t, 3>& rgb) {
+  double best_t = 0, best_distance = 1e9;
+  for (int i = 0; i <= 1000; ++i) {
+    const std::array<double, 3> c = error_colour(i / 1000.0);
+    const double d = std::sqrt(std::pow(c[0] * 255 - rgb[0], 2) + std::pow(c[1] * 255 - rgb[1], 2) +
+                               std::pow(c[2] * 255 - rgb[2], 2));
+    if (d < best_distance) best_distance = d, best_t = i / 1000.0;
+  }
+  return {best_t, best_distance};
+}
+
+// The colour-map position drawn at `point`: the median over the 3 x 3 pixels around its
+// projection (which may fall a pixel off).
+double drawn_position(const RenderedImage& image, const Vec3f& point) {
+  const std::array<double, 2> pixel = image.error_panel.pixel(point);
+  const int column = static_cast<int>(pixel[0]), row = static_cast<int>(pixel[1]);
+  EXPECT_GE(column, image.error_panel.x + 1);
+  EXPECT_LT(column, image.error_panel.x + image.error_panel.width - 1);
+  EXPECT_GE(row, image.error_panel.y + 1);
+  EXPECT_LT(row, image.error_panel.y + image.error_panel.height - 1);
+  std::vector<double> positions;
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) {
+      const auto [t, off_map] = position_on_colour_map(image.at(column + dx, row + dy));
+      EXPECT_LT(off_map, 12.0) << "pixel " << column + dx << "," << row + dy << " is not a colour of the map";
+      positions.push_back(t);
+    }
+  std::nth_element(positions.begin(), positions.begin() + 4, positions.end());
+  return positions[4];
+}
+
+// The six axis views and the direction each looks from.
+const std::pair<ViewDirection, Vec3f> axis_views[] = {
+    {ViewDirection::front, {0, 0, 1}}, {ViewDirection::back, {0, 0, -1}}, {ViewDirection::right, {1, 0, 0}},
+    {ViewDirection::left, {-1, 0, 0}}, {ViewDirection::top, {0, 1, 0}},   {ViewDirection::bottom, {0, -1, 0}}};
+
+TEST(Viewer, ScreenshotsAreNotBlankAndDifferBetweenLevels) {
+  MESHLOD_REQUIRE_DISPLAY();
+  const std::string chain = make_chain("viewer_screenshots");
+  const std::string first = chain + "/../level1.png", last = chain + "/../level3.png";
+  for (const auto& [level, path] : {std::pair{1, first}, std::pair{3, last}}) {
+    const CommandResult run = run_viewer(chain + " --samples 20000 --size 720x420 --view iso --level " +
+                                         std::to_string(level) + " --screenshot " + path);
+    ASSERT_EQ(run.exit_code, 0) << run.err;
+  }
+  const RenderedImage a = read_png(first), b = read_png(last);
+  ASSERT_EQ(a.width, 720);
+  ASSERT_EQ(a.height, 420);
+  ASSERT_EQ(b.width, 720);
+
+  // Not blank: the error panel (the third of the top row) is mostly not its background, and many
+  // colours appear there.
+  const std::array<uint8_t, 3> background = a.at(a.width / 3 * 2 + 2, 2);
+  size_t covered = 0, samples = 0;
+  std::vector<uint32_t> colours;
+  for (int y = 40; y < 280; ++y)
+    for (int x = a.width / 3 * 2; x < a.width - 100; ++x, ++samples) {
+      const auto c = a.at(x, y);
+      if (!near(c, background)) ++covered;
+      colours.push_back(c[0] << 16 | c[1] << 8 | c[2]);
+    }
+  std::sort(colours.begin(), colours.end());
+  EXPECT_GT(covered, samples / 10);
+  EXPECT_GT(std::unique(colours.begin(), colours.end()) - colours.begin(), 30);
+
+  // The levels differ: the coarser one is another mesh with larger errors.
+  size_t different = 0;
+  for (size_t i = 0; i < a.rgb.size(); i += 3)
+    if (!near({a.rgb[i], a.rgb[i + 1], a.rgb[i + 2]}, {b.rgb[i], b.rgb[i + 1], b.rgb[i + 2]}, 8)) ++different;
+  EXPECT_GT(different, a.rgb.size() / 3 / 50);
+  // Written atomically: no temporary file is left beside the screenshots.
+  for (const auto& entry : fs::directory_iterator(fs::path(chain).parent_path()))
+    EXPECT_EQ(entry.path().string().find(".tmp"), std::string::npos) << entry.path();
+}
+
+TEST(Viewer, ExtremeErrorsAreDrawnAtTheEndsOfTheColourMap) {
+  MESHLOD_REQUIRE_DISPLAY();
+  SessionOptions options;
+  options.resample.target_points = 60000;
+  const ViewerSession session = open_session(read_chain_directory(make_chain("viewer_extremes")), options);
+  ASSERT_EQ(session.levels.size(), size_t(chain_levels));
+  // The default range ends at the chain's largest distance, found on one of its levels.
+  size_t worst = 0;
+  for (size_t k = 0; k < session.levels.size(); ++k)
+    if (session.levels[k].error.max_distance() > session.levels[worst].error.max_distance()) worst = k;
+  EXPECT_DOUBLE_EQ(session.range_max, session.levels[worst].error.max_distance());
+
+  const ViewerLevel& level = session.levels[worst];
+  const ResampledSurface& surface = *level.error.surface;
+  auto normal_at = [&](size_t point) {
+    return triangle_area_vector(level.mesh, surface.source_triangle[point]).normalized().eval();
+  };
+  // The hottest point, seen from the axis its face turns to most.
+  const size_t hottest = level.error.argmax();
+  const auto& [view, towards_camera] =
+      *std::max_element(std::begin(axis_views), std::end(axis_views), [&](const auto& x, const auto& y) {
+        return normal_at(hottest).dot(x.second) < normal_at(hottest).dot(y.second);
+      });
+  // The coldest point among those facing that view squarely.
+  size_t coldest = hottest;
+  for (size_t i = 0; i < surface.points.size(); ++i)
+    if (normal_at(i).dot(towards_camera) > 0.8f && level.error.distance[i] < level.error.distance[coldest]) coldest = i;
+  ASSERT_LT(level.error.distance[coldest], 0.05 * session.range_max);
+
+  RenderOptions render;
+  render.width = 900;
+  render.height = 520;
+  render.level = worst;
+  render.view = view;
+  const RenderedImage image = render_level(session, render);
+  EXPECT_GE(drawn_position(image, surface.points[hottest]), 0.9) << "the largest error is not drawn hot";
+  EXPECT_LE(drawn_position(image, surface.points[coldest]), 0.1) << "the smallest error is not drawn cold";
+}
+
+// Panels are the rectangles of the panel background between separator-coloured gaps: bands of
+// columns and rows that hold panel pixels, crossed, keeping the cells that do hold some.
+int count_montage_panels(const RenderedImage& image) {
+  std::vector<char> column_has(image.width, 0), row_has(image.height, 0);
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x)
+      if (near(image.at(x, y), montage_panel_rgb)) column_has[x] = row_has[y] = 1;
+  auto bands = [](const std::vector<char>& has) {
+    std::vector<std::pair<int, int>> runs;
+    for (int i = 0; i < int(has.size()); ++i)
+      if (has[i] && (i == 0 || !has[i - 1]))
+        runs.push_back({i, i});
+      else if (has[i])
+        runs.back().second = i;
+    return runs;
+  };
+  int panels = 0;
+  for (const auto& [y0, y1] : bands(row_has))
+    for (const auto& [x0, x1] : bands(column_has)) {
+      size_t inside = 0;
+      for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) inside += near(image.at(x, y), montage_panel_rgb);
+      // Each gap around a panel is the separator colour all along.
+      EXPECT_TRUE(near(image.at(x0 - 1, (y0 + y1) / 2), montage_separator_rgb));
+      EXPECT_TRUE(near(image.at((x0 + x1) / 2, y0 - 1), montage_separator_rgb));
+      if (inside > size_t(x1 - x0 + 1) * (y1 - y0 + 1) / 4) ++panels;
+    }
+  return panels;
+}
+
+TEST(Viewer, MontageHasOnePanelPerLevel) {
+  MESHLOD_REQUIRE_DISPLAY();
+  const std::string chain = make_chain("viewer_montage");
+  const std::string whole = chain + "/../montage.png", two = chain + "/../montage-two.png";
+  CommandResult run = run_viewer(chain + " --samples 20000 --direction original --montage " + whole);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(count_montage_panels(read_png(whole)), chain_levels);
+
+  // An original and any LOD files, here two levels in a row.
+  run = run_viewer(chain + "/../ellipsoid.ply " + chain + "/lod1.glb " + chain +
+                   "/lod3.glb --samples 20000 --montage " + two);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(count_montage_panels(read_png(two)), 2);
+}
+
+TEST(Viewer, ErrorsNameTheFileAndUseTheExitCodes) {
+  MESHLOD_REQUIRE_DISPLAY();
+  const std::string dir = make_temp_dir("viewer_errors");
+  save_mesh(make_icosphere(1), dir + "/sphere.ply");
+  auto check = [](const CommandResult& r, int code, const std::string& start) {
+    EXPECT_EQ(r.exit_code, code) << r.err;
+    EXPECT_EQ(r.err.rfind(start, 0), 0u) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  };
+  check(run_viewer(dir + "/sphere.ply " + dir + "/absent.ply --screenshot " + dir + "/x.png"), 1,
+        "meshlod-view: " + dir + "/absent.ply: ");
+  check(run_viewer(dir + " --montage " + dir + "/x.png"), 1, "meshlod-view: " + dir + "/report.json: ");
+  check(run_viewer(dir + "/sphere.ply " + dir + "/sphere.ply --view sideways --screenshot " + dir + "/x.png"), 2,
+        "meshlod-view: --view");
+  check(run_viewer(dir + "/sphere.ply " + dir + "/sphere.ply --level 2 --screenshot " + dir + "/x.png"), 2,
+        "meshlod-view: --level");
+  check(run_viewer(dir + "/sphere.ply --screenshot " + dir + "/x.png"), 2, "meshlod-view: give an original");
+  EXPECT_FALSE(fs::exists(dir + "/x.png"));
+}
+
+}  // namespace
+}  // namespace meshlod::test
