@@ -12,4 +12,11 @@ echo "== meshlod measure original vs 10% level"
 "$bin/meshlod" measure "$input" "$out/head-10pct.glb"
 echo "== meshlod chain: halve down to 1%"
 "$bin/meshlod" chain "$input" "$out/chain"
-echo "wrote $out/info.json, $out/head-10pct.glb (+ .json report), $out/chain/lod*.glb and $out/chain/report.json"
+echo "== meshlod-view: every level's error map on one colour scale"
+# VTK renders through X even off screen: a virtual display when there is none.
+display=()
+[ -n "${DISPLAY:-}" ] || display=(xvfb-run -a -s "-screen 0 1920x1080x24")
+"${display[@]}" "$bin/meshlod-view" "$out/chain" --montage "$out/error-montage.png" \
+  --level 4 --view iso --screenshot "$out/error-view-lod4.png"
+echo "wrote $out/info.json, $out/head-10pct.glb (+ .json report), $out/chain/lod*.glb, $out/chain/report.json,"
+echo "      $out/error-montage.png and $out/error-view-lod4.png"

@@ -29,15 +29,29 @@ uint32_t grid_index(int n, int i, int j) {
   return static_cast<uint32_t>(i * (n + 1) - i * (i - 1) / 2 + j);
 }
 
+// The point spacing that makes the grids hold about `target` points in all: the count falls as
+// the spacing grows, so a bisection over the spacing (in log scale) finds it.
+double spacing_for(const Mesh& mesh, size_t target, int max_subdivisions) {
+  auto count = [&](double spacing) {
+    size_t points = 0;
+    for (size_t t = 0; t < mesh.triangles.size(); ++t)
+      points += grid_points(subdivisions(mesh, t, spacing, max_subdivisions));
+    return points;
+  };
+  const BoundingBox box = bounding_box(mesh);
+  double fine = 1e-7 * box.diagonal(), coarse = box.diagonal();
+  if (count(coarse) >= target) return coarse;  // the vertices alone are enough
+  for (int i = 0; i < 40; ++i) {
+    const double middle = std::sqrt(fine * coarse);
+    (count(middle) > target ? fine : coarse) = middle;
+  }
+  return coarse;
+}
+
 }  // namespace
 
 ResampledSurface resample_surface(const Mesh& mesh, const ResampleOptions& options) {
-  double area = 0;
-  for (size_t t = 0; t < mesh.triangles.size(); ++t) area += 0.5 * triangle_area_vector(mesh, t).cast<double>().norm();
-  // A triangle of area A split with spacing h holds about A / (0.43 h^2) sub-triangles and half as
-  // many points (0.43 h^2 is an equilateral sub-triangle's area).
-  const double spacing = std::sqrt(area / (0.86 * double(std::max<size_t>(options.target_points, 1))));
-
+  const double spacing = spacing_for(mesh, options.target_points, options.max_subdivisions);
   std::vector<int> n(mesh.triangles.size());
   std::vector<size_t> first_point(mesh.triangles.size() + 1, 0), first_triangle(mesh.triangles.size() + 1, 0);
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {

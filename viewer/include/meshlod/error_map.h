@@ -18,8 +18,10 @@
 namespace meshlod {
 
 struct ResampleOptions {
-  size_t target_points = 400000;  // grid points over the whole surface (approximate)
-  int max_subdivisions = 48;      // grid segments per edge of one triangle, at most
+  // Grid points over the whole surface: at most this many, unless the vertices alone are more
+  // (every triangle has at least its three corners).
+  size_t target_points = 400000;
+  int max_subdivisions = 48;  // grid segments per edge of one triangle, at most
 };
 
 // Every triangle split into n x n sub-triangles (n from 1 to max_subdivisions, by its longest
