@@ -40,7 +40,7 @@ class LevelScene {
     const int width = options.width, height = options.height;
     const int panels_height = static_cast<int>(height * 0.72);
     // The scalar bar has a strip of its own right of the error map, so it never covers the mesh.
-    const int legend_width = std::max(150, width / 11);
+    const int legend_width = std::max(170, width / 10);
     const int panel_width = (width - legend_width) / 3;
     original_panel_ = detail::make_panel(window, width, height, 0, 0, panel_width, panels_height, panel_background);
     level_panel_ =

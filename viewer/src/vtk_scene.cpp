@@ -285,8 +285,8 @@ void make_legend(vtkRenderer* legend, vtkLookupTable* lookup_table, int ticks, c
   legend->AddActor2D(label);
   auto bar = make_scalar_bar(lookup_table, ticks, text_rgb, font_pixels);
   // The box starts mid-strip: the % labels are drawn left of it.
-  bar->SetPosition(0.4, 0.04);
-  bar->SetPosition2(0.58, 0.76);
+  bar->SetPosition(0.45, 0.04);
+  bar->SetPosition2(0.53, 0.76);
   bar->SetBarRatio(0.25);
   legend->AddActor2D(bar);
 }
