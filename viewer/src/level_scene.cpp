@@ -71,12 +71,12 @@ class LevelScene {
             .c_str());
     original_actors_.add_to(original_panel_);
     if (interactive) {
-      auto help = detail::make_label(dark_text, font);
+      auto help = detail::make_label(light_text, font - 2);
       help->SetInput(
-          "n/p or PageDown/PageUp: level   w: wireframe   b: baked maps   e: error colours   r: reset camera   q: "
-          "quit");
-      help->SetPosition(0.01, 0.99);
-      histogram_panel_->AddActor2D(help);
+          "n/p, PageDown/PageUp: level   w: wireframe\nb: baked maps   e: error colours   r: reset   q: quit");
+      help->GetTextProperty()->SetVerticalJustificationToBottom();
+      help->SetPosition(0.02, 0.02);
+      original_panel_->AddActor2D(help);
     }
 
     make_histogram(font);
