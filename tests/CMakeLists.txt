@@ -33,7 +33,7 @@ meshlod_add_test(test_cli)
 # (xvfb-run) when there is none, for discovery and for every test; one X server at a time.
 if(TARGET meshlod-view)
   add_executable(test_viewer test_viewer.cpp)
-  target_link_libraries(test_viewer PRIVATE meshlod_test_fixtures meshlod::viewer meshlod::oiio GTest::gtest_main)
+  target_link_libraries(test_viewer PRIVATE meshlod_test_fixtures meshlod::viewer meshlod::oiio TBB::tbb GTest::gtest_main)
   target_compile_definitions(test_viewer PRIVATE
     MESHLOD_BINARY="$<TARGET_FILE:meshlod>"
     MESHLOD_VIEW_BINARY="$<TARGET_FILE:meshlod-view>")

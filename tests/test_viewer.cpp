@@ -1,4 +1,5 @@
-// meshlod-view: screenshots and montages of a small chain, read back and checked pixel by pixel.
+// meshlod-view: the dense error maps, then screenshots and montages of a small chain, read back
+// and checked pixel by pixel.
 // The chain is a convex ellipsoid (every surface point facing the camera is visible), built by
 // the real `meshlod chain`. Needs an X display: CTest runs this under tests/with_display.sh.
 #include "fixtures.h"
@@ -7,6 +8,7 @@
 
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -104,6 +106,46 @@ const std::pair<ViewDirection, Vec3f> axis_views[] = {
     {ViewDirection::front, {0, 0, 1}}, {ViewDirection::back, {0, 0, -1}}, {ViewDirection::right, {1, 0, 0}},
     {ViewDirection::left, {-1, 0, 0}}, {ViewDirection::top, {0, 1, 0}},   {ViewDirection::bottom, {0, -1, 0}}};
 
+// The grids cover each triangle exactly once, keep its orientation, and stay within the budget.
+TEST(ErrorMap, ResampledSurfaceCoversEveryTriangleOnce) {
+  const Mesh sphere = make_icosphere(2);
+  ResampleOptions options;
+  options.target_points = 20000;
+  const ResampledSurface surface = resample_surface(sphere, options);
+  EXPECT_LE(surface.points.size(), options.target_points);
+  EXPECT_GT(surface.points.size(), options.target_points / 2);
+  std::vector<double> area(sphere.triangles.size(), 0.0);
+  for (const Triangle& t : surface.triangles) {
+    const Vec3f n = (surface.points[t[1]] - surface.points[t[0]]).cross(surface.points[t[2]] - surface.points[t[0]]);
+    const uint32_t source = surface.source_triangle[t[0]];
+    EXPECT_EQ(surface.source_triangle[t[1]], source);
+    EXPECT_EQ(surface.source_triangle[t[2]], source);
+    EXPECT_GT(n.dot(triangle_area_vector(sphere, source)), 0.0f) << "a sub-triangle is flipped";
+    area[source] += 0.5 * n.norm();
+  }
+  for (size_t t = 0; t < sphere.triangles.size(); ++t)
+    EXPECT_NEAR(area[t], 0.5 * triangle_area_vector(sphere, t).norm(), 1e-6) << "triangle " << t;
+}
+
+// Every point of a plane lies 0.25 from a parallel plane, wherever it is inside a face.
+TEST(ErrorMap, DistancesAreExactInsideFacesAndTheSameForAnyThreadCount) {
+  Mesh far_plane = make_grid(3);
+  for (Vec3f& p : far_plane.positions) p = 4.0f * p - Vec3f(1.5f, 1.5f, -0.25f);
+  ResampleOptions options;
+  options.target_points = 5000;
+  const ResampledSurface surface = resample_surface(make_grid(2), options);
+  const SurfaceQuery query(far_plane);
+  const std::vector<float> distance = distances_to(surface.points, query);
+  for (float d : distance) ASSERT_NEAR(d, 0.25f, 1e-6f);
+
+  const Mesh sphere = make_icosphere(3), coarse = make_icosphere(1);
+  const ResampledSurface on_sphere = resample_surface(sphere, options);
+  const SurfaceQuery to_coarse(coarse);
+  const std::vector<float> all_threads = distances_to(on_sphere.points, to_coarse);
+  tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
+  EXPECT_EQ(distances_to(resample_surface(sphere, options).points, to_coarse), all_threads);
+}
+
 TEST(Viewer, ScreenshotsAreNotBlankAndDifferBetweenLevels) {
   MESHLOD_REQUIRE_DISPLAY();
   const std::string chain = make_chain("viewer_screenshots");
@@ -118,19 +160,21 @@ TEST(Viewer, ScreenshotsAreNotBlankAndDifferBetweenLevels) {
   ASSERT_EQ(a.height, 420);
   ASSERT_EQ(b.width, 720);
 
-  // Not blank: the error panel (the third of the top row) is mostly not its background, and many
-  // colours appear there.
-  const std::array<uint8_t, 3> background = a.at(a.width / 3 * 2 + 2, 2);
-  size_t covered = 0, samples = 0;
+  // Not blank: the panels cover much of the top row with many colours, and the error map puts
+  // plenty of pixels on the colour map (the grey meshes and the text have none there).
+  const std::array<uint8_t, 3> background = a.at(1, a.height / 2);
+  size_t covered = 0, on_colour_map = 0, samples = 0;
   std::vector<uint32_t> colours;
-  for (int y = 40; y < 280; ++y)
-    for (int x = a.width / 3 * 2; x < a.width - 100; ++x, ++samples) {
+  for (int y = 0; y < a.height * 7 / 10; y += 2)
+    for (int x = 0; x < a.width; x += 2, ++samples) {
       const auto c = a.at(x, y);
       if (!near(c, background)) ++covered;
+      if (position_on_colour_map(c).second < 6) ++on_colour_map;
       colours.push_back(c[0] << 16 | c[1] << 8 | c[2]);
     }
   std::sort(colours.begin(), colours.end());
   EXPECT_GT(covered, samples / 10);
+  EXPECT_GT(on_colour_map, samples / 40);
   EXPECT_GT(std::unique(colours.begin(), colours.end()) - colours.begin(), 30);
 
   // The levels differ: the coarser one is another mesh with larger errors.

@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -87,7 +88,14 @@ ViewerSession open_session(const ViewerInputs& inputs, const SessionOptions& opt
     ViewerLevel level;
     level.path = path;
     level.mesh = load_mesh(path);
-    const SurfaceDistance measured = measure_distance(session.original, level.mesh);
+    SurfaceDistance measured;
+    try {
+      measured = measure_distance(session.original, level.mesh);
+    } catch (const InputError& e) {
+      // measure_distance cannot know which file its mesh came from.
+      if (!e.file().empty()) throw;
+      throw InputError(path, e.what());
+    }
     if (options.direction == ErrorDirection::original) {
       level.error.surface = original_samples;
       level.error.distance = distances_to(original_samples->points, SurfaceQuery(level.mesh));
