@@ -146,6 +146,24 @@ TEST(ErrorMap, DistancesAreExactInsideFacesAndTheSameForAnyThreadCount) {
   EXPECT_EQ(distances_to(resample_surface(sphere, options).points, to_coarse), all_threads);
 }
 
+// A chain directory gives its files (found even after the directory moved) and the distances
+// the chain measured, which are `meshlod measure`'s.
+TEST(Viewer, ChainDirectoryGivesItsFilesAndMeasuredDistances) {
+  const std::string chain = make_chain("viewer_chain_dir");
+  const std::string moved = fs::path(chain).parent_path().string() + "/moved";
+  fs::rename(chain, moved);
+  const ViewerInputs inputs = read_chain_directory(moved);
+  ASSERT_EQ(inputs.levels.size(), size_t(chain_levels));
+  EXPECT_EQ(inputs.levels[2], moved + "/lod3.glb");
+  EXPECT_EQ(fs::path(inputs.original).filename(), "ellipsoid.ply");
+  ASSERT_EQ(inputs.recorded.size(), size_t(chain_levels));
+  const SurfaceDistance measured = measure_distance(load_mesh(inputs.original), load_mesh(inputs.levels[2]));
+  EXPECT_NEAR(inputs.recorded[2].level_to_original.max, measured.b_to_a.stats.max, 1e-3 * measured.b_to_a.stats.max);
+  EXPECT_NEAR(inputs.recorded[2].original_to_level.rms, measured.a_to_b.stats.rms, 1e-3 * measured.a_to_b.stats.rms);
+  // Another original: the recorded distances are not its own.
+  EXPECT_TRUE(read_chain_directory(moved, inputs.original).recorded.empty());
+}
+
 TEST(Viewer, ScreenshotsAreNotBlankAndDifferBetweenLevels) {
   MESHLOD_REQUIRE_DISPLAY();
   const std::string chain = make_chain("viewer_screenshots");
@@ -187,9 +205,13 @@ TEST(Viewer, ScreenshotsAreNotBlankAndDifferBetweenLevels) {
     EXPECT_EQ(entry.path().string().find(".tmp"), std::string::npos) << entry.path();
 }
 
-TEST(Viewer, ExtremeErrorsAreDrawnAtTheEndsOfTheColourMap) {
+// On either surface, by direction: the level (where it departs) or the original (what was lost).
+class ViewerExtremes : public ::testing::TestWithParam<ErrorDirection> {};
+
+TEST_P(ViewerExtremes, AreDrawnAtTheEndsOfTheColourMap) {
   MESHLOD_REQUIRE_DISPLAY();
   SessionOptions options;
+  options.direction = GetParam();
   options.resample.target_points = 60000;
   const ViewerSession session = open_session(read_chain_directory(make_chain("viewer_extremes")), options);
   ASSERT_EQ(session.levels.size(), size_t(chain_levels));
@@ -201,8 +223,9 @@ TEST(Viewer, ExtremeErrorsAreDrawnAtTheEndsOfTheColourMap) {
 
   const ViewerLevel& level = session.levels[worst];
   const ResampledSurface& surface = *level.error.surface;
+  const Mesh& coloured = GetParam() == ErrorDirection::lod ? level.mesh : session.original;
   auto normal_at = [&](size_t point) {
-    return triangle_area_vector(level.mesh, surface.source_triangle[point]).normalized().eval();
+    return triangle_area_vector(coloured, surface.source_triangle[point]).normalized().eval();
   };
   // The hottest point, seen from the axis its face turns to most.
   const size_t hottest = level.error.argmax();
@@ -224,6 +247,39 @@ TEST(Viewer, ExtremeErrorsAreDrawnAtTheEndsOfTheColourMap) {
   const RenderedImage image = render_level(session, render);
   EXPECT_GE(drawn_position(image, surface.points[hottest]), 0.9) << "the largest error is not drawn hot";
   EXPECT_LE(drawn_position(image, surface.points[coldest]), 0.1) << "the smallest error is not drawn cold";
+}
+
+INSTANTIATE_TEST_SUITE_P(Viewer, ViewerExtremes, ::testing::Values(ErrorDirection::lod, ErrorDirection::original),
+                         [](const auto& info) {
+                           return info.param == ErrorDirection::lod ? "OnTheLevel" : "OnTheOriginal";
+                         });
+
+// The baked look puts the level's texture on screen; a level without one still renders.
+TEST(Viewer, BakedAppearanceShowsTheTexturesAndDegradesWithoutThem) {
+  MESHLOD_REQUIRE_DISPLAY();
+  const std::string dir = make_temp_dir("viewer_baked");
+  write_checker_png(dir + "/checker.png", 64, 64);
+  save_mesh(make_textured_cube(6, dir + "/checker.png"), dir + "/cube.obj");
+  const CommandResult chain =
+      run_command(std::string(MESHLOD_BINARY) + " chain " + dir + "/cube.obj " + dir + "/chain --levels 0.5");
+  ASSERT_EQ(chain.exit_code, 0) << chain.err;
+  const std::string common = " --samples 5000 --size 600x360 --view iso --screenshot ";
+  ASSERT_EQ(run_viewer(dir + "/chain" + common + dir + "/plain.png").exit_code, 0);
+  ASSERT_EQ(run_viewer(dir + "/chain --baked" + common + dir + "/baked.png").exit_code, 0);
+  const RenderedImage plain = read_png(dir + "/plain.png"), baked = read_png(dir + "/baked.png");
+  ASSERT_EQ(plain.rgb.size(), baked.rgb.size());
+  size_t different = 0;
+  for (size_t i = 0; i < plain.rgb.size(); i += 3)
+    if (!near({plain.rgb[i], plain.rgb[i + 1], plain.rgb[i + 2]}, {baked.rgb[i], baked.rgb[i + 1], baked.rgb[i + 2]},
+              24))
+      ++different;
+  EXPECT_GT(different, plain.rgb.size() / 3 / 20) << "the checker texture does not show";
+
+  save_mesh(make_cube(), dir + "/untextured.ply");
+  const CommandResult untextured =
+      run_viewer(dir + "/untextured.ply " + dir + "/untextured.ply --baked" + common + dir + "/untextured.png");
+  EXPECT_EQ(untextured.exit_code, 0) << untextured.err;
+  EXPECT_TRUE(fs::exists(dir + "/untextured.png"));
 }
 
 // Panels are the rectangles of the panel background between separator-coloured gaps: bands of

@@ -29,7 +29,6 @@ using detail::make;
 constexpr std::array<double, 3> panel_background{0.16, 0.16, 0.19};
 constexpr std::array<double, 3> histogram_background{1.0, 1.0, 1.0};
 constexpr double light_text[3] = {0.95, 0.95, 0.95};
-constexpr double dark_text[3] = {0.1, 0.1, 0.1};
 constexpr int scale_ticks = 5;
 constexpr int histogram_bins = 48;
 
@@ -204,15 +203,15 @@ class ViewerInteractorStyle : public vtkInteractorStyleTrackballCamera {
   static ViewerInteractorStyle* New();
   vtkTypeMacro(ViewerInteractorStyle, vtkInteractorStyleTrackballCamera);
   LevelScene* scene = nullptr;
+  size_t level_count = 1;
 
   void OnKeyPress() override {
     const std::string key = this->Interactor->GetKeySym() ? this->Interactor->GetKeySym() : "";
-    const size_t count = level_count;
     DisplayToggles toggles = scene->toggles();
     if (key == "n" || key == "Next") {
-      scene->show_level((scene->level() + 1) % count);
+      scene->show_level((scene->level() + 1) % level_count);
     } else if (key == "p" || key == "Prior") {
-      scene->show_level((scene->level() + count - 1) % count);
+      scene->show_level((scene->level() + level_count - 1) % level_count);
     } else if (key == "w") {
       toggles.wireframe = !toggles.wireframe;
       scene->set_toggles(toggles);
@@ -234,7 +233,6 @@ class ViewerInteractorStyle : public vtkInteractorStyleTrackballCamera {
     if (c != 0 && std::strchr("npwbes", c)) return;
     vtkInteractorStyleTrackballCamera::OnChar();
   }
-  size_t level_count = 1;
 };
 vtkStandardNewMacro(ViewerInteractorStyle);
 

@@ -27,6 +27,34 @@ std::string recorded_string(const nlohmann::json& value, const std::string& repo
   return value.get<std::string>();
 }
 
+// {"max", "mean", "rms"} of one direction in a level's "hausdorff" entry, if all are numbers.
+bool read_stats(const nlohmann::json& direction, DistanceStats& stats) {
+  if (!direction.is_object()) return false;
+  for (const char* key : {"max", "mean", "rms"})
+    if (!direction.contains(key) || !direction[key].is_number()) return false;
+  stats = {direction["max"].get<double>(), direction["mean"].get<double>(), direction["rms"].get<double>()};
+  return true;
+}
+
+// The chain measured each level against the original as `measure ORIGINAL LEVEL`: a_to_b goes
+// from the original to the level, b_to_a back.
+bool read_recorded(const nlohmann::json& level, RecordedDistances& recorded) {
+  const nlohmann::json& hausdorff = level.contains("hausdorff") ? level["hausdorff"] : nlohmann::json();
+  return hausdorff.is_object() && read_stats(hausdorff.value("a_to_b", nlohmann::json()), recorded.original_to_level) &&
+         read_stats(hausdorff.value("b_to_a", nlohmann::json()), recorded.level_to_original);
+}
+
+RecordedDistances measure_level(const Mesh& original, const Mesh& level, const std::string& path) {
+  try {
+    const SurfaceDistance measured = measure_distance(original, level);
+    return {measured.a_to_b.stats, measured.b_to_a.stats};
+  } catch (const InputError& e) {
+    // measure_distance cannot know which file its mesh came from.
+    if (!e.file().empty()) throw;
+    throw InputError(path, e.what());
+  }
+}
+
 }  // namespace
 
 ViewerInputs read_chain_directory(const std::string& dir, const std::string& original) {
@@ -51,8 +79,16 @@ ViewerInputs read_chain_directory(const std::string& dir, const std::string& ori
     if (inputs.levels.back().empty())
       throw InputError(report, "level file " + recorded.string() + " not found in " + dir + " nor as recorded");
   }
+  inputs.recorded.resize(inputs.levels.size());
+  for (size_t i = 0; i < inputs.levels.size(); ++i)
+    if (!read_recorded(doc["levels"][i], inputs.recorded[i])) {
+      inputs.recorded.clear();
+      break;
+    }
   if (!original.empty()) {
+    // The recorded distances are to the recorded original, which this one may not be.
     inputs.original = original;
+    inputs.recorded.clear();
     return inputs;
   }
   if (!doc["input"].is_object() || !doc["input"]["file"].is_string())
@@ -88,23 +124,18 @@ ViewerSession open_session(const ViewerInputs& inputs, const SessionOptions& opt
     ViewerLevel level;
     level.path = path;
     level.mesh = load_mesh(path);
-    SurfaceDistance measured;
-    try {
-      measured = measure_distance(session.original, level.mesh);
-    } catch (const InputError& e) {
-      // measure_distance cannot know which file its mesh came from.
-      if (!e.file().empty()) throw;
-      throw InputError(path, e.what());
-    }
+    const RecordedDistances measured = inputs.recorded.size() == inputs.levels.size()
+                                           ? inputs.recorded[session.levels.size()]
+                                           : measure_level(session.original, level.mesh, path);
     if (options.direction == ErrorDirection::original) {
       level.error.surface = original_samples;
       level.error.distance = distances_to(original_samples->points, SurfaceQuery(level.mesh));
-      level.measured = measured.a_to_b.stats;
+      level.measured = measured.original_to_level;
     } else {
       auto samples = std::make_shared<ResampledSurface>(resample_surface(level.mesh, options.resample));
       level.error.distance = distances_to(samples->points, *original_query);
       level.error.surface = std::move(samples);
-      level.measured = measured.b_to_a.stats;
+      level.measured = measured.level_to_original;
     }
     session.levels.push_back(std::move(level));
   }

@@ -20,16 +20,25 @@ namespace meshlod {
 // detail was lost).
 enum class ErrorDirection { lod, original };
 
+// `meshlod measure`'s statistics of one level, both directions.
+struct RecordedDistances {
+  DistanceStats original_to_level, level_to_original;
+};
+
 // The files a session opens.
 struct ViewerInputs {
   std::string original;
   std::vector<std::string> levels;
+  // Per level, the distances a chain report recorded (the same numbers `meshlod measure` gives
+  // for those files); empty when unknown, and open_session measures.
+  std::vector<RecordedDistances> recorded;
 };
 
 // Reads DIR/report.json as `meshlod chain` writes it: the levels are its `levels[].file`, each
 // looked for in DIR first (the chain may have moved), then as recorded; the original is
 // `original` when not empty, else the recorded `input.file` as recorded (relative to the
-// working directory), else beside DIR. Throws InputError naming the report when it is
+// working directory), else beside DIR. The report's measured distances are kept when every
+// level has them (and the original is the recorded one). Throws InputError naming the report when it is
 // unreadable or names a file that cannot be found.
 ViewerInputs read_chain_directory(const std::string& dir, const std::string& original = "");
 
