@@ -20,7 +20,8 @@ packages=(
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   libmeshoptimizer-dev libtinyobjloader-dev libassimp-dev
-  xvfb xauth
+  # meshlod-view renders through X even off screen: a virtual display and Mesa's software OpenGL
+  xvfb xauth libgl1-mesa-dri
 )
 if [ "${1:-}" = "--bench" ]; then
   packages+=(meshlab)
