@@ -220,6 +220,12 @@ TEST_P(ViewerExtremes, AreDrawnAtTheEndsOfTheColourMap) {
   for (size_t k = 0; k < session.levels.size(); ++k)
     if (session.levels[k].error.max_distance() > session.levels[worst].error.max_distance()) worst = k;
   EXPECT_DOUBLE_EQ(session.range_max, session.levels[worst].error.max_distance());
+  // --range sets it instead, whatever the levels hold.
+  SessionOptions fixed = options;
+  fixed.range_max = 0.123;
+  EXPECT_EQ(
+      open_session(read_chain_directory(fs::path(session.levels[0].path).parent_path().string()), fixed).range_max,
+      0.123);
 
   const ViewerLevel& level = session.levels[worst];
   const ResampledSurface& surface = *level.error.surface;

@@ -110,9 +110,9 @@ ViewerSession open_session(const ViewerInputs& inputs, const SessionOptions& opt
   session.diagonal = bounding_box(session.original).diagonal();
   session.direction = options.direction;
 
-  // On the original, every level's map shares one resampled surface and one closest-point
-  // structure per level; on the levels, one resampled surface per level and one structure on
-  // the original.
+  // On the original, every level's map uses the same resampled points of the original, queried
+  // against each level in turn; on the levels, each level is resampled and queried against one
+  // structure built on the original.
   std::shared_ptr<const ResampledSurface> original_samples;
   std::unique_ptr<SurfaceQuery> original_query;
   if (options.direction == ErrorDirection::original)
@@ -145,7 +145,7 @@ ViewerSession open_session(const ViewerInputs& inputs, const SessionOptions& opt
     for (const ViewerLevel& level : session.levels)
       session.range_max = std::max(session.range_max, double(level.error.max_distance()));
   // A chain identical to its original still needs a non-empty range for the colour map.
-  if (!(session.range_max > 0)) session.range_max = 1e-6 * std::max(session.diagonal, 1e-30);
+  if (!(session.range_max > 0)) session.range_max = session.diagonal > 0 ? 1e-6 * session.diagonal : 1.0;
   return session;
 }
 

@@ -86,7 +86,7 @@ vtkSmartPointer<vtkPolyData> material_polydata(const Mesh& mesh, uint32_t materi
 // (loading already checked every texture, so this is only a fallback to the plain look).
 vtkSmartPointer<vtkTexture> decode_texture(const Texture& texture, bool srgb) {
   if (texture.empty()) return nullptr;
-  OIIO::Filesystem::IOMemReader memory(const_cast<uint8_t*>(texture.encoded.data()), texture.encoded.size());
+  OIIO::Filesystem::IOMemReader memory(texture.encoded.data(), texture.encoded.size());
   std::unique_ptr<OIIO::ImageInput> input =
       texture.encoded.empty()
           ? OIIO::ImageInput::open(texture.path)

@@ -95,8 +95,8 @@ struct PanelProjection {
 
 struct RenderedImage {
   int width = 0, height = 0;
-  std::vector<uint8_t> rgb;  // 8-bit RGB, rows from the top
-  PanelProjection error_panel;
+  std::vector<uint8_t> rgb;     // 8-bit RGB, rows from the top
+  PanelProjection error_panel;  // render_level's error map panel; empty in a montage
   std::array<uint8_t, 3> at(int column, int row) const;
 };
 
