@@ -139,6 +139,7 @@ void MeshActors::remove_from(vtkRenderer* renderer) const {
 }
 
 bool MeshActors::has_baked_maps() const {
+  if (!mesh_.has_uvs(0)) return false;  // textures without UVs have nowhere to go
   for (const Material& m : mesh_.materials)
     if (!m.base_color_texture.empty() || !m.normal_texture.empty()) return true;
   return false;

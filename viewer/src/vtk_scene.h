@@ -33,7 +33,7 @@ class MeshActors {
   void add_to(vtkRenderer* renderer) const;
   void remove_from(vtkRenderer* renderer) const;
   void apply(const DisplayToggles& toggles);
-  // Whether any material has a base colour or normal texture.
+  // Whether the mesh has UVs and any material a base colour or normal texture.
   bool has_baked_maps() const;
 
  private:
