@@ -31,7 +31,8 @@ RenderedImage render_montage(const ViewerSession& session, const MontageOptions&
   const int rows = (count + columns - 1) / columns;
   const int size = options.panel_size;
   const int width = columns * size + (columns + 1) * gap + legend_width;
-  const int height = std::max(rows * size + (rows + 1) * gap, 360);
+  constexpr int legend_min_height = 360;  // the scalar bar's five ticks stay readable
+  const int height = std::max(rows * size + (rows + 1) * gap, legend_min_height);
 
   auto window = detail::make_offscreen_window(width, height);
   // The window-wide renderer comes first: it clears everything to the separator colour, then each
@@ -45,6 +46,7 @@ RenderedImage render_montage(const ViewerSession& session, const MontageOptions&
     const ViewerLevel& level = session.levels[k];
     const int x = gap + (k % columns) * (size + gap), y = gap + (k / columns) * (size + gap);
     auto panel = detail::make_panel(window, width, height, x, y, size, size, fraction(montage_panel_rgb));
+    // One camera for every panel (all are the same size): framed once, it shows each level alike.
     panel->SetActiveCamera(camera);
     if (k == 0) detail::frame_view(panel, camera, options.view, bounding_box(session.original));
     panel->AddActor(detail::make_error_actor(level.error, lookup_table));
