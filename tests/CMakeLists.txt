@@ -28,6 +28,7 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_malformed.cpp)
 endif()
 meshlod_add_test(test_simplify meshlod::simplify TBB::tbb)
 meshlod_add_test(test_cli)
+meshlod_add_test(test_build)
 
 # The viewer renders through X even off screen: with_display.sh gives it a virtual display
 # (xvfb-run) when there is none, for discovery and for every test; one X server at a time.
