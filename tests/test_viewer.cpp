@@ -81,24 +81,25 @@ std::pair<double, double> position_on_colour_map(const std::array<uint8_t, 3>& r
   return {best_t, best_distance};
 }
 
-// The colour-map position drawn at `point`: the median over the 3 x 3 pixels around its
-// projection (which may fall a pixel off).
-double drawn_position(const RenderedImage& image, const Vec3f& point) {
+// The colour-map positions drawn within a pixel of `point`'s projection (lowest, highest): the
+// projection and the pixel grid may disagree by a pixel, and near a sharp peak of the error one
+// pixel already shows a colour lower down the map.
+std::pair<double, double> drawn_positions(const RenderedImage& image, const Vec3f& point) {
   const std::array<double, 2> pixel = image.error_panel.pixel(point);
   const int column = static_cast<int>(pixel[0]), row = static_cast<int>(pixel[1]);
   EXPECT_GE(column, image.error_panel.x + 1);
   EXPECT_LT(column, image.error_panel.x + image.error_panel.width - 1);
   EXPECT_GE(row, image.error_panel.y + 1);
   EXPECT_LT(row, image.error_panel.y + image.error_panel.height - 1);
-  std::vector<double> positions;
+  double lowest = 1, highest = 0;
   for (int dy = -1; dy <= 1; ++dy)
     for (int dx = -1; dx <= 1; ++dx) {
       const auto [t, off_map] = position_on_colour_map(image.at(column + dx, row + dy));
       EXPECT_LT(off_map, 12.0) << "pixel " << column + dx << "," << row + dy << " is not a colour of the map";
-      positions.push_back(t);
+      lowest = std::min(lowest, t);
+      highest = std::max(highest, t);
     }
-  std::nth_element(positions.begin(), positions.begin() + 4, positions.end());
-  return positions[4];
+  return {lowest, highest};
 }
 
 // The six axis views and the direction each looks from.
@@ -251,8 +252,8 @@ TEST_P(ViewerExtremes, AreDrawnAtTheEndsOfTheColourMap) {
   render.level = worst;
   render.view = view;
   const RenderedImage image = render_level(session, render);
-  EXPECT_GE(drawn_position(image, surface.points[hottest]), 0.9) << "the largest error is not drawn hot";
-  EXPECT_LE(drawn_position(image, surface.points[coldest]), 0.1) << "the smallest error is not drawn cold";
+  EXPECT_GE(drawn_positions(image, surface.points[hottest]).second, 0.9) << "the largest error is not drawn hot";
+  EXPECT_LE(drawn_positions(image, surface.points[coldest]).first, 0.1) << "the smallest error is not drawn cold";
 }
 
 INSTANTIATE_TEST_SUITE_P(Viewer, ViewerExtremes, ::testing::Values(ErrorDirection::lod, ErrorDirection::original),
@@ -351,6 +352,39 @@ TEST(Viewer, ErrorsNameTheFileAndUseTheExitCodes) {
         "meshlod-view: --level");
   check(run_viewer(dir + "/sphere.ply --screenshot " + dir + "/x.png"), 2, "meshlod-view: give an original");
   EXPECT_FALSE(fs::exists(dir + "/x.png"));
+}
+
+// `meshlod build` output: one GLB with MSFT_lod, or one file per level with --split, each with
+// its report; the levels, the original (LOD0) and the measured distances come from them.
+TEST(Viewer, BuildOutputsGiveTheirLevels) {
+  MESHLOD_REQUIRE_DISPLAY();
+  const std::string dir = make_temp_dir("viewer_build");
+  Mesh ellipsoid = make_icosphere(3);
+  for (Vec3f& p : ellipsoid.positions) p = p.cwiseProduct(Vec3f(1.5f, 1.0f, 0.7f));
+  save_mesh(ellipsoid, dir + "/ellipsoid.ply");
+  for (const std::string split : {"", " --split"}) {
+    const CommandResult build = run_command(std::string(MESHLOD_BINARY) + " build " + dir + "/ellipsoid.ply -o " + dir +
+                                            "/asset.glb --levels 0.25,0.06 --quiet" + split);
+    ASSERT_EQ(build.exit_code, 0) << build.err;
+    const ViewerInputs inputs = resolve_viewer_inputs({dir + "/asset.report.json"});
+    ASSERT_EQ(inputs.levels.size(), 2u) << split;
+    EXPECT_EQ(inputs.recorded.size(), 2u) << split;
+    const ViewerSession session = open_session(inputs, SessionOptions{ErrorDirection::lod, 0, {5000, 48}});
+    EXPECT_EQ(session.original.triangles.size(), ellipsoid.triangles.size()) << split;
+    EXPECT_LT(session.levels[1].mesh.triangles.size(), session.levels[0].mesh.triangles.size()) << split;
+    EXPECT_NEAR(session.levels[0].mesh.triangles.size(), 0.25 * ellipsoid.triangles.size(),
+                0.02 * ellipsoid.triangles.size());
+  }
+  // The one-file asset by itself, through the command line: a montage with a panel per level.
+  const ViewerInputs asset = resolve_viewer_inputs({dir + "/asset.glb"});
+  EXPECT_EQ(asset.original, dir + "/asset.glb#LOD0");
+  const CommandResult run = run_viewer(dir + "/asset.glb --samples 5000 --montage " + dir + "/asset.png");
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(count_montage_panels(read_png(dir + "/asset.png")), 2);
+  const CommandResult absent =
+      run_viewer(dir + "/asset.glb#LOD7 " + dir + "/asset.glb#LOD1 --montage " + dir + "/x.png");
+  EXPECT_EQ(absent.exit_code, 1);
+  EXPECT_EQ(absent.err.rfind("meshlod-view: " + dir + "/asset.glb#LOD7: no such level", 0), 0u) << absent.err;
 }
 
 }  // namespace

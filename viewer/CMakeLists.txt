@@ -9,6 +9,7 @@ find_package(VTK 9 REQUIRED COMPONENTS
 add_library(meshlod_viewer
   src/error_map.cpp
   src/session.cpp
+  src/lod_asset.cpp
   src/vtk_scene.cpp
   src/level_scene.cpp
   src/montage.cpp

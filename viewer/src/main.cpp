@@ -8,7 +8,6 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdlib>
-#include <filesystem>
 #include <memory>
 
 namespace {
@@ -35,18 +34,6 @@ std::pair<int, int> parse_size(const std::string& text) {
   return {w, h};
 }
 
-// A chain directory, or the original then the levels (or only levels, with --original).
-ViewerInputs resolve_inputs(const Arguments& args) {
-  if (args.inputs.size() == 1 && std::filesystem::is_directory(args.inputs[0]))
-    return read_chain_directory(args.inputs[0], args.original);
-  ViewerInputs inputs;
-  inputs.original = args.original.empty() ? args.inputs[0] : args.original;
-  inputs.levels.assign(args.inputs.begin() + (args.original.empty() ? 1 : 0), args.inputs.end());
-  if (inputs.levels.empty())
-    throw UsageError("", "give an original and at least one LOD file, or a `meshlod chain` directory");
-  return inputs;
-}
-
 void run(const Arguments& args) {
   SessionOptions session_options;
   session_options.direction = args.direction == "original" ? ErrorDirection::original : ErrorDirection::lod;
@@ -56,7 +43,7 @@ void run(const Arguments& args) {
   std::tie(render.width, render.height) = parse_size(args.size);
   render.view = parse_view_direction(args.view);
   render.toggles = args.toggles;
-  const ViewerInputs inputs = resolve_inputs(args);
+  const ViewerInputs inputs = resolve_viewer_inputs(args.inputs, args.original);
   if (args.level < 1 || args.level > inputs.levels.size())
     throw UsageError("", fmt::format("--level must be from 1 to {}", inputs.levels.size()));
   render.level = args.level - 1;
@@ -83,7 +70,8 @@ int main(int argc, char** argv) {
       "  meshlod-view CHAIN_DIR          (a `meshlod chain` output directory)"};
   app.set_version_flag("--version", "meshlod-view 0.1.0");
   Arguments args;
-  app.add_option("INPUTS", args.inputs, "Original then levels, or one chain directory")->required();
+  app.add_option("INPUTS", args.inputs, "Original then levels, a chain directory, a build report or an MSFT_lod GLB")
+      ->required();
   app.add_option("--original", args.original,
                  "The original mesh (when the chain report lacks it, or with only LOD files)");
   app.add_option("--direction", args.direction, "lod: error on each level; original: on the original (default lod)")

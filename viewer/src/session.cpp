@@ -1,6 +1,9 @@
-// Opening what the viewer shows: the chain's files, the meshes, the error maps and their range.
+// Opening what the viewer shows: the files (of a chain, a build or given one by one), the meshes,
+// the error maps and their range.
 #include "meshlod/io.h"
 #include "meshlod/viewer.h"
+
+#include "lod_asset.h"
 
 #include <nlohmann/json.hpp>
 
@@ -57,11 +60,11 @@ RecordedDistances measure_level(const Mesh& original, const Mesh& level, const s
 
 }  // namespace
 
-ViewerInputs read_chain_directory(const std::string& dir, const std::string& original) {
-  const fs::path report_path = fs::path(dir) / "report.json";
-  const std::string report = report_path.string();
-  std::ifstream file(report_path);
-  if (!file) throw InputError(report, "cannot be read (is " + dir + " a `meshlod chain` directory?)");
+namespace {
+
+nlohmann::json read_report(const std::string& report, const std::string& what_it_is) {
+  std::ifstream file(report);
+  if (!file) throw InputError(report, "cannot be read (" + what_it_is + ")");
   nlohmann::json doc;
   try {
     file >> doc;
@@ -69,26 +72,48 @@ ViewerInputs read_chain_directory(const std::string& dir, const std::string& ori
     throw InputError(report, std::string("not valid JSON: ") + e.what());
   }
   if (!doc.is_object() || !doc["levels"].is_array() || doc["levels"].empty())
-    throw InputError(report, "has no 'levels' list (is it a `meshlod chain` report?)");
+    throw InputError(report, "has no 'levels' list (" + what_it_is + ")");
+  return doc;
+}
 
-  ViewerInputs inputs;
-  for (size_t i = 0; i < doc["levels"].size(); ++i) {
-    const fs::path recorded =
-        recorded_string(doc["levels"][i]["file"], report, "levels[" + std::to_string(i) + "].file");
-    inputs.levels.push_back(first_existing({fs::path(dir) / recorded.filename(), recorded}));
-    if (inputs.levels.back().empty())
-      throw InputError(report, "level file " + recorded.string() + " not found in " + dir + " nor as recorded");
-  }
-  inputs.recorded.resize(inputs.levels.size());
-  for (size_t i = 0; i < inputs.levels.size(); ++i)
-    if (!read_recorded(doc["levels"][i], inputs.recorded[i])) {
+// A file a report names: beside the report first (the outputs may have moved with it), then as
+// recorded.
+std::string find_reported_file(const std::string& report, const fs::path& recorded) {
+  const std::string found = first_existing({fs::path(report).parent_path() / recorded.filename(), recorded});
+  if (found.empty())
+    throw InputError(report, "file " + recorded.string() + " not found beside the report nor as recorded");
+  return found;
+}
+
+// Every level's recorded distances, from levels[first] on; cleared when any level lacks them.
+void read_recorded_levels(const nlohmann::json& levels, size_t first, ViewerInputs& inputs) {
+  inputs.recorded.resize(levels.size() - first);
+  for (size_t i = first; i < levels.size(); ++i)
+    if (!read_recorded(levels[i], inputs.recorded[i - first])) {
       inputs.recorded.clear();
-      break;
+      return;
     }
+}
+
+// --original replaces the recorded original, whose distances the report holds.
+void override_original(const std::string& original, ViewerInputs& inputs) {
+  if (original.empty()) return;
+  inputs.original = original;
+  inputs.recorded.clear();
+}
+
+}  // namespace
+
+ViewerInputs read_chain_directory(const std::string& dir, const std::string& original) {
+  const std::string report = (fs::path(dir) / "report.json").string();
+  const nlohmann::json doc = read_report(report, "is " + dir + " a `meshlod chain` directory?");
+  ViewerInputs inputs;
+  for (size_t i = 0; i < doc["levels"].size(); ++i)
+    inputs.levels.push_back(find_reported_file(
+        report, recorded_string(doc["levels"][i]["file"], report, "levels[" + std::to_string(i) + "].file")));
+  read_recorded_levels(doc["levels"], 0, inputs);
   if (!original.empty()) {
-    // The recorded distances are to the recorded original, which this one may not be.
-    inputs.original = original;
-    inputs.recorded.clear();
+    override_original(original, inputs);
     return inputs;
   }
   if (!doc["input"].is_object() || !doc["input"]["file"].is_string())
@@ -100,13 +125,59 @@ ViewerInputs read_chain_directory(const std::string& dir, const std::string& ori
   return inputs;
 }
 
+ViewerInputs read_lod_asset(const std::string& glb) {
+  const int count = detail::count_lod_levels(glb);
+  if (count < 2) throw InputError(glb, "has no MSFT_lod levels: give the original and the LOD files");
+  ViewerInputs inputs;
+  inputs.original = detail::lod_level_name(glb, 0);
+  for (int k = 1; k < count; ++k) inputs.levels.push_back(detail::lod_level_name(glb, k));
+  return inputs;
+}
+
+ViewerInputs read_build_report(const std::string& report, const std::string& original) {
+  const nlohmann::json doc = read_report(report, "is it a `meshlod build` report?");
+  if (!doc["outputs"].is_array() || doc["outputs"].empty())
+    throw InputError(report, "has no 'outputs' list (is it a `meshlod build` report?)");
+  std::vector<std::string> outputs;
+  for (size_t i = 0; i < doc["outputs"].size(); ++i)
+    outputs.push_back(
+        find_reported_file(report, recorded_string(doc["outputs"][i], report, "outputs[" + std::to_string(i) + "]")));
+  // LOD0 is the original as the build repaired it, the surface every level was measured against.
+  ViewerInputs inputs = outputs.size() == 1 ? read_lod_asset(outputs[0]) : ViewerInputs{};
+  if (outputs.size() > 1) {
+    inputs.original = outputs[0];
+    inputs.levels.assign(outputs.begin() + 1, outputs.end());
+  }
+  if (doc["levels"].size() == inputs.levels.size() + 1) read_recorded_levels(doc["levels"], 1, inputs);
+  override_original(original, inputs);
+  return inputs;
+}
+
+ViewerInputs resolve_viewer_inputs(const std::vector<std::string>& arguments, const std::string& original) {
+  if (arguments.empty()) throw UsageError("", "nothing to show: give files, a chain directory or a build report");
+  const std::string& first = arguments[0];
+  if (arguments.size() == 1) {
+    if (fs::is_directory(first)) return read_chain_directory(first, original);
+    if (file_extension(first) == "json") return read_build_report(first, original);
+    if (original.empty() && file_extension(first) == "glb" && fs::is_regular_file(first)) return read_lod_asset(first);
+  }
+  ViewerInputs inputs;
+  inputs.original = original.empty() ? first : original;
+  inputs.levels.assign(arguments.begin() + (original.empty() ? 1 : 0), arguments.end());
+  if (inputs.levels.empty())
+    throw UsageError("",
+                     "give an original and at least one LOD file, a `meshlod chain` directory, a `meshlod build` "
+                     "report or GLB");
+  return inputs;
+}
+
 ViewerSession open_session(const ViewerInputs& inputs, const SessionOptions& options) {
   if (inputs.levels.empty()) throw UsageError("", "no level to show: give at least one LOD file");
   if (!(options.range_max >= 0) || !std::isfinite(options.range_max))
     throw UsageError("", "--range must be a finite distance >= 0");
   ViewerSession session;
   session.original_path = inputs.original;
-  session.original = load_mesh(inputs.original);
+  session.original = detail::load_level_or_file(inputs.original);
   session.diagonal = bounding_box(session.original).diagonal();
   session.direction = options.direction;
 
@@ -123,7 +194,7 @@ ViewerSession open_session(const ViewerInputs& inputs, const SessionOptions& opt
   for (const std::string& path : inputs.levels) {
     ViewerLevel level;
     level.path = path;
-    level.mesh = load_mesh(path);
+    level.mesh = detail::load_level_or_file(path);
     const RecordedDistances measured = inputs.recorded.size() == inputs.levels.size()
                                            ? inputs.recorded[session.levels.size()]
                                            : measure_level(session.original, level.mesh, path);

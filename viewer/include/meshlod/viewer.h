@@ -42,6 +42,20 @@ struct ViewerInputs {
 // unreadable or names a file that cannot be found.
 ViewerInputs read_chain_directory(const std::string& dir, const std::string& original = "");
 
+// Reads a `meshlod build` report: with --split outputs, LOD0's file is the original (the input as
+// the build repaired it, which every level was measured against) and the others the levels;
+// with one GLB, its MSFT_lod levels (see read_lod_asset). Files are looked for beside the report
+// first, then as recorded; the recorded distances are kept. `original` replaces LOD0.
+ViewerInputs read_build_report(const std::string& report, const std::string& original = "");
+
+// The levels of one MSFT_lod GLB: LOD0 as the original, each coarser node as a level, named
+// "FILE.glb#LODk". Throws InputError when the file has no MSFT_lod levels.
+ViewerInputs read_lod_asset(const std::string& glb);
+
+// What the command line names: one directory (a chain), one .json (a build report), one .glb
+// with MSFT_lod, or the original then the levels (only levels when `original` is given).
+ViewerInputs resolve_viewer_inputs(const std::vector<std::string>& arguments, const std::string& original = "");
+
 struct SessionOptions {
   ErrorDirection direction = ErrorDirection::lod;
   double range_max = 0;  // top of the colour range, model units; 0: the chain's maximum
@@ -64,7 +78,8 @@ struct ViewerSession {
   std::vector<ViewerLevel> levels;
 };
 
-// Loads the original and every level (InputError names the bad file) and computes the error maps.
+// Loads the original and every level (files, or "FILE.glb#LODk" levels; InputError names the bad
+// one) and computes the error maps.
 // Throws UsageError when there is no level or range_max is negative or not finite.
 ViewerSession open_session(const ViewerInputs& inputs, const SessionOptions& options = {});
 
