@@ -24,6 +24,7 @@ include(cmake/Dependencies.cmake)
 
 add_subdirectory(core)
 add_subdirectory(simplify)
+add_subdirectory(transfer)
 add_subdirectory(lod)
 
 if(MESHLOD_BUILD_TESTS)

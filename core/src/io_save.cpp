@@ -232,6 +232,8 @@ tinygltf::Model gltf_model(const Mesh& mesh, const std::string& path) {
   if (mesh.has_uvs(0)) shared.attributes["TEXCOORD_0"] = add_float_accessor(model, mesh.uvs[0], TINYGLTF_TYPE_VEC2, false);
   if (mesh.has_uvs(1)) shared.attributes["TEXCOORD_1"] = add_float_accessor(model, mesh.uvs[1], TINYGLTF_TYPE_VEC2, false);
   if (mesh.has_colors()) shared.attributes["COLOR_0"] = add_float_accessor(model, mesh.colors, TINYGLTF_TYPE_VEC4, false);
+  if (!mesh.tangents.empty())
+    shared.attributes["TANGENT"] = add_float_accessor(model, mesh.tangents, TINYGLTF_TYPE_VEC4, false);
 
   for (size_t m = 0; m < mesh.materials.size(); ++m) {
     const Material& source = mesh.materials[m];

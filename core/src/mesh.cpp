@@ -35,6 +35,7 @@ void validate(const Mesh& mesh, const std::string& name) {
   check_size(mesh.uvs[0], wedges, name, "UVs");
   check_size(mesh.uvs[1], wedges, name, "second-set UVs");
   check_size(mesh.colors, wedges, name, "colors");
+  check_size(mesh.tangents, wedges, name, "tangents");
   for (size_t t = 0; t < mesh.triangles.size(); ++t)
     for (uint32_t w : mesh.triangles[t])
       if (w >= wedges)
@@ -52,6 +53,7 @@ void validate(const Mesh& mesh, const std::string& name) {
   check_finite(mesh.uvs[0], name, "UV");
   check_finite(mesh.uvs[1], name, "UV");
   check_finite(mesh.colors, name, "color");
+  check_finite(mesh.tangents, name, "tangent");
 }
 
 BoundingBox bounding_box(const Mesh& mesh) {

@@ -56,6 +56,9 @@ struct Mesh {
   std::vector<Vec3f> normals;
   std::array<std::vector<Vec2f>, 2> uvs;
   std::vector<Vec4f> colors;  // RGBA in [0,1], as stored by the source (not linearized)
+  // glTF tangents (xyz unit, w = ±1 bitangent sign) for UV set 0. Only transfer's
+  // compute_tangents fills them; readers and the simplifier leave them empty.
+  std::vector<Vec4f> tangents;
   std::vector<Triangle> triangles;
   std::vector<uint32_t> triangle_material;
   std::vector<Material> materials;
