@@ -4,4 +4,4 @@ target_include_directories(meshlod_lod PUBLIC include)
 target_link_libraries(meshlod_lod PUBLIC meshlod::core meshlod::simplify nlohmann_json::nlohmann_json)
 
 add_executable(meshlod src/main.cpp)
-target_link_libraries(meshlod PRIVATE meshlod::lod CLI11::CLI11 fmt::fmt TBB::tbb)
+target_link_libraries(meshlod PRIVATE meshlod::lod meshlod::transfer CLI11::CLI11 fmt::fmt TBB::tbb)

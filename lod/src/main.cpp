@@ -1,5 +1,6 @@
 // The meshlod command line: a table of subcommands over the library calls. Every failure is
 // one line, "meshlod <command>: <file>: <problem>", and a documented exit code (reports.h).
+#include "meshlod/bake_files.h"
 #include "meshlod/reports.h"
 
 #include <CLI/CLI.hpp>
@@ -104,6 +105,10 @@ int run(int argc, char** argv) {
   std::vector<std::string> attribute_weights;
   std::string measure_a, measure_b;
   MeasureOptions measure_options;
+  BakeFilesOptions bake_options;
+  std::vector<std::string> bake_maps;
+  std::string bake_space = "tangent", bake_atlas = "auto", bake_format = "png";
+  int bake_bits = 8;
 
   const std::vector<Command> commands = {
       {"info", "Counts, attributes, bounds and topology of a mesh file",
@@ -229,6 +234,57 @@ int run(int argc, char** argv) {
                       chain[i].seconds);
          }
          write_file_atomically(report_path.empty() ? chain_out + "/report.json" : report_path, report.dump(2) + "\n");
+       }},
+      {"bake", "Bake the original's normals, colours and texture into maps over an LOD (Cignoni 1998)",
+       [&](CLI::App& sub) {
+         sub.add_option("ORIGINAL", bake_options.original_path, "The high-resolution mesh")->required();
+         sub.add_option("LOD", bake_options.lod_path, "The simplified mesh of the same object")->required();
+         sub.add_option("-o,--output", bake_options.output_directory, "Output directory (created if missing)")->required();
+         sub.add_option("--maps", bake_maps,
+                        "Maps to bake: normal, color, displacement (default normal,color; color only when the "
+                        "original has vertex colours or a texture)")
+             ->delimiter(',')
+             ->check(CLI::IsMember({"normal", "color", "displacement"}));
+         sub.add_option("--size", bake_options.bake.size, "Texture width and height, 16..8192 (default 2048)")
+             ->check(CLI::Range(16, 8192));
+         sub.add_option("--supersample", bake_options.bake.supersample, "N x N samples per texel, 1..8 (default 2)")
+             ->check(CLI::Range(1, 8));
+         sub.add_option("--space", bake_space, "Normal map space: tangent (MikkTSpace, glTF) or object (default tangent)")
+             ->check(CLI::IsMember({"tangent", "object"}));
+         sub.add_option("--atlas", bake_atlas,
+                        "UVs to bake into: keep (the LOD's own), triangles (per-triangle packing) or auto (keep when "
+                        "the LOD has UVs in [0,1], default)")
+             ->check(CLI::IsMember({"auto", "keep", "triangles"}));
+         sub.add_option("--max-distance", bake_options.bake.max_distance,
+                        "Ray reach along the LOD normal, model units (default: 2x the measured Hausdorff distance)")
+             ->check(CLI::PositiveNumber);
+         sub.add_option("--bits", bake_bits, "PNG bits per channel: 8 (dithered) or 16 (default 8)")
+             ->check(CLI::IsMember({8, 16}));
+         sub.add_option("--format", bake_format, "Map file format: png or exr (half float) (default png)")
+             ->check(CLI::IsMember({"png", "exr"}));
+         sub.add_flag("--uv-transfer", bake_options.uv_transfer,
+                      "Also write lod_uv_transfer.glb: the LOD with the original's UVs and textures");
+         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
+       },
+       [&] {
+         BakeFilesOptions options = bake_options;
+         options.color_only_if_available = bake_maps.empty();
+         if (bake_maps.empty()) bake_maps = {"normal", "color"};
+         auto wants = [&](const char* name) { return std::count(bake_maps.begin(), bake_maps.end(), name) > 0; };
+         options.bake.bake_normal = wants("normal");
+         options.bake.bake_color = wants("color");
+         options.bake.bake_displacement = wants("displacement");
+         options.bake.normal_space = bake_space == "object" ? NormalSpace::object : NormalSpace::tangent;
+         options.atlas = bake_atlas == "keep" ? AtlasChoice::keep : bake_atlas == "triangles" ? AtlasChoice::triangles
+                                                                                               : AtlasChoice::automatic;
+         options.bits = bake_format == "exr" ? ImageBits::half_float : bake_bits == 16 ? ImageBits::uint16 : ImageBits::uint8;
+         const BakeFilesResult result = bake_files(options);
+         const double samples = std::max<double>(1, double(result.stats.samples));
+         fmt::print("{} -> {}: {} atlas, {} samples ({:.1f}% ray hits, {:.1f}% closest-point fallbacks, {:.2f}% misses), "
+                    "{:.2f} s\n",
+                    options.lod_path, options.output_directory, result.atlas, result.stats.samples,
+                    100.0 * result.stats.ray_hits / samples, 100.0 * result.stats.fallbacks / samples,
+                    100.0 * result.stats.misses / samples, result.total_seconds);
        }},
   };
 

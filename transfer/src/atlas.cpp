@@ -49,8 +49,9 @@ void pack_triangles(Mesh& mesh, int size) {
   const size_t per_row = static_cast<size_t>(std::ceil(std::sqrt(static_cast<double>(cells))));
   const int cell = static_cast<int>(size / static_cast<int>(per_row));
   if (cell < min_cell_texels)
-    throw UsageError("", fmt::format("a {}x{} texture is too small for {} triangles in per-triangle cells (needs {}x{})",
-                                     size, size, triangle_count, per_row * min_cell_texels, per_row * min_cell_texels));
+    throw UsageError(
+        "", fmt::format("a {}x{} texture is too small for {} triangles in per-triangle cells (needs {}x{})", size, size,
+                        triangle_count, per_row * min_cell_texels, per_row * min_cell_texels));
 
   // Cell-local texel coordinates of the two halves; the right angle is corner 0 of each.
   const float lo = cell_border, hi = cell - cell_border;

@@ -36,14 +36,14 @@ constexpr float texel_reach = 1.41422f;
 constexpr uint64_t no_owner = UINT64_MAX;
 
 void check_options(const BakeOptions& options) {
-  if (options.size < 16 || options.size > 8192) throw UsageError("", fmt::format("--size {} is outside 16..8192", options.size));
+  if (options.size < 16 || options.size > 8192)
+    throw UsageError("", fmt::format("--size {} is outside 16..8192", options.size));
   if (options.supersample < 1 || options.supersample > 8)
     throw UsageError("", fmt::format("--supersample {} is outside 1..8", options.supersample));
   if (!std::isfinite(options.max_distance)) throw UsageError("", "--max-distance must be finite");
   if (!(options.max_hit_angle_degrees > 0 && options.max_hit_angle_degrees <= 180))
     throw UsageError("", "the hit angle limit must be in (0, 180] degrees");
-  if (!options.bake_normal && !options.bake_color && !options.bake_displacement)
-    throw UsageError("", "no map to bake");
+  if (!options.bake_normal && !options.bake_color && !options.bake_displacement) throw UsageError("", "no map to bake");
 }
 
 // The closest point of triangle abc to p, all in texel units: distance and barycentric weights.
@@ -119,7 +119,8 @@ class OriginalSurface {
       textures_.push_back(material.base_color_texture.empty() || !mesh_.has_uvs(0)
                               ? std::nullopt
                               : std::optional<BakedMap>(detail::decode_texture(material.base_color_texture, name)));
-    const bool any_texture = std::any_of(textures_.begin(), textures_.end(), [](const auto& t) { return t.has_value(); });
+    const bool any_texture =
+        std::any_of(textures_.begin(), textures_.end(), [](const auto& t) { return t.has_value(); });
     if (need_color && !any_texture && !mesh_.has_colors())
       throw InputError(name, "a colour map needs vertex colours or a base-colour texture on the original");
   }

@@ -7,10 +7,10 @@
 #include <fmt/format.h>
 #include <tbb/parallel_for.h>
 
+#include <unistd.h>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <unistd.h>
 
 namespace meshlod {
 
@@ -34,22 +34,28 @@ BakedMap read_with(std::unique_ptr<OIIO::ImageInput> input, const std::string& n
 // Texel index along one axis for an integer coordinate, under a wrap mode.
 int wrap_index(int i, int n, WrapMode mode) {
   switch (mode) {
-    case WrapMode::clamp_to_edge: return std::clamp(i, 0, n - 1);
+    case WrapMode::clamp_to_edge:
+      return std::clamp(i, 0, n - 1);
     case WrapMode::mirrored_repeat: {
       const int period = ((i % (2 * n)) + 2 * n) % (2 * n);
       return period < n ? period : 2 * n - 1 - period;
     }
-    default: return ((i % n) + n) % n;
+    default:
+      return ((i % n) + n) % n;
   }
 }
 
 Vec4f texel(const BakedMap& image, int x, int y) {
   const float* p = &image.texels[(size_t(y) * image.width + x) * image.channels];
   switch (image.channels) {
-    case 1: return Vec4f(p[0], p[0], p[0], 1);
-    case 2: return Vec4f(p[0], p[0], p[0], p[1]);
-    case 3: return Vec4f(p[0], p[1], p[2], 1);
-    default: return Vec4f(p[0], p[1], p[2], p[3]);
+    case 1:
+      return Vec4f(p[0], p[0], p[0], 1);
+    case 2:
+      return Vec4f(p[0], p[0], p[0], p[1]);
+    case 3:
+      return Vec4f(p[0], p[1], p[2], 1);
+    default:
+      return Vec4f(p[0], p[1], p[2], p[3]);
   }
 }
 
@@ -83,7 +89,9 @@ Vec4f sample_map(const BakedMap& map, const Vec2f& uv) {
   return detail::sample_bilinear(map, uv, WrapMode::clamp_to_edge, WrapMode::clamp_to_edge);
 }
 
-BakedMap read_map(const std::string& path) { return read_with(OIIO::ImageInput::open(path), path); }
+BakedMap read_map(const std::string& path) {
+  return read_with(OIIO::ImageInput::open(path), path);
+}
 
 void fill_gutters(BakedMap& map, const std::vector<uint8_t>& covered) {
   // Level 0 is the map with weights 0/1; each coarser level averages the weighted 2x2 children
@@ -152,8 +160,8 @@ void write_map(const BakedMap& map, const std::string& path, ImageBits bits) {
   // Dithering spreads the 8-bit rounding error as noise instead of bands; its pattern depends
   // only on the texel position, so the output stays the same on every run.
   if (bits == ImageBits::uint8) spec.attribute("oiio:dither", 1);
-  const bool written = output->open(temporary, spec) &&
-                       output->write_image(OIIO::TypeDesc::FLOAT, map.texels.data()) && output->close();
+  const bool written =
+      output->open(temporary, spec) && output->write_image(OIIO::TypeDesc::FLOAT, map.texels.data()) && output->close();
   if (!written) {
     const std::string problem = output->geterror();
     std::remove(temporary.c_str());

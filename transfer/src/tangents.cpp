@@ -16,6 +16,8 @@
 // opposite (its default angular threshold of 180 degrees merges everything else).
 #include "meshlod/transfer.h"
 
+#include "wedges.h"
+
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -30,10 +32,18 @@ namespace {
 constexpr uint32_t no_neighbor = UINT32_MAX;
 constexpr uint32_t no_group = UINT32_MAX;
 
-bool not_zero(float x) { return std::fabs(x) > FLT_MIN; }
-bool not_zero(const Vec3f& v) { return not_zero(v.x()) || not_zero(v.y()) || not_zero(v.z()); }
-Vec3f normalized_if_not_zero(const Vec3f& v) { return not_zero(v) ? Vec3f(v.normalized()) : v; }
-Vec3f project_onto_plane(const Vec3f& v, const Vec3f& normal) { return v - normal.dot(v) * normal; }
+bool not_zero(float x) {
+  return std::fabs(x) > FLT_MIN;
+}
+bool not_zero(const Vec3f& v) {
+  return not_zero(v.x()) || not_zero(v.y()) || not_zero(v.z());
+}
+Vec3f normalized_if_not_zero(const Vec3f& v) {
+  return not_zero(v) ? Vec3f(v.normalized()) : v;
+}
+Vec3f project_onto_plane(const Vec3f& v, const Vec3f& normal) {
+  return v - normal.dot(v) * normal;
+}
 
 struct CornerInput {
   Vec3f position, normal;
@@ -63,7 +73,7 @@ std::vector<uint32_t> weld_corners(const std::vector<CornerInput>& corners) {
 }
 
 struct TriangleFrame {
-  Vec3f direction{0, 0, 0};  // unit dP/du, or zero
+  Vec3f direction{0, 0, 0};             // unit dP/du, or zero
   bool orientation_preserving = false;  // positive UV area
   bool groups_with_any = true;          // zero UV area: takes the orientation of its group
   bool degenerate = false;              // two corners welded into one vertex
@@ -112,9 +122,10 @@ std::vector<uint32_t> find_neighbors(const std::vector<uint32_t>& vertex, const 
       const uint32_t corner = 3 * t + k;
       if (neighbor[corner] != no_neighbor) continue;
       const DirectedEdge opposite{vertex[3 * t + (k + 1) % 3], vertex[corner], 0};
-      auto it = std::lower_bound(edges.begin(), edges.end(), opposite, [](const DirectedEdge& a, const DirectedEdge& b) {
-        return std::tie(a.from, a.to, a.corner) < std::tie(b.from, b.to, b.corner);
-      });
+      auto it =
+          std::lower_bound(edges.begin(), edges.end(), opposite, [](const DirectedEdge& a, const DirectedEdge& b) {
+            return std::tie(a.from, a.to, a.corner) < std::tie(b.from, b.to, b.corner);
+          });
       for (; it != edges.end() && it->from == opposite.from && it->to == opposite.to; ++it) {
         if (neighbor[it->corner] != no_neighbor || it->corner / 3 == t) continue;
         neighbor[corner] = it->corner / 3;
@@ -197,19 +208,12 @@ Vec3f group_tangent(const Group& group, const std::vector<CornerInput>& corners,
     const Vec3f& here = corners[3 * t + k].position;
     const Vec3f to_previous =
         normalized_if_not_zero(project_onto_plane(corners[3 * t + (k + 2) % 3].position - here, normal));
-    const Vec3f to_next = normalized_if_not_zero(project_onto_plane(corners[3 * t + (k + 1) % 3].position - here, normal));
+    const Vec3f to_next =
+        normalized_if_not_zero(project_onto_plane(corners[3 * t + (k + 1) % 3].position - here, normal));
     const float angle = std::acos(std::clamp(to_previous.dot(to_next), -1.0f, 1.0f));
     sum += angle * direction;
   }
   return normalized_if_not_zero(sum);
-}
-
-// Appends a copy of element i (when the array is in use): a split wedge keeps every attribute.
-template <typename T>
-void append_copy(std::vector<T>& values, size_t i) {
-  if (values.empty()) return;
-  const T copy = values[i];
-  values.push_back(copy);
 }
 
 }  // namespace
@@ -267,33 +271,9 @@ void compute_tangents(Mesh& mesh, const std::string& name) {
     if (builder.corner_group()[c] == no_group && first_good_corner[vertex[c]] != UINT32_MAX)
       corner_tangent[c] = corner_tangent[first_good_corner[vertex[c]]];
 
-  // One tangent per wedge: a wedge whose corners disagree is split, one copy per tangent.
-  const size_t old_wedges = mesh.wedge_count();
-  std::vector<std::vector<std::pair<Vec4f, uint32_t>>> variants(old_wedges);
-  mesh.tangents.assign(old_wedges, Vec4f::Zero());
-  for (size_t t = 0; t < triangle_count; ++t)
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t w = mesh.triangles[t][k];
-      const Vec4f& tangent = corner_tangent[3 * t + k];
-      auto& list = variants[w];
-      auto found = std::find_if(list.begin(), list.end(), [&](const auto& v) { return v.first == tangent; });
-      if (found != list.end()) {
-        mesh.triangles[t][k] = found->second;
-        continue;
-      }
-      uint32_t target = w;
-      if (!list.empty()) {  // a new copy of wedge w with every attribute
-        target = static_cast<uint32_t>(mesh.wedge_count());
-        append_copy(mesh.wedge_position, w);
-        append_copy(mesh.normals, w);
-        for (auto& set : mesh.uvs) append_copy(set, w);
-        append_copy(mesh.colors, w);
-        mesh.tangents.push_back(tangent);
-      }
-      mesh.tangents[target] = tangent;
-      list.push_back({tangent, target});
-      mesh.triangles[t][k] = target;
-    }
+  // One tangent per wedge: a wedge whose corners fall into different groups is split.
+  mesh.tangents.clear();
+  mesh.tangents = detail::split_wedges_by(mesh, corner_tangent, [](const Vec4f& a, const Vec4f& b) { return a == b; });
 }
 
 }  // namespace meshlod

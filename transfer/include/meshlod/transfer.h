@@ -46,10 +46,10 @@ void pack_triangles(Mesh& mesh, int size);
 enum class NormalSpace { tangent, object };
 
 struct BakeOptions {
-  int size = 2048;              // texture width and height, texels (16 .. 16384)
-  int supersample = 2;          // N x N stratified samples per texel, box filter (1 .. 8)
-  bool bake_normal = true;      // normal map
-  bool bake_color = true;       // base colour (from the original's texture, else its colours)
+  int size = 2048;                 // texture width and height, texels (16 .. 16384)
+  int supersample = 2;             // N x N stratified samples per texel, box filter (1 .. 8)
+  bool bake_normal = true;         // normal map
+  bool bake_color = true;          // base colour (from the original's texture, else its colours)
   bool bake_displacement = false;  // signed distance along the LOD normal
   NormalSpace normal_space = NormalSpace::tangent;
   // Rays along the LOD normal search this far each way, model units; <= 0: twice the
@@ -69,10 +69,10 @@ struct BakedMap {
 };
 
 struct BakeStats {
-  size_t samples = 0;     // N x N per covered texel
-  size_t ray_hits = 0;    // samples answered by a ray along the normal
-  size_t fallbacks = 0;   // answered by the exact closest point
-  size_t misses = 0;      // nothing within reach: the LOD's own attribute is kept
+  size_t samples = 0;    // N x N per covered texel
+  size_t ray_hits = 0;   // samples answered by a ray along the normal
+  size_t fallbacks = 0;  // answered by the exact closest point
+  size_t misses = 0;     // nothing within reach: the LOD's own attribute is kept
   size_t covered_texels = 0;
   double max_distance = 0;        // the ray reach used, model units
   double displacement_scale = 0;  // model units that map to the full [0,1] range / 2

@@ -1,0 +1,204 @@
+// `meshlod bake` on files: the preparation of the LOD, the bake and the outputs, all or nothing.
+#include "meshlod/bake_files.h"
+
+#include "wedges.h"
+
+#include "meshlod/closest_point.h"
+#include "meshlod/io.h"
+
+#include <fmt/format.h>
+#include <tbb/parallel_for.h>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <map>
+
+namespace meshlod {
+
+namespace {
+
+bool uvs_inside_unit_square(const Mesh& mesh) {
+  if (!mesh.has_uvs(0)) return false;
+  for (const Vec2f& uv : mesh.uvs[0])
+    if (uv.minCoeff() < 0 || uv.maxCoeff() > 1) return false;
+  return true;
+}
+
+// The LOD as baked: its atlas, normals and tangents.
+Mesh prepare_lod(const BakeFilesOptions& options, std::string& atlas_name) {
+  Mesh lod = load_mesh(options.lod_path);
+  const bool keep =
+      options.atlas == AtlasChoice::keep || (options.atlas == AtlasChoice::automatic && uvs_inside_unit_square(lod));
+  if (keep && !uvs_inside_unit_square(lod))
+    throw InputError(options.lod_path, "--atlas keep needs texture coordinates inside [0,1]");
+  if (!lod.has_normals()) compute_smooth_normals(lod);
+  if (!keep) pack_triangles(lod, options.bake.size);
+  atlas_name = keep ? "keep" : "triangles";
+  compute_tangents(lod, options.lod_path);
+  return lod;
+}
+
+// Removes the files written so far unless release() is called: no partial output.
+class OutputTransaction {
+ public:
+  ~OutputTransaction() {
+    if (!committed_)
+      for (const std::string& path : written_) std::filesystem::remove(path);
+  }
+  void add(const std::string& path) { written_.push_back(path); }
+  const std::vector<std::string>& written() const { return written_; }
+  void commit() { committed_ = true; }
+
+ private:
+  std::vector<std::string> written_;
+  bool committed_ = false;
+};
+
+nlohmann::ordered_json stats_json(const BakeStats& s) {
+  const double samples = std::max<double>(1.0, static_cast<double>(s.samples));
+  return {{"samples", s.samples},
+          {"covered_texels", s.covered_texels},
+          {"ray_hit_rate", s.ray_hits / samples},
+          {"fallback_rate", s.fallbacks / samples},
+          {"miss_rate", s.misses / samples},
+          {"max_distance", s.max_distance},
+          {"displacement_scale", s.displacement_scale},
+          {"bake_seconds", s.seconds},
+          {"samples_per_second", s.seconds > 0 ? s.samples / s.seconds : 0.0}};
+}
+
+}  // namespace
+
+double transfer_uvs(const Mesh& original, Mesh& lod) {
+  if (!original.has_uvs(0)) throw InputError("", "the original has no texture coordinates to transfer");
+  const SurfaceQuery query(original);
+  // Per LOD corner: the original triangle under a point just inside the LOD triangle, and the
+  // UV of that triangle's affine map at the corner itself (extrapolated when the corner lies
+  // outside it), so that a triangle never straddles an original seam.
+  const size_t triangle_count = lod.triangles.size();
+  std::vector<Vec2f> corner_uv(3 * triangle_count);
+  tbb::parallel_for(size_t(0), triangle_count, [&](size_t t) {
+    const Vec3f centroid = (lod.corner_position(t, 0) + lod.corner_position(t, 1) + lod.corner_position(t, 2)) / 3.0f;
+    for (int k = 0; k < 3; ++k) {
+      const Vec3f& corner = lod.corner_position(t, k);
+      const SurfacePoint hit = query.closest_point(corner + 0.05f * (centroid - corner));
+      const Triangle& o = original.triangles[hit.triangle];
+      const Vec3f a = original.positions[original.wedge_position[o[0]]];
+      const Vec3f e1 = original.positions[original.wedge_position[o[1]]] - a;
+      const Vec3f e2 = original.positions[original.wedge_position[o[2]]] - a;
+      // Barycentric coordinates of the corner projected onto the original triangle's plane.
+      Eigen::Matrix<float, 3, 2> edges;
+      edges << e1, e2;
+      const Vec2f w = edges.colPivHouseholderQr().solve(corner - a);
+      const Vec2f uv = original.uvs[0][o[0]] + w.x() * (original.uvs[0][o[1]] - original.uvs[0][o[0]]) +
+                       w.y() * (original.uvs[0][o[2]] - original.uvs[0][o[0]]);
+      corner_uv[3 * t + k] = uv.allFinite() ? uv : original.uvs[0][o[0]];
+    }
+  });
+  // One UV per wedge; wedges whose corners disagree (an original seam runs through) are split.
+  lod.tangents.clear();
+  lod.uvs[0] =
+      detail::split_wedges_by(lod, corner_uv, [](const Vec2f& a, const Vec2f& b) { return (a - b).norm() < 1e-5f; });
+  lod.materials = original.materials;
+  lod.triangle_material.clear();
+
+  // Distortion: each triangle's UV area per surface area against the original's overall ratio.
+  auto uv_area = [](const Mesh& m, size_t t) {
+    const Vec2f a = m.uvs[0][m.triangles[t][1]] - m.uvs[0][m.triangles[t][0]];
+    const Vec2f b = m.uvs[0][m.triangles[t][2]] - m.uvs[0][m.triangles[t][0]];
+    return 0.5 * std::fabs(double(a.x()) * b.y() - double(a.y()) * b.x());
+  };
+  double original_uv = 0, original_area = 0;
+  for (size_t t = 0; t < original.triangles.size(); ++t) {
+    original_uv += uv_area(original, t);
+    original_area += 0.5 * triangle_area_vector(original, t).norm();
+  }
+  const double reference = original_uv / original_area;
+  double weighted = 0, total_area = 0;
+  for (size_t t = 0; t < triangle_count; ++t) {
+    const double area = 0.5 * triangle_area_vector(lod, t).norm(), uv = uv_area(lod, t);
+    if (area <= 0 || uv <= 0) continue;
+    weighted += area * std::fabs(std::log(uv / area / reference));
+    total_area += area;
+  }
+  return total_area > 0 ? weighted / total_area : 0.0;
+}
+
+BakeFilesResult bake_files(const BakeFilesOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  BakeFilesResult result;
+  // Everything is read and checked before the first file is written.
+  const Mesh original = load_mesh(options.original_path);
+  Mesh lod = prepare_lod(options, result.atlas);
+  BakeOptions bake_options = options.bake;
+  const bool has_color_source =
+      original.has_colors() || std::any_of(original.materials.begin(), original.materials.end(),
+                                           [](const Material& m) { return !m.base_color_texture.empty(); });
+  if (options.color_only_if_available && !has_color_source) bake_options.bake_color = false;
+  const BakeResult baked = bake(original, lod, bake_options, options.original_path, options.lod_path);
+  result.stats = baked.stats;
+  Mesh uv_transferred;
+  double uv_distortion = 0;
+  if (options.uv_transfer) {
+    uv_transferred = load_mesh(options.lod_path);
+    if (!original.has_uvs(0)) throw InputError(options.original_path, "--uv-transfer needs UVs on the original");
+    uv_distortion = transfer_uvs(original, uv_transferred);
+  }
+
+  namespace fs = std::filesystem;
+  fs::create_directories(options.output_directory);
+  OutputTransaction output;
+  const std::string extension = options.bits == ImageBits::half_float ? "exr" : "png";
+  Material material;
+  material.name = "baked";
+  nlohmann::ordered_json maps = nlohmann::ordered_json::object();
+  for (const BakedMap& map : baked.maps) {
+    const std::string path = (fs::path(options.output_directory) / (map.name + "." + extension)).string();
+    write_map(map, path, options.bits);
+    output.add(path);
+    maps[map.name] = path;
+    if (extension != "png") continue;  // glTF textures are PNG or JPEG
+    Texture texture{path, {}, "image/png"};
+    if (map.name == "color") material.base_color_texture = texture;
+    if (map.name == "normal" && options.bake.normal_space == NormalSpace::tangent) material.normal_texture = texture;
+  }
+  lod.materials = {material};
+  lod.triangle_material.clear();
+  const std::string lod_out = (fs::path(options.output_directory) / "lod.glb").string();
+  save_mesh(lod, lod_out);
+  output.add(lod_out);
+  if (options.uv_transfer) {
+    const std::string path = (fs::path(options.output_directory) / "lod_uv_transfer.glb").string();
+    save_mesh(uv_transferred, path);
+    output.add(path);
+  }
+
+  result.total_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  nlohmann::ordered_json summary;
+  summary["original"] = {{"file", options.original_path}, {"triangles", original.triangles.size()}};
+  summary["lod"] = {{"file", options.lod_path},
+                    {"triangles", lod.triangles.size()},
+                    {"wedges", lod.wedge_count()},
+                    {"output", lod_out}};
+  summary["atlas"] = result.atlas;
+  summary["size"] = options.bake.size;
+  summary["supersample"] = options.bake.supersample;
+  summary["normal_space"] = options.bake.normal_space == NormalSpace::tangent ? "tangent" : "object";
+  summary["format"] = options.bits == ImageBits::uint8    ? "png8"
+                      : options.bits == ImageBits::uint16 ? "png16"
+                                                          : "exr-half";
+  summary["maps"] = maps;
+  summary["stats"] = stats_json(baked.stats);
+  if (options.uv_transfer) summary["uv_transfer"] = {{"distortion", uv_distortion}};
+  summary["seconds"] = result.total_seconds;
+  const std::string summary_path = (fs::path(options.output_directory) / "summary.json").string();
+  write_file_atomically(summary_path, summary.dump(2) + "\n");
+  output.add(summary_path);
+  output.commit();
+  result.written = output.written();
+  return result;
+}
+
+}  // namespace meshlod
