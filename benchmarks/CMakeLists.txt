@@ -30,3 +30,9 @@ target_link_libraries(bench_simplify PRIVATE
 vtk_module_autoinit(TARGETS bench_simplify MODULES
   VTK::RenderingContextOpenGL2 VTK::RenderingOpenGL2 VTK::RenderingFreeType VTK::InteractionStyle)
 target_compile_definitions(bench_simplify PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+# Baking against MeshLab, appearance and speed: benchmarks/results/bake.md (meshlabserver runs
+# under xvfb-run, installed by scripts/install-deps.sh --bench).
+add_executable(bench_bake bench_bake.cpp)
+target_link_libraries(bench_bake PRIVATE meshlod::transfer meshlod::simplify meshlod::core fmt::fmt TBB::tbb)
+target_compile_definitions(bench_bake PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

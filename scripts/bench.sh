@@ -11,6 +11,7 @@ mkdir -p benchmarks/results
 benchmarks=(
   "bench_readers benchmarks/results/readers.md"
   "bench_simplify benchmarks/results/simplify.md"
+  "bench_bake benchmarks/results/bake.md"
 )
 
 # bench_simplify draws its chart with VTK, which renders offscreen only through X: without a

@@ -1,0 +1,367 @@
+// Baking against MeshLab: does the baked LOD look like the original, and how fast is the bake?
+//
+// For each scan and ratio: the LOD comes from meshlod's simplifier; MeshLab ("Parametrization:
+// Trivial Per-Triangle" + "Transfer: Vertex Attributes to Texture", object-space normals, run
+// by meshlabserver under xvfb) and meshlod bake that same LOD at the same texture size in the
+// same run. An Embree ray caster renders the original and every LOD from the 6 axis directions
+// and compares per pixel the shading normal of each LOD variant with the original's:
+//   unbaked          the LOD's interpolated vertex normals;
+//   meshlab          MeshLab's object-space map (8-bit) through its UVs;
+//   meshlod object   meshlod's object-space map (8-bit PNG, read back) through its atlas;
+//   meshlod tangent  meshlod's tangent-space map (8-bit PNG), decoded in the LOD's MikkTSpace
+//                    frame as a glTF renderer does (b = w cross(n, t) per pixel).
+// Both sides use area-weighted vertex normals of the original, as MeshLab computes them.
+// The speed row bakes the largest scan onto its 1% LOD at 2048^2 with 2x2 samples.
+//
+// Usage: bench_bake REPORT.md [--quick]   (skips with exit 0 when ../shared/data is absent)
+#include "machine_info.h"
+#include "meshlod/closest_point.h"
+#include "meshlod/io.h"
+#include "meshlod/simplify.h"
+#include "meshlod/transfer.h"
+
+#include <fmt/format.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <functional>
+#include <thread>
+#include <unistd.h>
+
+namespace {
+
+using namespace meshlod;
+namespace fs = std::filesystem;
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+struct AngleStats {
+  double mean = 0, p95 = 0;
+  size_t pixels = 0;
+};
+
+AngleStats summarize(std::vector<float> angles) {
+  AngleStats s;
+  s.pixels = angles.size();
+  if (angles.empty()) return s;
+  double sum = 0;
+  for (float a : angles) sum += a;
+  s.mean = sum / angles.size();
+  const size_t k = std::min(angles.size() - 1, static_cast<size_t>(0.95 * angles.size()));
+  std::nth_element(angles.begin(), angles.begin() + k, angles.end());
+  s.p95 = angles[k];
+  return s;
+}
+
+float angle_degrees(const Vec3f& a, const Vec3f& b) {
+  return static_cast<float>(std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0f, 1.0f)) * 180.0 / M_PI);
+}
+
+template <typename Vector>
+Vector interpolate(const Mesh& mesh, const std::vector<Vector>& values, const SurfacePoint& s) {
+  const Triangle& t = mesh.triangles[s.triangle];
+  const float u = s.barycentric.x(), v = s.barycentric.y();
+  return (1 - u - v) * values[t[0]] + u * values[t[1]] + v * values[t[2]];
+}
+
+// How an LOD variant shades a surface point.
+struct Shaded {
+  std::string name;
+  const Mesh* mesh;
+  std::function<Vec3f(const SurfacePoint&)> normal;
+};
+
+Vec3f decode(const Vec4f& texel) { return 2 * texel.head<3>().array() - 1; }
+
+// Renders 6 axis views of `resolution`^2 orthographic pixels; per variant, the angle between
+// its shading normal and the original's at every pixel where both surfaces are hit.
+std::vector<AngleStats> render_compare(const Mesh& original, const std::vector<Shaded>& variants, int resolution) {
+  const SurfaceQuery original_query(original);
+  std::vector<std::unique_ptr<SurfaceQuery>> queries;
+  for (const Shaded& v : variants) queries.push_back(std::make_unique<SurfaceQuery>(*v.mesh));
+  const BoundingBox box = bounding_box(original);
+  const Vec3f center = 0.5f * (box.min + box.max);
+  const float extent = box.diagonal();
+  std::vector<std::vector<float>> angles(variants.size());
+  for (int view = 0; view < 6; ++view) {
+    const int axis = view / 2;
+    const float sign = view % 2 ? -1.0f : 1.0f;
+    Vec3f direction = Vec3f::Zero();
+    direction[axis] = sign;  // looking along it
+    const Vec3f right = Vec3f::Unit((axis + 1) % 3), up = Vec3f::Unit((axis + 2) % 3);
+    std::vector<std::vector<float>> view_angles(size_t(resolution) * variants.size());
+    tbb::parallel_for(0, resolution, [&](int y) {
+      for (int x = 0; x < resolution; ++x) {
+        const Vec3f origin = center - direction * extent + right * ((x + 0.5f) / resolution - 0.5f) * extent +
+                             up * ((y + 0.5f) / resolution - 0.5f) * extent;
+        const SurfacePoint o = original_query.raycast(origin, direction, 0, 2 * extent);
+        if (!o.valid()) continue;
+        const Vec3f reference = interpolate(original, original.normals, o).normalized();
+        for (size_t v = 0; v < variants.size(); ++v) {
+          const SurfacePoint l = queries[v]->raycast(origin, direction, 0, 2 * extent);
+          if (l.valid()) view_angles[y * variants.size() + v].push_back(angle_degrees(variants[v].normal(l), reference));
+        }
+      }
+    });
+    for (int y = 0; y < resolution; ++y)
+      for (size_t v = 0; v < variants.size(); ++v) {
+        const auto& row = view_angles[y * variants.size() + v];
+        angles[v].insert(angles[v].end(), row.begin(), row.end());
+      }
+  }
+  std::vector<AngleStats> result;
+  for (auto& a : angles) result.push_back(summarize(std::move(a)));
+  return result;
+}
+
+// MeshLab's bake of `lod_path` from `original_path`; returns its mesh (with its per-triangle
+// UVs) and the seconds of the whole meshlabserver run, or nothing when it failed.
+struct MeshlabBake {
+  Mesh lod;
+  BakedMap normal_map;
+  double seconds = 0;
+};
+
+std::optional<MeshlabBake> run_meshlab(const std::string& original_path, const std::string& lod_path,
+                                       const std::string& dir, int size, double max_distance, bool transfer) {
+  const std::string script = dir + (transfer ? "/bake.mlx" : "/param.mlx");
+  std::ofstream mlx(script);
+  // meshlabserver 2020.09 drops a parameter whose description or range attributes are missing.
+  mlx << "<!DOCTYPE FilterScript>\n<FilterScript>\n"
+      << " <filter name=\"Parametrization: Trivial Per-Triangle\">\n"
+      << "  <Param name=\"sidedim\" value=\"0\" type=\"RichInt\" description=\"Quads per line\"/>\n"
+      << "  <Param name=\"textdim\" value=\"" << size << "\" type=\"RichInt\" description=\"Texture Dimension (px)\"/>\n"
+      << "  <Param name=\"border\" value=\"2\" type=\"RichInt\" description=\"Inter-Triangle border (px)\"/>\n"
+      << "  <Param name=\"method\" value=\"0\" type=\"RichEnum\" description=\"Method\" enum_val0=\"Basic\" "
+         "enum_val1=\"Space-optimizing\" enum_cardinality=\"2\"/>\n"
+      << " </filter>\n";
+  if (transfer)
+    mlx << " <filter name=\"Transfer: Vertex Attributes to Texture (1 or 2 meshes)\">\n"
+        << "  <Param name=\"sourceMesh\" value=\"0\" type=\"RichMesh\" description=\"Source Mesh\"/>\n"
+        << "  <Param name=\"targetMesh\" value=\"1\" type=\"RichMesh\" description=\"Target Mesh\"/>\n"
+        << "  <Param name=\"AttributeEnum\" value=\"1\" type=\"RichEnum\" description=\"Color Data Source\" "
+           "enum_val0=\"Vertex Color\" enum_val1=\"Vertex Normal\" enum_val2=\"Vertex Quality\" "
+           "enum_val3=\"Texture Color\" enum_cardinality=\"4\"/>\n"
+        << "  <Param name=\"upperBound\" value=\"" << max_distance << "\" type=\"RichAbsPerc\" "
+        << "description=\"Max Dist Search\" min=\"0\" max=\"" << 100 * max_distance << "\"/>\n"
+        << "  <Param name=\"textName\" value=\"meshlab_normal.png\" type=\"RichString\" description=\"Texture file\"/>\n"
+        << "  <Param name=\"textW\" value=\"" << size << "\" type=\"RichInt\" description=\"Texture width (px)\"/>\n"
+        << "  <Param name=\"textH\" value=\"" << size << "\" type=\"RichInt\" description=\"Texture height (px)\"/>\n"
+        << "  <Param name=\"overwrite\" value=\"false\" type=\"RichBool\" description=\"Overwrite Target Mesh Texture\"/>\n"
+        << "  <Param name=\"assign\" value=\"true\" type=\"RichBool\" description=\"Assign Texture\"/>\n"
+        << "  <Param name=\"pullpush\" value=\"true\" type=\"RichBool\" description=\"Fill texture\"/>\n"
+        << " </filter>\n";
+  mlx << "</FilterScript>\n";
+  mlx.close();
+  const std::string out = dir + "/meshlab_lod.obj";
+  fs::remove(dir + "/meshlab_normal.png");
+  const std::string command = fmt::format("cd {} && xvfb-run -a meshlabserver -i {} {} -o {} -m wt -s {} > {}/meshlab.log 2>&1",
+                                          dir, original_path, lod_path, out, script, dir);
+  const auto start = std::chrono::steady_clock::now();
+  const int status = std::system(command.c_str());
+  MeshlabBake result;
+  result.seconds = seconds_since(start);
+  if (status != 0 || !fs::exists(out)) return std::nullopt;
+  if (!transfer) return result;
+  if (!fs::exists(dir + "/meshlab_normal.png")) return std::nullopt;
+  LoadOptions load;
+  load.check_textures = false;
+  result.lod = load_mesh(out, load);
+  if (!result.lod.has_uvs(0)) return std::nullopt;
+  result.normal_map = read_map(dir + "/meshlab_normal.png");
+  return result;
+}
+
+struct Row {
+  std::string model;
+  double ratio;
+  size_t lod_triangles;
+  int size;
+  std::vector<AngleStats> stats;  // unbaked, meshlab, meshlod object, meshlod tangent
+  double meshlod_seconds = 0, meshlab_seconds = 0;
+  BakeStats bake_stats;
+};
+
+// Bakes `lod` the meshlod way in one normal space; the map goes through an 8-bit PNG.
+BakedMap meshlod_map(const Mesh& original, const Mesh& lod, int size, NormalSpace space, const std::string& path,
+                     BakeStats* stats) {
+  BakeOptions options;
+  options.size = size;
+  options.bake_color = false;
+  options.normal_space = space;
+  const BakeResult result = bake(original, lod, options);
+  if (stats) *stats = result.stats;
+  write_map(result.maps[0], path, ImageBits::uint8);
+  return read_map(path);
+}
+
+Row compare_on(const std::string& model, const Mesh& original, const std::string& original_path, double ratio, int size,
+               int resolution, const std::string& dir) {
+  Row row{model, ratio, 0, size, {}, 0, 0, {}};
+  SimplifyOptions simplify_options;
+  simplify_options.target_triangles = static_cast<size_t>(std::llround(ratio * original.triangles.size()));
+  Mesh lod = simplify(original, simplify_options).mesh;
+  lod.normals.clear();
+  lod.uvs = {};
+  lod.colors.clear();
+  lod.materials.clear();
+  lod.triangle_material.clear();
+  row.lod_triangles = lod.triangles.size();
+  const std::string lod_path = dir + "/lod.ply";
+  save_mesh(lod, lod_path);
+  compute_smooth_normals(lod);
+
+  const auto start = std::chrono::steady_clock::now();
+  Mesh baked_lod = lod;
+  pack_triangles(baked_lod, size);
+  compute_tangents(baked_lod);
+  const BakedMap tangent_map = meshlod_map(original, baked_lod, size, NormalSpace::tangent, dir + "/tangent.png", &row.bake_stats);
+  row.meshlod_seconds = seconds_since(start);
+  const BakedMap object_map = meshlod_map(original, baked_lod, size, NormalSpace::object, dir + "/object.png", nullptr);
+
+  const double meshlab_reach = std::max(0.02 * bounding_box(original).diagonal(), row.bake_stats.max_distance);
+  auto meshlab = run_meshlab(original_path, lod_path, dir, size, meshlab_reach, true);
+  if (meshlab && meshlab->lod.triangles.size() != lod.triangles.size()) {
+    fmt::print("bench_bake: MeshLab's output has {} triangles, not the LOD's {}: ignored\n", meshlab->lod.triangles.size(),
+               lod.triangles.size());
+    meshlab.reset();
+  }
+  if (meshlab) row.meshlab_seconds = meshlab->seconds;
+
+  std::vector<Shaded> variants;
+  variants.push_back({"unbaked", &lod, [&](const SurfacePoint& s) { return interpolate(lod, lod.normals, s); }});
+  if (meshlab)
+    variants.push_back({"meshlab", &meshlab->lod, [&](const SurfacePoint& s) {
+                          return decode(sample_map(meshlab->normal_map, interpolate(meshlab->lod, meshlab->lod.uvs[0], s)));
+                        }});
+  variants.push_back({"meshlod object", &baked_lod, [&](const SurfacePoint& s) {
+                        return decode(sample_map(object_map, interpolate(baked_lod, baked_lod.uvs[0], s)));
+                      }});
+  variants.push_back({"meshlod tangent", &baked_lod, [&](const SurfacePoint& s) {
+                        const Vec3f x = decode(sample_map(tangent_map, interpolate(baked_lod, baked_lod.uvs[0], s)));
+                        const Vec3f n = interpolate(baked_lod, baked_lod.normals, s).normalized();
+                        const Vec4f t4 = interpolate(baked_lod, baked_lod.tangents, s);
+                        const Vec3f t = t4.head<3>().normalized();
+                        const Vec3f b = (t4.w() < 0 ? -1.0f : 1.0f) * n.cross(t);
+                        return Vec3f(x.x() * t + x.y() * b + x.z() * n);
+                      }});
+  std::vector<AngleStats> stats = render_compare(original, variants, resolution);
+  if (!meshlab) stats.insert(stats.begin() + 1, AngleStats{});
+  row.stats = stats;
+  return row;
+}
+
+std::string verdict(bool ok) { return ok ? "pass" : "**FAIL**"; }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string report_path = argc > 1 ? argv[1] : "benchmarks/results/bake.md";
+  const bool quick = argc > 2 && std::string(argv[2]) == "--quick";
+  const std::string data = MESHLOD_SHARED_DATA_DIR;
+  if (!fs::exists(data)) {
+    fmt::print("bench_bake: {} not found: skipped\n", data);
+    return 0;
+  }
+  if (std::system("command -v meshlabserver > /dev/null && command -v xvfb-run > /dev/null") != 0)
+    fmt::print("bench_bake: meshlabserver or xvfb-run missing (scripts/install-deps.sh --bench): MeshLab columns empty\n");
+  const std::string dir = (fs::temp_directory_path() / fmt::format("meshlod-bench-bake-{}", getpid())).string();
+  fs::create_directories(dir);
+
+  struct Model {
+    std::string name, path;
+  };
+  std::vector<Model> models = {{"bunny", data + "/stanford_bunny/bun_zipper.ply"},
+                               {"armadillo", data + "/stanford_armadillo_libigl/armadillo.obj"}};
+  const int size = 1024, resolution = quick ? 256 : 512;
+  std::vector<Row> rows;
+  for (const Model& model : models) {
+    LoadOptions load;
+    load.drop_degenerate = true;
+    Mesh original = load_mesh(model.path, load);
+    compute_smooth_normals(original);
+    // MeshLab reads the same welded, normal-less surface.
+    Mesh plain = original;
+    plain.normals.clear();
+    const std::string original_path = dir + "/" + model.name + ".ply";
+    save_mesh(plain, original_path);
+    for (double ratio : {0.1, 0.01}) {
+      fmt::print("bench_bake: {} at {}\n", model.name, ratio);
+      rows.push_back(compare_on(model.name, original, original_path, ratio, size, resolution, dir));
+    }
+  }
+
+  // Speed: the largest scan onto its 1% LOD, 2048^2, 2x2 samples, every core.
+  const std::string dragon_path = data + "/stanford_dragon/dragon_vrip.ply";
+  LoadOptions load;
+  load.drop_degenerate = true;
+  Mesh dragon = load_mesh(dragon_path, load);
+  compute_smooth_normals(dragon);
+  Mesh dragon_plain = dragon;
+  dragon_plain.normals.clear();
+  save_mesh(dragon_plain, dir + "/dragon.ply");
+  fmt::print("bench_bake: dragon at 0.01, 2048^2\n");
+  const Row dragon_row = compare_on("dragon", dragon, dir + "/dragon.ply", 0.01, 2048, resolution, dir);
+  const auto meshlab_param_only = run_meshlab(dir + "/dragon.ply", dir + "/lod.ply", dir, 2048, 0.01, false);
+  const double meshlab_overhead = meshlab_param_only ? meshlab_param_only->seconds : 0;
+
+  std::string md = "# Baking: meshlod against MeshLab\n\n";
+  md += fmt::format("Generated by `bench_bake` (benchmarks/bench_bake.cpp) on {}, {} ({} hardware threads; "
+                    "1-minute load average at the end {}).\n\n",
+                    bench::today(), bench::cpu_model(), std::thread::hardware_concurrency(), bench::load_average());
+  md += "Each LOD is meshlod's simplification of the scan; MeshLab 2020.09 (`meshlabserver`: Trivial Per-Triangle "
+        "parametrization + Transfer: Vertex Attributes to Texture, vertex normals, pull-push fill) and meshlod "
+        "bake that same LOD at the same size into 8-bit maps. Errors: angle in degrees between each LOD's "
+        "shading normal and the original's, over every pixel of 6 axis views (" +
+        std::to_string(resolution) + "² each) where both are hit. Target: meshlod's mean and p95 at most 0.7× "
+        "MeshLab's, in object and in tangent space.\n\n";
+  md += "| model | ratio | LOD tris | size | unbaked mean / p95 | MeshLab mean / p95 | meshlod object mean / p95 | "
+        "meshlod tangent mean / p95 | ratio to MeshLab (object, tangent; mean / p95) | verdict |\n";
+  md += "|---|---:|---:|---:|---|---|---|---|---|---|\n";
+  std::vector<Row> all = rows;
+  all.push_back(dragon_row);
+  for (const Row& r : all) {
+    const AngleStats &u = r.stats[0], &ml = r.stats[1], &obj = r.stats[2], &tan = r.stats[3];
+    const bool have_meshlab = ml.pixels > 0;
+    auto ratio = [&](double a, double b) { return have_meshlab && b > 0 ? a / b : NAN; };
+    const bool pass = have_meshlab && ratio(obj.mean, ml.mean) <= 0.7 && ratio(obj.p95, ml.p95) <= 0.7 &&
+                      ratio(tan.mean, ml.mean) <= 0.7 && ratio(tan.p95, ml.p95) <= 0.7;
+    md += fmt::format("| {} | {} | {} | {} | {:.2f} / {:.2f} | {} | {:.2f} / {:.2f} | {:.2f} / {:.2f} | "
+                      "{:.2f} / {:.2f}, {:.2f} / {:.2f} | {} |\n",
+                      r.model, r.ratio, r.lod_triangles, r.size, u.mean, u.p95,
+                      have_meshlab ? fmt::format("{:.2f} / {:.2f}", ml.mean, ml.p95) : "failed", obj.mean, obj.p95,
+                      tan.mean, tan.p95, ratio(obj.mean, ml.mean), ratio(obj.p95, ml.p95), ratio(tan.mean, ml.mean),
+                      ratio(tan.p95, ml.p95), have_meshlab ? verdict(pass) : "no peer");
+  }
+  md += "\n## Correspondence\n\n| model | ratio | samples | ray hits | closest-point fallbacks | misses | reach (model units) |\n"
+        "|---|---:|---:|---:|---:|---:|---:|\n";
+  for (const Row& r : all) {
+    const double n = std::max<double>(1, r.bake_stats.samples);
+    md += fmt::format("| {} | {} | {} | {:.2f}% | {:.2f}% | {:.3f}% | {:.4g} |\n", r.model, r.ratio, r.bake_stats.samples,
+                      100 * r.bake_stats.ray_hits / n, 100 * r.bake_stats.fallbacks / n, 100 * r.bake_stats.misses / n,
+                      r.bake_stats.max_distance);
+  }
+  const double meshlab_net = dragon_row.meshlab_seconds - meshlab_overhead;
+  md += fmt::format(
+      "\n## Speed\n\nThe dragon ({} triangles) onto its 1% LOD ({} triangles), 2048², "
+      "2×2 samples per texel, every core. meshlod: tangents, per-triangle atlas, reach measurement and the "
+      "tangent-space bake, in process: {:.2f} s, {:.3g} samples/s. MeshLab: the whole meshlabserver run {:.2f} s; "
+      "the same run with the parametrization alone (load, parametrize, save) {:.2f} s; the transfer filter net "
+      "{:.2f} s (MeshLab takes one sample per texel). Speed-up on the transfer: {:.1f}× (target ≥ 5×): {}.\n",
+      dragon.triangles.size(), dragon_row.lod_triangles, dragon_row.meshlod_seconds,
+      dragon_row.bake_stats.samples / std::max(1e-9, dragon_row.bake_stats.seconds), dragon_row.meshlab_seconds,
+      meshlab_overhead, meshlab_net, meshlab_net / dragon_row.meshlod_seconds,
+      verdict(meshlab_net / dragon_row.meshlod_seconds >= 5));
+  std::ofstream(report_path) << md;
+  fmt::print("{}", md);
+  fs::remove_all(dir);
+  return 0;
+}
