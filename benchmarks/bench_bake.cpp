@@ -24,15 +24,15 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
+#include <unistd.h>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <optional>
 #include <functional>
+#include <optional>
 #include <thread>
-#include <unistd.h>
 
 namespace {
 
@@ -79,7 +79,9 @@ struct Shaded {
   std::function<Vec3f(const SurfacePoint&)> normal;
 };
 
-Vec3f decode(const Vec4f& texel) { return 2 * texel.head<3>().array() - 1; }
+Vec3f decode(const Vec4f& texel) {
+  return 2 * texel.head<3>().array() - 1;
+}
 
 // Renders 6 axis views of `resolution`^2 orthographic pixels; per variant, the angle between
 // its shading normal and the original's at every pixel where both surfaces are hit.
@@ -107,7 +109,8 @@ std::vector<AngleStats> render_compare(const Mesh& original, const std::vector<S
         const Vec3f reference = interpolate(original, original.normals, o).normalized();
         for (size_t v = 0; v < variants.size(); ++v) {
           const SurfacePoint l = queries[v]->raycast(origin, direction, 0, 2 * extent);
-          if (l.valid()) view_angles[y * variants.size() + v].push_back(angle_degrees(variants[v].normal(l), reference));
+          if (l.valid())
+            view_angles[y * variants.size() + v].push_back(angle_degrees(variants[v].normal(l), reference));
         }
       }
     });
@@ -138,7 +141,8 @@ std::optional<MeshlabBake> run_meshlab(const std::string& original_path, const s
   mlx << "<!DOCTYPE FilterScript>\n<FilterScript>\n"
       << " <filter name=\"Parametrization: Trivial Per-Triangle\">\n"
       << "  <Param name=\"sidedim\" value=\"0\" type=\"RichInt\" description=\"Quads per line\"/>\n"
-      << "  <Param name=\"textdim\" value=\"" << size << "\" type=\"RichInt\" description=\"Texture Dimension (px)\"/>\n"
+      << "  <Param name=\"textdim\" value=\"" << size
+      << "\" type=\"RichInt\" description=\"Texture Dimension (px)\"/>\n"
       << "  <Param name=\"border\" value=\"2\" type=\"RichInt\" description=\"Inter-Triangle border (px)\"/>\n"
       << "  <Param name=\"method\" value=\"0\" type=\"RichEnum\" description=\"Method\" enum_val0=\"Basic\" "
          "enum_val1=\"Space-optimizing\" enum_cardinality=\"2\"/>\n"
@@ -152,10 +156,12 @@ std::optional<MeshlabBake> run_meshlab(const std::string& original_path, const s
            "enum_val3=\"Texture Color\" enum_cardinality=\"4\"/>\n"
         << "  <Param name=\"upperBound\" value=\"" << max_distance << "\" type=\"RichAbsPerc\" "
         << "description=\"Max Dist Search\" min=\"0\" max=\"" << 100 * max_distance << "\"/>\n"
-        << "  <Param name=\"textName\" value=\"meshlab_normal.png\" type=\"RichString\" description=\"Texture file\"/>\n"
+        << "  <Param name=\"textName\" value=\"meshlab_normal.png\" type=\"RichString\" description=\"Texture "
+           "file\"/>\n"
         << "  <Param name=\"textW\" value=\"" << size << "\" type=\"RichInt\" description=\"Texture width (px)\"/>\n"
         << "  <Param name=\"textH\" value=\"" << size << "\" type=\"RichInt\" description=\"Texture height (px)\"/>\n"
-        << "  <Param name=\"overwrite\" value=\"false\" type=\"RichBool\" description=\"Overwrite Target Mesh Texture\"/>\n"
+        << "  <Param name=\"overwrite\" value=\"false\" type=\"RichBool\" description=\"Overwrite Target Mesh "
+           "Texture\"/>\n"
         << "  <Param name=\"assign\" value=\"true\" type=\"RichBool\" description=\"Assign Texture\"/>\n"
         << "  <Param name=\"pullpush\" value=\"true\" type=\"RichBool\" description=\"Fill texture\"/>\n"
         << " </filter>\n";
@@ -163,8 +169,9 @@ std::optional<MeshlabBake> run_meshlab(const std::string& original_path, const s
   mlx.close();
   const std::string out = dir + "/meshlab_lod.obj";
   fs::remove(dir + "/meshlab_normal.png");
-  const std::string command = fmt::format("cd {} && xvfb-run -a meshlabserver -i {} {} -o {} -m wt -s {} > {}/meshlab.log 2>&1",
-                                          dir, original_path, lod_path, out, script, dir);
+  const std::string command =
+      fmt::format("cd {} && xvfb-run -a meshlabserver -i {} {} -o {} -m wt -s {} > {}/meshlab.log 2>&1", dir,
+                  original_path, lod_path, out, script, dir);
   const auto start = std::chrono::steady_clock::now();
   const int status = std::system(command.c_str());
   MeshlabBake result;
@@ -223,15 +230,16 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
   Mesh baked_lod = lod;
   pack_triangles(baked_lod, size);
   compute_tangents(baked_lod);
-  const BakedMap tangent_map = meshlod_map(original, baked_lod, size, NormalSpace::tangent, dir + "/tangent.png", &row.bake_stats);
+  const BakedMap tangent_map =
+      meshlod_map(original, baked_lod, size, NormalSpace::tangent, dir + "/tangent.png", &row.bake_stats);
   row.meshlod_seconds = seconds_since(start);
   const BakedMap object_map = meshlod_map(original, baked_lod, size, NormalSpace::object, dir + "/object.png", nullptr);
 
   const double meshlab_reach = std::max(0.02 * bounding_box(original).diagonal(), row.bake_stats.max_distance);
   auto meshlab = run_meshlab(original_path, lod_path, dir, size, meshlab_reach, true);
   if (meshlab && meshlab->lod.triangles.size() != lod.triangles.size()) {
-    fmt::print("bench_bake: MeshLab's output has {} triangles, not the LOD's {}: ignored\n", meshlab->lod.triangles.size(),
-               lod.triangles.size());
+    fmt::print("bench_bake: MeshLab's output has {} triangles, not the LOD's {}: ignored\n",
+               meshlab->lod.triangles.size(), lod.triangles.size());
     meshlab.reset();
   }
   if (meshlab) row.meshlab_seconds = meshlab->seconds;
@@ -240,7 +248,8 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
   variants.push_back({"unbaked", &lod, [&](const SurfacePoint& s) { return interpolate(lod, lod.normals, s); }});
   if (meshlab)
     variants.push_back({"meshlab", &meshlab->lod, [&](const SurfacePoint& s) {
-                          return decode(sample_map(meshlab->normal_map, interpolate(meshlab->lod, meshlab->lod.uvs[0], s)));
+                          return decode(
+                              sample_map(meshlab->normal_map, interpolate(meshlab->lod, meshlab->lod.uvs[0], s)));
                         }});
   variants.push_back({"meshlod object", &baked_lod, [&](const SurfacePoint& s) {
                         return decode(sample_map(object_map, interpolate(baked_lod, baked_lod.uvs[0], s)));
@@ -259,7 +268,9 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
   return row;
 }
 
-std::string verdict(bool ok) { return ok ? "pass" : "**FAIL**"; }
+std::string verdict(bool ok) {
+  return ok ? "pass" : "**FAIL**";
+}
 
 }  // namespace
 
@@ -272,7 +283,8 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (std::system("command -v meshlabserver > /dev/null && command -v xvfb-run > /dev/null") != 0)
-    fmt::print("bench_bake: meshlabserver or xvfb-run missing (scripts/install-deps.sh --bench): MeshLab columns empty\n");
+    fmt::print(
+        "bench_bake: meshlabserver or xvfb-run missing (scripts/install-deps.sh --bench): MeshLab columns empty\n");
   const std::string dir = (fs::temp_directory_path() / fmt::format("meshlod-bench-bake-{}", getpid())).string();
   fs::create_directories(dir);
 
@@ -314,17 +326,21 @@ int main(int argc, char** argv) {
   const double meshlab_overhead = meshlab_param_only ? meshlab_param_only->seconds : 0;
 
   std::string md = "# Baking: meshlod against MeshLab\n\n";
-  md += fmt::format("Generated by `bench_bake` (benchmarks/bench_bake.cpp) on {}, {} ({} hardware threads; "
-                    "1-minute load average at the end {}).\n\n",
-                    bench::today(), bench::cpu_model(), std::thread::hardware_concurrency(), bench::load_average());
-  md += "Each LOD is meshlod's simplification of the scan; MeshLab 2020.09 (`meshlabserver`: Trivial Per-Triangle "
-        "parametrization + Transfer: Vertex Attributes to Texture, vertex normals, pull-push fill) and meshlod "
-        "bake that same LOD at the same size into 8-bit maps. Errors: angle in degrees between each LOD's "
-        "shading normal and the original's, over every pixel of 6 axis views (" +
-        std::to_string(resolution) + "² each) where both are hit. Target: meshlod's mean and p95 at most 0.7× "
-        "MeshLab's, in object and in tangent space.\n\n";
-  md += "| model | ratio | LOD tris | size | unbaked mean / p95 | MeshLab mean / p95 | meshlod object mean / p95 | "
-        "meshlod tangent mean / p95 | ratio to MeshLab (object, tangent; mean / p95) | verdict |\n";
+  md += fmt::format(
+      "Generated by `bench_bake` (benchmarks/bench_bake.cpp) on {}, {} ({} hardware threads; "
+      "1-minute load average at the end {}).\n\n",
+      bench::today(), bench::cpu_model(), std::thread::hardware_concurrency(), bench::load_average());
+  md +=
+      "Each LOD is meshlod's simplification of the scan; MeshLab 2020.09 (`meshlabserver`: Trivial Per-Triangle "
+      "parametrization + Transfer: Vertex Attributes to Texture, vertex normals, pull-push fill) and meshlod "
+      "bake that same LOD at the same size into 8-bit maps. Errors: angle in degrees between each LOD's "
+      "shading normal and the original's, over every pixel of 6 axis views (" +
+      std::to_string(resolution) +
+      "² each) where both are hit. Target: meshlod's mean and p95 at most 0.7× "
+      "MeshLab's, in object and in tangent space.\n\n";
+  md +=
+      "| model | ratio | LOD tris | size | unbaked mean / p95 | MeshLab mean / p95 | meshlod object mean / p95 | "
+      "meshlod tangent mean / p95 | ratio to MeshLab (object, tangent; mean / p95) | verdict |\n";
   md += "|---|---:|---:|---:|---|---|---|---|---|---|\n";
   std::vector<Row> all = rows;
   all.push_back(dragon_row);
@@ -334,20 +350,23 @@ int main(int argc, char** argv) {
     auto ratio = [&](double a, double b) { return have_meshlab && b > 0 ? a / b : NAN; };
     const bool pass = have_meshlab && ratio(obj.mean, ml.mean) <= 0.7 && ratio(obj.p95, ml.p95) <= 0.7 &&
                       ratio(tan.mean, ml.mean) <= 0.7 && ratio(tan.p95, ml.p95) <= 0.7;
-    md += fmt::format("| {} | {} | {} | {} | {:.2f} / {:.2f} | {} | {:.2f} / {:.2f} | {:.2f} / {:.2f} | "
-                      "{:.2f} / {:.2f}, {:.2f} / {:.2f} | {} |\n",
-                      r.model, r.ratio, r.lod_triangles, r.size, u.mean, u.p95,
-                      have_meshlab ? fmt::format("{:.2f} / {:.2f}", ml.mean, ml.p95) : "failed", obj.mean, obj.p95,
-                      tan.mean, tan.p95, ratio(obj.mean, ml.mean), ratio(obj.p95, ml.p95), ratio(tan.mean, ml.mean),
-                      ratio(tan.p95, ml.p95), have_meshlab ? verdict(pass) : "no peer");
+    md += fmt::format(
+        "| {} | {} | {} | {} | {:.2f} / {:.2f} | {} | {:.2f} / {:.2f} | {:.2f} / {:.2f} | "
+        "{:.2f} / {:.2f}, {:.2f} / {:.2f} | {} |\n",
+        r.model, r.ratio, r.lod_triangles, r.size, u.mean, u.p95,
+        have_meshlab ? fmt::format("{:.2f} / {:.2f}", ml.mean, ml.p95) : "failed", obj.mean, obj.p95, tan.mean, tan.p95,
+        ratio(obj.mean, ml.mean), ratio(obj.p95, ml.p95), ratio(tan.mean, ml.mean), ratio(tan.p95, ml.p95),
+        have_meshlab ? verdict(pass) : "no peer");
   }
-  md += "\n## Correspondence\n\n| model | ratio | samples | ray hits | closest-point fallbacks | misses | reach (model units) |\n"
-        "|---|---:|---:|---:|---:|---:|---:|\n";
+  md +=
+      "\n## Correspondence\n\n| model | ratio | samples | ray hits | closest-point fallbacks | misses | reach (model "
+      "units) |\n"
+      "|---|---:|---:|---:|---:|---:|---:|\n";
   for (const Row& r : all) {
     const double n = std::max<double>(1, r.bake_stats.samples);
-    md += fmt::format("| {} | {} | {} | {:.2f}% | {:.2f}% | {:.3f}% | {:.4g} |\n", r.model, r.ratio, r.bake_stats.samples,
-                      100 * r.bake_stats.ray_hits / n, 100 * r.bake_stats.fallbacks / n, 100 * r.bake_stats.misses / n,
-                      r.bake_stats.max_distance);
+    md += fmt::format("| {} | {} | {} | {:.2f}% | {:.2f}% | {:.3f}% | {:.4g} |\n", r.model, r.ratio,
+                      r.bake_stats.samples, 100 * r.bake_stats.ray_hits / n, 100 * r.bake_stats.fallbacks / n,
+                      100 * r.bake_stats.misses / n, r.bake_stats.max_distance);
   }
   const double meshlab_net = dragon_row.meshlab_seconds - meshlab_overhead;
   md += fmt::format(

@@ -21,6 +21,8 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libmeshoptimizer-dev libtinyobjloader-dev libassimp-dev
   xvfb xauth
+  # the MikkTSpace oracle of test_transfer (npm package mikktspace, run by node)
+  nodejs
 )
 if [ "${1:-}" = "--bench" ]; then
   packages+=(meshlab)
@@ -30,6 +32,9 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+# Debian's nodejs comes without npm; other builds of nodejs (NodeSource) bundle it and conflict
+# with Debian's npm package, so it is asked for only when the command is missing.
+command -v npm > /dev/null || missing+=(npm)
 
 if [ ${#missing[@]} -eq 0 ]; then
   exit 0

@@ -346,6 +346,43 @@ TEST(Bake, TextureResampledThroughOriginalUVsWithWrap) {
   fs::remove_all(dir);
 }
 
+// Charts: a real atlas (far fewer charts than triangles), inside the square, no two triangles
+// on the same texel, and a sphere baked through it is as flat as through the per-triangle one.
+TEST(Atlas, ChartsDoNotOverlapAndBakeFlat) {
+  Mesh lod = make_sphere(3);
+  const size_t charts = pack_charts(lod, 512);
+  EXPECT_LT(charts, lod.triangles.size() / 8) << "region growing should make multi-triangle charts";
+  std::vector<int> claims(512 * 512, 0);
+  for (size_t t = 0; t < lod.triangles.size(); ++t) {
+    std::array<Vec2f, 3> c;
+    for (int k = 0; k < 3; ++k) {
+      c[k] = lod.uvs[0][lod.triangles[t][k]];
+      ASSERT_TRUE(c[k].minCoeff() >= 0 && c[k].maxCoeff() <= 1) << "triangle " << t;
+      c[k] *= 512.0f;
+    }
+    auto edge = [](const Vec2f& a, const Vec2f& b, const Vec2f& p) {
+      return (b.x() - a.x()) * (p.y() - a.y()) - (b.y() - a.y()) * (p.x() - a.x());
+    };
+    const float area = edge(c[0], c[1], c[2]);
+    for (int y = 0; y < 512; ++y)
+      for (int x = 0; x < 512; ++x) {
+        const Vec2f p(x + 0.5f, y + 0.5f);
+        const float w0 = edge(c[1], c[2], p) / area, w1 = edge(c[2], c[0], p) / area, w2 = edge(c[0], c[1], p) / area;
+        if (w0 > 1e-4f && w1 > 1e-4f && w2 > 1e-4f) ++claims[y * 512 + x];
+      }
+  }
+  EXPECT_EQ(*std::max_element(claims.begin(), claims.end()), 1) << "a texel lies inside two triangles";
+  const size_t used = std::count(claims.begin(), claims.end(), 1);
+  EXPECT_GT(used, size_t(512 * 512 / 4)) << "the packing should use a fair share of the square";
+
+  compute_tangents(lod);
+  const BakeResult result = bake(make_sphere(5), lod, normal_map_only(512));
+  double sum = 0;
+  for (size_t i = 0; i < result.maps[0].texels.size() / 3; ++i)
+    sum += angle_degrees(2 * Vec3f(&result.maps[0].texels[3 * i]).array() - 1, Vec3f(0, 0, 1));
+  EXPECT_LT(sum / (result.maps[0].texels.size() / 3), 0.5) << "mean degrees from flat";
+}
+
 TEST(Bake, SameBytesForAnyThreadCount) {
   const Mesh original = make_height_field(
       64, [](float x, float y) { return 0.03f * std::sin(9 * x + 4 * y); },
@@ -375,8 +412,9 @@ TEST(BakeCli, WritesMapsLodAndSummary) {
   const std::string dir = test::make_temp_dir("bake-cli");
   save_mesh(make_sphere(4), dir + "/original.ply");
   save_mesh(test::make_icosphere(1), dir + "/lod.ply");
-  const auto r = test::run_command(meshlod_binary + " bake " + dir + "/original.ply " + dir + "/lod.ply -o " + dir +
-                                   "/out --size 128 --maps normal,displacement --bits 16 --threads 2");
+  const auto r =
+      test::run_command(meshlod_binary + " bake " + dir + "/original.ply " + dir + "/lod.ply -o " + dir +
+                        "/out --size 128 --maps normal,displacement --bits 16 --threads 2 --atlas triangles");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto summary = nlohmann::json::parse(slurp(dir + "/out/summary.json"));
   EXPECT_EQ(summary["atlas"], "triangles");

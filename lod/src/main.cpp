@@ -252,9 +252,9 @@ int run(int argc, char** argv) {
          sub.add_option("--space", bake_space, "Normal map space: tangent (MikkTSpace, glTF) or object (default tangent)")
              ->check(CLI::IsMember({"tangent", "object"}));
          sub.add_option("--atlas", bake_atlas,
-                        "UVs to bake into: keep (the LOD's own), triangles (per-triangle packing) or auto (keep when "
-                        "the LOD has UVs in [0,1], default)")
-             ->check(CLI::IsMember({"auto", "keep", "triangles"}));
+                        "UVs to bake into: keep (the LOD's own), charts (LSCM charts), triangles (per-triangle "
+                        "packing) or auto (keep when the LOD has UVs in [0,1], else charts; default)")
+             ->check(CLI::IsMember({"auto", "keep", "charts", "triangles"}));
          sub.add_option("--max-distance", bake_options.bake.max_distance,
                         "Ray reach along the LOD normal, model units (default: 2x the measured Hausdorff distance)")
              ->check(CLI::PositiveNumber);
@@ -275,8 +275,10 @@ int run(int argc, char** argv) {
          options.bake.bake_color = wants("color");
          options.bake.bake_displacement = wants("displacement");
          options.bake.normal_space = bake_space == "object" ? NormalSpace::object : NormalSpace::tangent;
-         options.atlas = bake_atlas == "keep" ? AtlasChoice::keep : bake_atlas == "triangles" ? AtlasChoice::triangles
-                                                                                               : AtlasChoice::automatic;
+         options.atlas = bake_atlas == "keep"        ? AtlasChoice::keep
+                         : bake_atlas == "triangles" ? AtlasChoice::triangles
+                         : bake_atlas == "charts"    ? AtlasChoice::charts
+                                                     : AtlasChoice::automatic;
          options.bits = bake_format == "exr" ? ImageBits::half_float : bake_bits == 16 ? ImageBits::uint16 : ImageBits::uint8;
          const BakeFilesResult result = bake_files(options);
          const double samples = std::max<double>(1, double(result.stats.samples));

@@ -34,8 +34,15 @@ Mesh prepare_lod(const BakeFilesOptions& options, std::string& atlas_name) {
   if (keep && !uvs_inside_unit_square(lod))
     throw InputError(options.lod_path, "--atlas keep needs texture coordinates inside [0,1]");
   if (!lod.has_normals()) compute_smooth_normals(lod);
-  if (!keep) pack_triangles(lod, options.bake.size);
-  atlas_name = keep ? "keep" : "triangles";
+  if (keep) {
+    atlas_name = "keep";
+  } else if (options.atlas == AtlasChoice::triangles) {
+    pack_triangles(lod, options.bake.size);
+    atlas_name = "triangles";
+  } else {
+    pack_charts(lod, options.bake.size);
+    atlas_name = "charts";
+  }
   compute_tangents(lod, options.lod_path);
   return lod;
 }

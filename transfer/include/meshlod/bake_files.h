@@ -10,12 +10,12 @@
 
 namespace meshlod {
 
-enum class AtlasChoice { automatic, keep, triangles };
+enum class AtlasChoice { automatic, keep, triangles, charts };
 
 struct BakeFilesOptions {
   std::string original_path, lod_path, output_directory;
   BakeOptions bake;
-  // automatic: keep the LOD's UVs when it has them inside [0,1]^2, else per-triangle packing.
+  // automatic: keep the LOD's UVs when it has them inside [0,1]^2, else a chart atlas.
   AtlasChoice atlas = AtlasChoice::automatic;
   ImageBits bits = ImageBits::uint8;  // half_float writes EXR, the others PNG
   // Also write lod_uv_transfer.glb: the LOD with the original's UVs and materials at the

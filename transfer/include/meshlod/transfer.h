@@ -30,16 +30,19 @@ void compute_smooth_normals(Mesh& mesh);
 
 // --- Texture atlas ----------------------------------------------------------------------------
 
-enum class AtlasMethod {
-  keep,       // the LOD's own UV set 0 (must lie in [0,1]^2)
-  triangles,  // each face its own texel-aligned half-square with a border (Cignoni 1998)
-};
-
 // Replaces UV set 0 with a per-triangle packing for a `size` x `size` texture: every triangle
 // gets its own three wedges; triangles are paired into square cells, each a right isosceles
 // half-cell, at least 2 texels apart. Throws UsageError when the texture is too small for one
 // texel-sized cell per triangle pair.
 void pack_triangles(Mesh& mesh, int size);
+
+// Replaces UV set 0 with a chart atlas for a `size` x `size` texture: charts grown over edge
+// neighbours whose normals stay within `cone_degrees` of the chart's first triangle, each
+// flattened by LSCM (CGAL; charts that are not topological disks become single triangles),
+// scaled to their 3D area and packed on shelves with 2 texels of gutter on every side. Wedges
+// are split only at chart borders. Returns the number of charts; throws UsageError when the
+// texture cannot hold them.
+size_t pack_charts(Mesh& mesh, int size, double cone_degrees = 60);
 
 // --- Baking -----------------------------------------------------------------------------------
 

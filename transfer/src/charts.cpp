@@ -1,0 +1,234 @@
+// Chart atlas: the LOD is cut into charts of similar normals, each chart is flattened by least
+// squares conformal maps (Lévy, Petitjean, Ray, Maillot 2002, through CGAL's
+// Surface_mesh_parameterization), and the charts are packed into the square with gutters:
+//  1. region growing: a chart starts at the lowest-numbered free triangle and takes
+//     neighbours across manifold edges while their normal stays within a cone around the
+//     seed's;
+//  2. flattening: a chart that is a topological disk goes through LSCM; one that is not (or
+//     that CGAL refuses) falls apart into single-triangle charts, laid flat exactly;
+//  3. packing: every chart scaled to its 3D area, boxes placed on shelves (tallest first),
+//     the largest common scale that fits found by bisection; charts keep 2 texels of gutter
+//     on every side, more than the baker's reach of sqrt(2) texels.
+#include "meshlod/transfer.h"
+
+#include <CGAL/Polygon_mesh_processing/measure.h>
+#include <CGAL/Simple_cartesian.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/Surface_mesh_parameterization/LSCM_parameterizer_3.h>
+#include <CGAL/Surface_mesh_parameterization/parameterize.h>
+#include <fmt/format.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+
+namespace meshlod {
+
+namespace {
+
+using Kernel = CGAL::Simple_cartesian<double>;
+using ChartMesh = CGAL::Surface_mesh<Kernel::Point_3>;
+using VertexIndex = ChartMesh::Vertex_index;
+
+constexpr float chart_padding = 2.0f;  // texels on every side of a chart's box
+
+struct Chart {
+  std::vector<uint32_t> triangles;
+  std::vector<std::array<Vec2f, 3>> corner_uv;  // per triangle, in model units after scaling
+  Vec2f min{0, 0}, max{0, 0};
+};
+
+// Step 1.
+std::vector<std::vector<uint32_t>> grow_charts(const Mesh& mesh, float cone_cos) {
+  const size_t triangle_count = mesh.triangles.size();
+  std::vector<Vec3f> normal(triangle_count);
+  for (size_t t = 0; t < triangle_count; ++t) normal[t] = triangle_area_vector(mesh, t).normalized();
+  // Edge neighbours through positions; only edges with exactly two faces connect.
+  std::map<std::pair<uint32_t, uint32_t>, std::vector<uint32_t>> edge_faces;
+  for (uint32_t t = 0; t < triangle_count; ++t) {
+    const Triangle p = mesh.position_triangle(t);
+    for (int k = 0; k < 3; ++k) edge_faces[std::minmax(p[k], p[(k + 1) % 3])].push_back(t);
+  }
+  std::vector<std::array<uint32_t, 3>> neighbor(triangle_count, {UINT32_MAX, UINT32_MAX, UINT32_MAX});
+  for (uint32_t t = 0; t < triangle_count; ++t) {
+    const Triangle p = mesh.position_triangle(t);
+    for (int k = 0; k < 3; ++k) {
+      const auto& faces = edge_faces[std::minmax(p[k], p[(k + 1) % 3])];
+      if (faces.size() == 2) neighbor[t][k] = faces[0] == t ? faces[1] : faces[0];
+    }
+  }
+  std::vector<uint32_t> chart_of(triangle_count, UINT32_MAX);
+  std::vector<std::vector<uint32_t>> charts;
+  for (uint32_t seed = 0; seed < triangle_count; ++seed) {
+    if (chart_of[seed] != UINT32_MAX) continue;
+    const uint32_t id = static_cast<uint32_t>(charts.size());
+    charts.push_back({seed});
+    chart_of[seed] = id;
+    const bool usable_seed = normal[seed].allFinite();
+    for (size_t next = 0; usable_seed && next < charts[id].size(); ++next)  // breadth first
+      for (uint32_t n : neighbor[charts[id][next]]) {
+        if (n == UINT32_MAX || chart_of[n] != UINT32_MAX || !normal[n].allFinite()) continue;
+        if (normal[n].dot(normal[seed]) < cone_cos) continue;
+        chart_of[n] = id;
+        charts[id].push_back(n);
+      }
+  }
+  return charts;
+}
+
+// A single triangle laid flat exactly: corner 0 at the origin, corner 1 on the x axis.
+std::array<Vec2f, 3> flatten_triangle(const Mesh& mesh, uint32_t t) {
+  const Vec3f a = mesh.corner_position(t, 0), b = mesh.corner_position(t, 1), c = mesh.corner_position(t, 2);
+  const float ab = (b - a).norm();
+  const Vec3f x = ab > 0 ? Vec3f((b - a) / ab) : Vec3f(1, 0, 0);
+  const float cx = (c - a).dot(x), cy = ((c - a) - cx * x).norm();
+  return {Vec2f(0, 0), Vec2f(ab, 0), Vec2f(cx, cy)};
+}
+
+// Step 2 for one chart: LSCM when the chart is a disk CGAL accepts; false otherwise.
+bool flatten_with_lscm(const Mesh& mesh, Chart& chart) {
+  ChartMesh sm;
+  std::map<uint32_t, VertexIndex> vertex_of;
+  for (uint32_t t : chart.triangles)
+    for (uint32_t p : mesh.position_triangle(t))
+      if (!vertex_of.count(p)) {
+        const Vec3f& q = mesh.positions[p];
+        vertex_of[p] = sm.add_vertex(Kernel::Point_3(q.x(), q.y(), q.z()));
+      }
+  for (uint32_t t : chart.triangles) {
+    const Triangle p = mesh.position_triangle(t);
+    if (sm.add_face(vertex_of[p[0]], vertex_of[p[1]], vertex_of[p[2]]) == ChartMesh::null_face()) return false;
+  }
+  // A disk: one border loop and Euler characteristic 1.
+  const long euler = long(sm.number_of_vertices()) - long(sm.number_of_edges()) + long(sm.number_of_faces());
+  if (euler != 1) return false;
+  const auto border = CGAL::Polygon_mesh_processing::longest_border(sm).first;
+  if (border == ChartMesh::null_halfedge()) return false;
+  auto uv = sm.add_property_map<VertexIndex, Kernel::Point_2>("v:uv").first;
+  namespace smp = CGAL::Surface_mesh_parameterization;
+  if (smp::parameterize(sm, smp::LSCM_parameterizer_3<ChartMesh>(), border, uv) != smp::OK) return false;
+
+  // LSCM is conformal up to a scale: scale the chart back to its 3D area.
+  double area_3d = 0, area_uv = 0;
+  chart.corner_uv.resize(chart.triangles.size());
+  for (size_t i = 0; i < chart.triangles.size(); ++i) {
+    const uint32_t t = chart.triangles[i];
+    const Triangle p = mesh.position_triangle(t);
+    for (int k = 0; k < 3; ++k) {
+      const Kernel::Point_2& q = uv[vertex_of[p[k]]];
+      chart.corner_uv[i][k] = Vec2f(float(q.x()), float(q.y()));
+    }
+    const Vec2f e1 = chart.corner_uv[i][1] - chart.corner_uv[i][0], e2 = chart.corner_uv[i][2] - chart.corner_uv[i][0];
+    area_uv += 0.5 * std::fabs(double(e1.x()) * e2.y() - double(e1.y()) * e2.x());
+    area_3d += 0.5 * triangle_area_vector(mesh, t).norm();
+  }
+  if (!(area_uv > 0) || !std::isfinite(area_uv)) return false;
+  const float scale = static_cast<float>(std::sqrt(area_3d / area_uv));
+  for (auto& corners : chart.corner_uv)
+    for (Vec2f& c : corners) c *= scale;
+  return true;
+}
+
+void compute_box(Chart& chart) {
+  chart.min = chart.max = chart.corner_uv[0][0];
+  for (const auto& corners : chart.corner_uv)
+    for (const Vec2f& c : corners) {
+      chart.min = chart.min.cwiseMin(c);
+      chart.max = chart.max.cwiseMax(c);
+    }
+}
+
+// Step 3: shelf packing at `scale` texels per model unit; the chart origins in texels, or
+// nothing when the charts do not fit into size x size.
+bool shelf_pack(const std::vector<Chart>& charts, const std::vector<uint32_t>& tallest_first, float scale, int size,
+                std::vector<Vec2f>* origins) {
+  float x = 0, y = 0, shelf_height = 0;
+  if (origins) origins->assign(charts.size(), Vec2f::Zero());
+  for (uint32_t c : tallest_first) {
+    const Vec2f extent = (charts[c].max - charts[c].min) * scale + Vec2f::Constant(2 * chart_padding);
+    if (extent.x() > size) return false;
+    if (x + extent.x() > size) {
+      x = 0;
+      y += shelf_height;
+      shelf_height = 0;
+    }
+    if (y + extent.y() > size) return false;
+    if (origins) (*origins)[c] = Vec2f(x + chart_padding, y + chart_padding);
+    x += extent.x();
+    shelf_height = std::max(shelf_height, extent.y());
+  }
+  return true;
+}
+
+}  // namespace
+
+size_t pack_charts(Mesh& mesh, int size, double cone_degrees) {
+  const float cone_cos = static_cast<float>(std::cos(cone_degrees * M_PI / 180.0));
+  std::vector<Chart> charts;
+  {
+    const auto grown = grow_charts(mesh, cone_cos);
+    std::vector<Chart> flattened(grown.size());
+    tbb::parallel_for(size_t(0), grown.size(), [&](size_t c) {
+      flattened[c].triangles = grown[c];
+      if (grown[c].size() > 1 && flatten_with_lscm(mesh, flattened[c])) return;
+      flattened[c].triangles.clear();  // not a disk: single-triangle charts instead
+    });
+    for (size_t c = 0; c < grown.size(); ++c) {
+      if (!flattened[c].triangles.empty()) {
+        charts.push_back(std::move(flattened[c]));
+        continue;
+      }
+      for (uint32_t t : grown[c]) charts.push_back(Chart{{t}, {flatten_triangle(mesh, t)}, {}, {}});
+    }
+  }
+  for (Chart& chart : charts) compute_box(chart);
+
+  std::vector<uint32_t> tallest_first(charts.size());
+  std::iota(tallest_first.begin(), tallest_first.end(), 0u);
+  std::stable_sort(tallest_first.begin(), tallest_first.end(), [&](uint32_t a, uint32_t b) {
+    return charts[a].max.y() - charts[a].min.y() > charts[b].max.y() - charts[b].min.y();
+  });
+  // Bisection on the texel density: the upper bound fills the square with the total area.
+  double area = 0;
+  for (const Chart& chart : charts) area += double(chart.max.x() - chart.min.x()) * (chart.max.y() - chart.min.y());
+  double lo = 0, hi = size / std::sqrt(std::max(area, 1e-30));
+  for (int i = 0; i < 40; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (shelf_pack(charts, tallest_first, float(mid), size, nullptr) ? lo : hi) = mid;
+  }
+  std::vector<Vec2f> origins;
+  if (lo <= 0 || !shelf_pack(charts, tallest_first, float(lo), size, &origins))
+    throw UsageError("", fmt::format("{} charts do not fit into a {}x{} texture", charts.size(), size, size));
+  const float scale = static_cast<float>(lo);
+
+  // New wedges: one per (chart, old wedge), so seams appear exactly at chart borders.
+  Mesh packed;
+  packed.positions = mesh.positions;
+  packed.materials = mesh.materials;
+  packed.triangle_material = mesh.triangle_material;
+  packed.triangles.resize(mesh.triangles.size());
+  for (size_t c = 0; c < charts.size(); ++c) {
+    std::map<uint32_t, uint32_t> wedge_of;
+    for (size_t i = 0; i < charts[c].triangles.size(); ++i) {
+      const uint32_t t = charts[c].triangles[i];
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t old = mesh.triangles[t][k];
+        auto [it, added] = wedge_of.emplace(old, static_cast<uint32_t>(packed.wedge_position.size()));
+        if (added) {
+          packed.wedge_position.push_back(mesh.wedge_position[old]);
+          if (mesh.has_normals()) packed.normals.push_back(mesh.normals[old]);
+          if (mesh.has_colors()) packed.colors.push_back(mesh.colors[old]);
+          if (mesh.has_uvs(1)) packed.uvs[1].push_back(mesh.uvs[1][old]);
+          packed.uvs[0].push_back((origins[c] + (charts[c].corner_uv[i][k] - charts[c].min) * scale) / float(size));
+        }
+        packed.triangles[t][k] = it->second;
+      }
+    }
+  }
+  mesh = std::move(packed);
+  return charts.size();
+}
+
+}  // namespace meshlod
