@@ -84,22 +84,32 @@ Vec3f decode(const Vec4f& texel) {
 }
 
 // Renders 6 axis views of `resolution`^2 orthographic pixels; per variant, the angle between
-// its shading normal and the original's at every pixel where both surfaces are hit.
-std::vector<AngleStats> render_compare(const Mesh& original, const std::vector<Shaded>& variants, int resolution) {
+// its shading normal and the original's at every pixel where both surfaces are hit. Pixels
+// where the LOD's hit lies farther than `match_distance` from the original's (a silhouette that
+// moved, a part hidden by a different occluder) compare two different places of the object,
+// which no map can fix: they count in `all`, not in `matched`.
+struct RenderStats {
+  std::vector<AngleStats> all, matched;
+};
+
+RenderStats render_compare(const Mesh& original, const std::vector<Shaded>& variants, int resolution,
+                           float match_distance) {
   const SurfaceQuery original_query(original);
   std::vector<std::unique_ptr<SurfaceQuery>> queries;
   for (const Shaded& v : variants) queries.push_back(std::make_unique<SurfaceQuery>(*v.mesh));
   const BoundingBox box = bounding_box(original);
   const Vec3f center = 0.5f * (box.min + box.max);
   const float extent = box.diagonal();
-  std::vector<std::vector<float>> angles(variants.size());
+  const size_t count = variants.size();
+  std::vector<std::vector<float>> all(count), matched(count);
   for (int view = 0; view < 6; ++view) {
     const int axis = view / 2;
     const float sign = view % 2 ? -1.0f : 1.0f;
     Vec3f direction = Vec3f::Zero();
     direction[axis] = sign;  // looking along it
     const Vec3f right = Vec3f::Unit((axis + 1) % 3), up = Vec3f::Unit((axis + 2) % 3);
-    std::vector<std::vector<float>> view_angles(size_t(resolution) * variants.size());
+    // Per row and variant, so that the threads never share a vector.
+    std::vector<std::vector<float>> row_all(size_t(resolution) * count), row_matched(size_t(resolution) * count);
     tbb::parallel_for(0, resolution, [&](int y) {
       for (int x = 0; x < resolution; ++x) {
         const Vec3f origin = center - direction * extent + right * ((x + 0.5f) / resolution - 0.5f) * extent +
@@ -107,21 +117,23 @@ std::vector<AngleStats> render_compare(const Mesh& original, const std::vector<S
         const SurfacePoint o = original_query.raycast(origin, direction, 0, 2 * extent);
         if (!o.valid()) continue;
         const Vec3f reference = interpolate(original, original.normals, o).normalized();
-        for (size_t v = 0; v < variants.size(); ++v) {
+        for (size_t v = 0; v < count; ++v) {
           const SurfacePoint l = queries[v]->raycast(origin, direction, 0, 2 * extent);
-          if (l.valid())
-            view_angles[y * variants.size() + v].push_back(angle_degrees(variants[v].normal(l), reference));
+          if (!l.valid()) continue;
+          const float angle = angle_degrees(variants[v].normal(l), reference);
+          row_all[y * count + v].push_back(angle);
+          if ((l.point - o.point).norm() <= match_distance) row_matched[y * count + v].push_back(angle);
         }
       }
     });
-    for (int y = 0; y < resolution; ++y)
-      for (size_t v = 0; v < variants.size(); ++v) {
-        const auto& row = view_angles[y * variants.size() + v];
-        angles[v].insert(angles[v].end(), row.begin(), row.end());
-      }
+    for (size_t i = 0; i < row_all.size(); ++i) {
+      all[i % count].insert(all[i % count].end(), row_all[i].begin(), row_all[i].end());
+      matched[i % count].insert(matched[i % count].end(), row_matched[i].begin(), row_matched[i].end());
+    }
   }
-  std::vector<AngleStats> result;
-  for (auto& a : angles) result.push_back(summarize(std::move(a)));
+  RenderStats result;
+  for (auto& a : all) result.all.push_back(summarize(std::move(a)));
+  for (auto& a : matched) result.matched.push_back(summarize(std::move(a)));
   return result;
 }
 
@@ -192,7 +204,7 @@ struct Row {
   double ratio;
   size_t lod_triangles;
   int size;
-  std::vector<AngleStats> stats;  // unbaked, meshlab, meshlod object, meshlod tangent
+  RenderStats stats;  // per variant: unbaked, meshlab, meshlod object, meshlod tangent
   double meshlod_seconds = 0, meshlab_seconds = 0;
   BakeStats bake_stats;
 };
@@ -262,8 +274,13 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
                         const Vec3f b = (t4.w() < 0 ? -1.0f : 1.0f) * n.cross(t);
                         return Vec3f(x.x() * t + x.y() * b + x.z() * n);
                       }});
-  std::vector<AngleStats> stats = render_compare(original, variants, resolution);
-  if (!meshlab) stats.insert(stats.begin() + 1, AngleStats{});
+  // Half the bake's reach is the Hausdorff distance: two hits of one pixel farther apart than
+  // that show different places.
+  RenderStats stats = render_compare(original, variants, resolution, 0.5f * float(row.bake_stats.max_distance));
+  if (!meshlab) {
+    stats.all.insert(stats.all.begin() + 1, AngleStats{});
+    stats.matched.insert(stats.matched.begin() + 1, AngleStats{});
+  }
   row.stats = stats;
   return row;
 }
@@ -338,28 +355,34 @@ int main(int argc, char** argv) {
       std::to_string(resolution) +
       "² each) where both are hit. Target: meshlod's mean and p95 at most 0.7× "
       "MeshLab's, in object and in tangent space.\n\n";
-  md +=
-      "| model | ratio | LOD tris | size | unbaked mean / p95 | MeshLab mean / p95 | meshlod object mean / p95 | "
-      "meshlod tangent mean / p95 | ratio to MeshLab (object, tangent; mean / p95) | verdict |\n";
-  md += "|---|---:|---:|---:|---|---|---|---|---|---|\n";
   std::vector<Row> all = rows;
   all.push_back(dragon_row);
-  for (const Row& r : all) {
-    const AngleStats &u = r.stats[0], &ml = r.stats[1], &obj = r.stats[2], &tan = r.stats[3];
-    const bool have_meshlab = ml.pixels > 0;
-    auto ratio = [&](double a, double b) { return have_meshlab && b > 0 ? a / b : NAN; };
-    const bool pass = have_meshlab && ratio(obj.mean, ml.mean) <= 0.7 && ratio(obj.p95, ml.p95) <= 0.7 &&
-                      ratio(tan.mean, ml.mean) <= 0.7 && ratio(tan.p95, ml.p95) <= 0.7;
-    md += fmt::format(
-        "| {} | {} | {} | {} | {:.2f} / {:.2f} | {} | {:.2f} / {:.2f} | {:.2f} / {:.2f} | "
-        "{:.2f} / {:.2f}, {:.2f} / {:.2f} | {} |\n",
-        r.model, r.ratio, r.lod_triangles, r.size, u.mean, u.p95,
-        have_meshlab ? fmt::format("{:.2f} / {:.2f}", ml.mean, ml.p95) : "failed", obj.mean, obj.p95, tan.mean, tan.p95,
-        ratio(obj.mean, ml.mean), ratio(obj.p95, ml.p95), ratio(tan.mean, ml.mean), ratio(tan.p95, ml.p95),
-        have_meshlab ? verdict(pass) : "no peer");
-  }
+  auto add_table = [&](const char* title, bool matched) {
+    md += fmt::format("## {}\n\n", title);
+    md += "| model | ratio | LOD tris | size | pixels | unbaked mean / p95 | MeshLab mean / p95 | meshlod object "
+          "mean / p95 | meshlod tangent mean / p95 | ratio to MeshLab (object, tangent; mean / p95) | verdict |\n";
+    md += "|---|---:|---:|---:|---:|---|---|---|---|---|---|\n";
+    for (const Row& r : all) {
+      const std::vector<AngleStats>& s = matched ? r.stats.matched : r.stats.all;
+      const AngleStats &u = s[0], &ml = s[1], &obj = s[2], &tan = s[3];
+      const bool have_meshlab = ml.pixels > 0;
+      auto ratio = [&](double a, double b) { return have_meshlab && b > 0 ? a / b : NAN; };
+      const bool pass = have_meshlab && ratio(obj.mean, ml.mean) <= 0.7 && ratio(obj.p95, ml.p95) <= 0.7 &&
+                        ratio(tan.mean, ml.mean) <= 0.7 && ratio(tan.p95, ml.p95) <= 0.7;
+      md += fmt::format(
+          "| {} | {} | {} | {} | {} | {:.2f} / {:.2f} | {} | {:.2f} / {:.2f} | {:.2f} / {:.2f} | "
+          "{:.2f} / {:.2f}, {:.2f} / {:.2f} | {} |\n",
+          r.model, r.ratio, r.lod_triangles, r.size, obj.pixels, u.mean, u.p95,
+          have_meshlab ? fmt::format("{:.2f} / {:.2f}", ml.mean, ml.p95) : "failed", obj.mean, obj.p95, tan.mean,
+          tan.p95, ratio(obj.mean, ml.mean), ratio(obj.p95, ml.p95), ratio(tan.mean, ml.mean), ratio(tan.p95, ml.p95),
+          have_meshlab ? verdict(pass) : "no peer");
+    }
+    md += "\n";
+  };
+  add_table("Every pixel where both surfaces are hit", false);
+  add_table("Matched pixels: the LOD's hit within the Hausdorff distance of the original's", true);
   md +=
-      "\n## Correspondence\n\n| model | ratio | samples | ray hits | closest-point fallbacks | misses | reach (model "
+      "## Correspondence\n\n| model | ratio | samples | ray hits | closest-point fallbacks | misses | reach (model "
       "units) |\n"
       "|---|---:|---:|---:|---:|---:|---:|\n";
   for (const Row& r : all) {

@@ -256,7 +256,7 @@ int run(int argc, char** argv) {
                         "packing) or auto (keep when the LOD has UVs in [0,1], else charts; default)")
              ->check(CLI::IsMember({"auto", "keep", "charts", "triangles"}));
          sub.add_option("--max-distance", bake_options.bake.max_distance,
-                        "Ray reach along the LOD normal, model units (default: 2x the measured Hausdorff distance)")
+                        "Ray reach along the LOD normal, model units (default: 2x the estimated Hausdorff distance)")
              ->check(CLI::PositiveNumber);
          sub.add_option("--bits", bake_bits, "PNG bits per channel: 8 (dithered) or 16 (default 8)")
              ->check(CLI::IsMember({8, 16}));

@@ -1,7 +1,8 @@
 // The baker (Cignoni, Montani, Rocchini, Scopigno 1998), in the order it runs:
 //  1. the original's attribute sources: normals (smooth ones when it has none), decoded
 //     base-colour textures, vertex colours; one Embree scene over it;
-//  2. the ray reach: twice the measured Hausdorff distance between the surfaces;
+//  2. the ray reach: twice the Hausdorff distance between the surfaces, estimated Metro-style
+//     from samples of both;
 //  3. texel ownership: every texel whose centre lies within sqrt(2) texels of an LOD
 //     triangle in UV space belongs to the nearest such triangle (inside beats near);
 //  4. per owned texel, N x N stratified samples clamped onto the owner triangle: the LOD
@@ -13,7 +14,6 @@
 #include "images.h"
 
 #include "meshlod/closest_point.h"
-#include "meshlod/metrics.h"
 
 #include <fmt/format.h>
 #include <tbb/parallel_for.h>
@@ -110,6 +110,32 @@ std::vector<uint64_t> assign_texel_owners(const Mesh& lod, int size) {
   return result;
 }
 
+// Step 2: the Hausdorff distance estimated from the LOD's vertices and 4 interior points per
+// triangle (to the original) and from up to 200k of the original's vertices (to the LOD). A
+// maximum does not depend on the order the threads finish in.
+double estimate_hausdorff(const Mesh& original, const SurfaceQuery& original_query, const Mesh& lod) {
+  const SurfaceQuery lod_query(lod);
+  const std::array<Vec3f, 5> weights = {Vec3f(1, 0, 0), Vec3f(0.6f, 0.2f, 0.2f), Vec3f(0.2f, 0.6f, 0.2f),
+                                        Vec3f(0.2f, 0.2f, 0.6f), Vec3f(1, 1, 1) / 3};
+  std::vector<float> lod_side(lod.triangles.size() * weights.size());
+  tbb::parallel_for(size_t(0), lod.triangles.size(), [&](size_t t) {
+    for (size_t k = 0; k < weights.size(); ++k) {
+      const Vec3f& w = weights[k];
+      const Vec3f p = w[0] * lod.corner_position(t, 0) + w[1] * lod.corner_position(t, 1) + w[2] * lod.corner_position(t, 2);
+      lod_side[t * weights.size() + k] = original_query.closest_point(p).distance;
+    }
+  });
+  const size_t stride = std::max<size_t>(1, original.positions.size() / 200000);
+  std::vector<float> original_side((original.positions.size() + stride - 1) / stride);
+  tbb::parallel_for(size_t(0), original_side.size(), [&](size_t i) {
+    original_side[i] = lod_query.closest_point(original.positions[i * stride]).distance;
+  });
+  float worst = 0;
+  for (float d : lod_side) worst = std::max(worst, d);
+  for (float d : original_side) worst = std::max(worst, d);
+  return worst;
+}
+
 // What the original offers at a surface point.
 class OriginalSurface {
  public:
@@ -166,10 +192,18 @@ struct Correspondence {
 // the LOD, else the exact closest point (a miss when even that is beyond twice the reach).
 Correspondence find_correspondence(const OriginalSurface& original, const Vec3f& p, const Vec3f& n, float reach,
                                    float min_hit_cos) {
-  SurfacePoint hits[2] = {original.query().raycast(p, n, 0, reach), original.query().raycast(p, -n, 0, reach)};
-  if (hits[1].distance < hits[0].distance) std::swap(hits[0], hits[1]);
-  for (const SurfacePoint& hit : hits)
-    if (hit.valid() && original.normal(hit).dot(n) >= min_hit_cos) return {hit, Answer::ray_hit};
+  // Each direction's first hit is a candidate, the nearer one first. The inward ray is cast
+  // only as far as the outward hit, and again beyond it only if the outward hit is rejected.
+  auto trusted = [&](const SurfacePoint& hit) { return hit.valid() && original.normal(hit).dot(n) >= min_hit_cos; };
+  const SurfacePoint outward = original.query().raycast(p, n, 0, reach);
+  const float inward_limit = outward.valid() ? outward.distance : reach;
+  const SurfacePoint inward = original.query().raycast(p, -n, 0, inward_limit);
+  if (trusted(inward)) return {inward, Answer::ray_hit};
+  if (trusted(outward)) return {outward, Answer::ray_hit};
+  if (!inward.valid() && outward.valid()) {
+    const SurfacePoint far_inward = original.query().raycast(p, -n, inward_limit, reach);
+    if (trusted(far_inward)) return {far_inward, Answer::ray_hit};
+  }
   const SurfacePoint closest = original.query().closest_point(p);
   return {closest, closest.valid() && closest.distance <= 2 * reach ? Answer::fallback : Answer::miss};
 }
@@ -232,12 +266,7 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
   BakeResult result;
   const float diagonal = bounding_box(original).diagonal();
   double reach = options.max_distance;
-  if (reach <= 0) {
-    MeasureOptions measure;
-    const double faces = static_cast<double>(std::max(original.triangles.size(), lod.triangles.size()));
-    measure.samples_per_face = std::min(1.0, 2e5 / faces);
-    reach = std::max(2.0 * measure_distance(original, lod, measure).symmetric.max, 1e-3 * diagonal);
-  }
+  if (reach <= 0) reach = std::max(2.0 * estimate_hausdorff(original, surface.query(), lod), 1e-3 * diagonal);
   result.stats.max_distance = reach;
   result.stats.displacement_scale = reach;
 

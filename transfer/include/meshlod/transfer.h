@@ -56,7 +56,8 @@ struct BakeOptions {
   bool bake_displacement = false;  // signed distance along the LOD normal
   NormalSpace normal_space = NormalSpace::tangent;
   // Rays along the LOD normal search this far each way, model units; <= 0: twice the
-  // measured Hausdorff distance between the two surfaces (at least 0.1% of the diagonal).
+  // Hausdorff distance between the two surfaces (estimated from the LOD's vertices and 4
+  // points per triangle and up to 200k original vertices), at least 0.1% of the diagonal.
   double max_distance = 0;
   // A ray hit whose original normal turns more than this from the LOD normal is not trusted
   // (it hit a facing sheet or the back of a thin part); the closest point is used instead.
