@@ -406,6 +406,36 @@ TEST(Bake, SameBytesForAnyThreadCount) {
   fs::remove_all(dir);
 }
 
+// UV transfer onto an LOD without UVs: every LOD corner gets the original's UV at its place,
+// and no LOD triangle straddles the original's seam at u = 0 / 1.
+TEST(UvTransfer, FollowsTheOriginalAndRespectsItsSeam) {
+  const Mesh original = test::make_uv_sphere(24, 48);
+  Mesh lod = make_sphere(2);
+  const double distortion = transfer_uvs(original, lod);
+  EXPECT_LT(distortion, 0.05) << "mean |log| area ratio against the original's own mapping";
+  ASSERT_EQ(lod.uvs[0].size(), lod.wedge_count());
+  size_t checked = 0;
+  for (size_t t = 0; t < lod.triangles.size(); ++t) {
+    bool near_pole = false;
+    for (int k = 0; k < 3; ++k) near_pole |= std::fabs(lod.corner_position(t, k).z()) > 0.8f;
+    if (near_pole) continue;  // the uv sphere's u is singular there
+    float u_min = 2, u_max = -1;
+    for (int k = 0; k < 3; ++k) {
+      const Vec3f p = lod.corner_position(t, k).normalized();
+      const Vec2f uv = lod.uvs[0][lod.triangles[t][k]];
+      u_min = std::min(u_min, uv.x());
+      u_max = std::max(u_max, uv.x());
+      float u = std::atan2(p.y(), p.x()) / (2 * float(M_PI));
+      u -= std::round(u - uv.x());  // the same turn as the transferred u
+      EXPECT_NEAR(uv.x(), u, 0.01f) << "triangle " << t;
+      EXPECT_NEAR(uv.y(), std::acos(p.z()) / float(M_PI), 0.01f) << "triangle " << t;
+      ++checked;
+    }
+    EXPECT_LT(u_max - u_min, 0.5f) << "triangle " << t << " straddles the seam";
+  }
+  EXPECT_GT(checked, 500u);
+}
+
 // ---- Command line -----------------------------------------------------------------------------
 
 TEST(BakeCli, WritesMapsLodAndSummary) {

@@ -1,4 +1,4 @@
-add_library(meshlod_transfer src/tangents.cpp src/atlas.cpp src/images.cpp src/bake.cpp src/bake_files.cpp src/charts.cpp)
+add_library(meshlod_transfer src/tangents.cpp src/atlas.cpp src/images.cpp src/bake.cpp src/bake_files.cpp src/charts.cpp src/uv_transfer.cpp)
 find_package(CGAL REQUIRED)
 add_library(meshlod::transfer ALIAS meshlod_transfer)
 target_include_directories(meshlod_transfer PUBLIC include)

@@ -121,7 +121,8 @@ double estimate_hausdorff(const Mesh& original, const SurfaceQuery& original_que
   tbb::parallel_for(size_t(0), lod.triangles.size(), [&](size_t t) {
     for (size_t k = 0; k < weights.size(); ++k) {
       const Vec3f& w = weights[k];
-      const Vec3f p = w[0] * lod.corner_position(t, 0) + w[1] * lod.corner_position(t, 1) + w[2] * lod.corner_position(t, 2);
+      const Vec3f p =
+          w[0] * lod.corner_position(t, 0) + w[1] * lod.corner_position(t, 1) + w[2] * lod.corner_position(t, 2);
       lod_side[t * weights.size() + k] = original_query.closest_point(p).distance;
     }
   });

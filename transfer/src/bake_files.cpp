@@ -1,13 +1,9 @@
 // `meshlod bake` on files: the preparation of the LOD, the bake and the outputs, all or nothing.
 #include "meshlod/bake_files.h"
 
-#include "wedges.h"
-
-#include "meshlod/closest_point.h"
 #include "meshlod/io.h"
 
 #include <fmt/format.h>
-#include <tbb/parallel_for.h>
 #include <nlohmann/json.hpp>
 
 #include <chrono>
@@ -77,61 +73,6 @@ nlohmann::ordered_json stats_json(const BakeStats& s) {
 }
 
 }  // namespace
-
-double transfer_uvs(const Mesh& original, Mesh& lod) {
-  if (!original.has_uvs(0)) throw InputError("", "the original has no texture coordinates to transfer");
-  const SurfaceQuery query(original);
-  // Per LOD corner: the original triangle under a point just inside the LOD triangle, and the
-  // UV of that triangle's affine map at the corner itself (extrapolated when the corner lies
-  // outside it), so that a triangle never straddles an original seam.
-  const size_t triangle_count = lod.triangles.size();
-  std::vector<Vec2f> corner_uv(3 * triangle_count);
-  tbb::parallel_for(size_t(0), triangle_count, [&](size_t t) {
-    const Vec3f centroid = (lod.corner_position(t, 0) + lod.corner_position(t, 1) + lod.corner_position(t, 2)) / 3.0f;
-    for (int k = 0; k < 3; ++k) {
-      const Vec3f& corner = lod.corner_position(t, k);
-      const SurfacePoint hit = query.closest_point(corner + 0.05f * (centroid - corner));
-      const Triangle& o = original.triangles[hit.triangle];
-      const Vec3f a = original.positions[original.wedge_position[o[0]]];
-      const Vec3f e1 = original.positions[original.wedge_position[o[1]]] - a;
-      const Vec3f e2 = original.positions[original.wedge_position[o[2]]] - a;
-      // Barycentric coordinates of the corner projected onto the original triangle's plane.
-      Eigen::Matrix<float, 3, 2> edges;
-      edges << e1, e2;
-      const Vec2f w = edges.colPivHouseholderQr().solve(corner - a);
-      const Vec2f uv = original.uvs[0][o[0]] + w.x() * (original.uvs[0][o[1]] - original.uvs[0][o[0]]) +
-                       w.y() * (original.uvs[0][o[2]] - original.uvs[0][o[0]]);
-      corner_uv[3 * t + k] = uv.allFinite() ? uv : original.uvs[0][o[0]];
-    }
-  });
-  // One UV per wedge; wedges whose corners disagree (an original seam runs through) are split.
-  lod.tangents.clear();
-  lod.uvs[0] =
-      detail::split_wedges_by(lod, corner_uv, [](const Vec2f& a, const Vec2f& b) { return (a - b).norm() < 1e-5f; });
-  lod.materials = original.materials;
-  lod.triangle_material.clear();
-
-  // Distortion: each triangle's UV area per surface area against the original's overall ratio.
-  auto uv_area = [](const Mesh& m, size_t t) {
-    const Vec2f a = m.uvs[0][m.triangles[t][1]] - m.uvs[0][m.triangles[t][0]];
-    const Vec2f b = m.uvs[0][m.triangles[t][2]] - m.uvs[0][m.triangles[t][0]];
-    return 0.5 * std::fabs(double(a.x()) * b.y() - double(a.y()) * b.x());
-  };
-  double original_uv = 0, original_area = 0;
-  for (size_t t = 0; t < original.triangles.size(); ++t) {
-    original_uv += uv_area(original, t);
-    original_area += 0.5 * triangle_area_vector(original, t).norm();
-  }
-  const double reference = original_uv / original_area;
-  double weighted = 0, total_area = 0;
-  for (size_t t = 0; t < triangle_count; ++t) {
-    const double area = 0.5 * triangle_area_vector(lod, t).norm(), uv = uv_area(lod, t);
-    if (area <= 0 || uv <= 0) continue;
-    weighted += area * std::fabs(std::log(uv / area / reference));
-    total_area += area;
-  }
-  return total_area > 0 ? weighted / total_area : 0.0;
-}
 
 BakeFilesResult bake_files(const BakeFilesOptions& options) {
   const auto start = std::chrono::steady_clock::now();

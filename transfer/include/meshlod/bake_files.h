@@ -41,11 +41,12 @@ struct BakeFilesResult {
 // written are removed again.
 BakeFilesResult bake_files(const BakeFilesOptions& options);
 
-// Each LOD wedge gets the UV of the original at its corresponding point, seen from inside the
-// wedge's first triangle (so wedges on two sides of an original UV seam keep their own chart;
+// Each LOD wedge gets the UV of the original at its corresponding point (closest point, seen
+// from just inside each of its triangles; an LOD triangle that an original seam runs through
+// takes all three from the original triangle under its centroid, so it never spans the seam;
 // wedges whose triangles disagree are split). The LOD takes the original's materials.
-// Returns the texture-space distortion: the area-weighted mean |log| ratio between each
-// triangle's UV-to-surface area ratio and the original's overall one (0 = no distortion).
+// Returns the texture-space distortion: the area-weighted mean |log| of each LOD triangle's
+// UV-to-surface area ratio over that of the original triangle under its centroid (0: none).
 double transfer_uvs(const Mesh& original, Mesh& lod);
 
 }  // namespace meshlod
