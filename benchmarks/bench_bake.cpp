@@ -285,8 +285,28 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
   return row;
 }
 
-std::string verdict(bool ok) {
-  return ok ? "pass" : "**FAIL**";
+std::string verdict(bool ok) { return ok ? "pass" : "**FAIL**"; }
+
+// Seconds of meshlod's whole preparation and bake of the LOD in `lod_path` (smooth normals,
+// per-triangle atlas, tangents, reach estimate, tangent-space normal map) with `threads`.
+struct Timing {
+  double seconds = 0;
+  size_t samples = 0;
+};
+
+Timing time_meshlod(const Mesh& original, const std::string& lod_path, int size, int supersample, int threads) {
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+  Mesh lod = load_mesh(lod_path);
+  const auto start = std::chrono::steady_clock::now();
+  compute_smooth_normals(lod);
+  pack_triangles(lod, size);
+  compute_tangents(lod);
+  BakeOptions options;
+  options.size = size;
+  options.supersample = supersample;
+  options.bake_color = false;
+  const BakeResult result = bake(original, lod, options);
+  return {seconds_since(start), result.stats.samples};
 }
 
 }  // namespace
@@ -341,6 +361,9 @@ int main(int argc, char** argv) {
   const Row dragon_row = compare_on("dragon", dragon, dir + "/dragon.ply", 0.01, 2048, resolution, dir);
   const auto meshlab_param_only = run_meshlab(dir + "/dragon.ply", dir + "/lod.ply", dir, 2048, 0.01, false);
   const double meshlab_overhead = meshlab_param_only ? meshlab_param_only->seconds : 0;
+  const int cores = static_cast<int>(std::thread::hardware_concurrency());
+  const Timing one_sample = time_meshlod(dragon, dir + "/lod.ply", 2048, 1, cores);
+  const Timing one_thread = time_meshlod(dragon, dir + "/lod.ply", 2048, 2, 1);
 
   std::string md = "# Baking: meshlod against MeshLab\n\n";
   md += fmt::format(
@@ -359,8 +382,9 @@ int main(int argc, char** argv) {
   all.push_back(dragon_row);
   auto add_table = [&](const char* title, bool matched) {
     md += fmt::format("## {}\n\n", title);
-    md += "| model | ratio | LOD tris | size | pixels | unbaked mean / p95 | MeshLab mean / p95 | meshlod object "
-          "mean / p95 | meshlod tangent mean / p95 | ratio to MeshLab (object, tangent; mean / p95) | verdict |\n";
+    md +=
+        "| model | ratio | LOD tris | size | pixels | unbaked mean / p95 | MeshLab mean / p95 | meshlod object "
+        "mean / p95 | meshlod tangent mean / p95 | ratio to MeshLab (object, tangent; mean / p95) | verdict |\n";
     md += "|---|---:|---:|---:|---:|---|---|---|---|---|---|\n";
     for (const Row& r : all) {
       const std::vector<AngleStats>& s = matched ? r.stats.matched : r.stats.all;
@@ -392,16 +416,24 @@ int main(int argc, char** argv) {
                       100 * r.bake_stats.misses / n, r.bake_stats.max_distance);
   }
   const double meshlab_net = dragon_row.meshlab_seconds - meshlab_overhead;
+  const double speedup = meshlab_net / dragon_row.meshlod_seconds;
   md += fmt::format(
-      "\n## Speed\n\nThe dragon ({} triangles) onto its 1% LOD ({} triangles), 2048², "
-      "2×2 samples per texel, every core. meshlod: tangents, per-triangle atlas, reach measurement and the "
-      "tangent-space bake, in process: {:.2f} s, {:.3g} samples/s. MeshLab: the whole meshlabserver run {:.2f} s; "
-      "the same run with the parametrization alone (load, parametrize, save) {:.2f} s; the transfer filter net "
-      "{:.2f} s (MeshLab takes one sample per texel). Speed-up on the transfer: {:.1f}× (target ≥ 5×): {}.\n",
-      dragon.triangles.size(), dragon_row.lod_triangles, dragon_row.meshlod_seconds,
-      dragon_row.bake_stats.samples / std::max(1e-9, dragon_row.bake_stats.seconds), dragon_row.meshlab_seconds,
-      meshlab_overhead, meshlab_net, meshlab_net / dragon_row.meshlod_seconds,
-      verdict(meshlab_net / dragon_row.meshlod_seconds >= 5));
+      "\n## Speed\n\nThe dragon ({} triangles) onto its 1% LOD ({} triangles), 2048², tangent-space normal map "
+      "(the dragon has no colour to bake). meshlod's times cover smooth normals, the per-triangle atlas, tangents, "
+      "the reach estimate and the bake, in process; MeshLab's transfer time is its whole meshlabserver run minus "
+      "the same run with the parametrization alone (load, parametrize, save: {:.2f} s). MeshLab takes one "
+      "closest-point sample per texel, single-threaded.\n\n"
+      "| run | seconds | samples | samples/s |\n|---|---:|---:|---:|\n"
+      "| MeshLab transfer filter (net; whole run {:.2f} s) | {:.2f} | {} | {:.3g} |\n"
+      "| meshlod 2×2, {} threads | {:.2f} | {} | {:.3g} |\n"
+      "| meshlod 2×2, 1 thread | {:.2f} | {} | {:.3g} |\n"
+      "| meshlod 1×1, {} threads | {:.2f} | {} | {:.3g} |\n\n"
+      "Speed-up at 2×2 on every core: {:.1f}× (target ≥ 5×): {}. At MeshLab's one sample per texel: {:.1f}×.\n",
+      dragon.triangles.size(), dragon_row.lod_triangles, meshlab_overhead, dragon_row.meshlab_seconds, meshlab_net,
+      size_t(2048) * 2048, size_t(2048) * 2048 / std::max(1e-9, meshlab_net), cores, dragon_row.meshlod_seconds,
+      dragon_row.bake_stats.samples, dragon_row.bake_stats.samples / dragon_row.meshlod_seconds, one_thread.seconds,
+      one_thread.samples, one_thread.samples / one_thread.seconds, cores, one_sample.seconds, one_sample.samples,
+      one_sample.samples / one_sample.seconds, speedup, verdict(speedup >= 5), meshlab_net / one_sample.seconds);
   std::ofstream(report_path) << md;
   fmt::print("{}", md);
   fs::remove_all(dir);
