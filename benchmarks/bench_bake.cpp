@@ -205,7 +205,7 @@ struct Row {
   size_t lod_triangles;
   int size;
   RenderStats stats;  // per variant: unbaked, meshlab, meshlod object, meshlod tangent
-  double meshlod_seconds = 0, meshlab_seconds = 0;
+  double meshlab_seconds = 0;
   BakeStats bake_stats;
 };
 
@@ -238,13 +238,11 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
   save_mesh(lod, lod_path);
   compute_smooth_normals(lod);
 
-  const auto start = std::chrono::steady_clock::now();
   Mesh baked_lod = lod;
   pack_triangles(baked_lod, size);
   compute_tangents(baked_lod);
   const BakedMap tangent_map =
       meshlod_map(original, baked_lod, size, NormalSpace::tangent, dir + "/tangent.png", &row.bake_stats);
-  row.meshlod_seconds = seconds_since(start);
   const BakedMap object_map = meshlod_map(original, baked_lod, size, NormalSpace::object, dir + "/object.png", nullptr);
 
   const double meshlab_reach = std::max(0.02 * bounding_box(original).diagonal(), row.bake_stats.max_distance);
@@ -285,7 +283,9 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
   return row;
 }
 
-std::string verdict(bool ok) { return ok ? "pass" : "**FAIL**"; }
+std::string verdict(bool ok) {
+  return ok ? "pass" : "**FAIL**";
+}
 
 // Seconds of meshlod's whole preparation and bake of the LOD in `lod_path` (smooth normals,
 // per-triangle atlas, tangents, reach estimate, tangent-space normal map) with `threads`.
@@ -362,6 +362,7 @@ int main(int argc, char** argv) {
   const auto meshlab_param_only = run_meshlab(dir + "/dragon.ply", dir + "/lod.ply", dir, 2048, 0.01, false);
   const double meshlab_overhead = meshlab_param_only ? meshlab_param_only->seconds : 0;
   const int cores = static_cast<int>(std::thread::hardware_concurrency());
+  const Timing all_cores = time_meshlod(dragon, dir + "/lod.ply", 2048, 2, cores);
   const Timing one_sample = time_meshlod(dragon, dir + "/lod.ply", 2048, 1, cores);
   const Timing one_thread = time_meshlod(dragon, dir + "/lod.ply", 2048, 2, 1);
 
@@ -416,7 +417,7 @@ int main(int argc, char** argv) {
                       100 * r.bake_stats.misses / n, r.bake_stats.max_distance);
   }
   const double meshlab_net = dragon_row.meshlab_seconds - meshlab_overhead;
-  const double speedup = meshlab_net / dragon_row.meshlod_seconds;
+  const double speedup = meshlab_net / all_cores.seconds;
   md += fmt::format(
       "\n## Speed\n\nThe dragon ({} triangles) onto its 1% LOD ({} triangles), 2048², tangent-space normal map "
       "(the dragon has no colour to bake). meshlod's times cover smooth normals, the per-triangle atlas, tangents, "
@@ -430,9 +431,9 @@ int main(int argc, char** argv) {
       "| meshlod 1×1, {} threads | {:.2f} | {} | {:.3g} |\n\n"
       "Speed-up at 2×2 on every core: {:.1f}× (target ≥ 5×): {}. At MeshLab's one sample per texel: {:.1f}×.\n",
       dragon.triangles.size(), dragon_row.lod_triangles, meshlab_overhead, dragon_row.meshlab_seconds, meshlab_net,
-      size_t(2048) * 2048, size_t(2048) * 2048 / std::max(1e-9, meshlab_net), cores, dragon_row.meshlod_seconds,
-      dragon_row.bake_stats.samples, dragon_row.bake_stats.samples / dragon_row.meshlod_seconds, one_thread.seconds,
-      one_thread.samples, one_thread.samples / one_thread.seconds, cores, one_sample.seconds, one_sample.samples,
+      size_t(2048) * 2048, size_t(2048) * 2048 / std::max(1e-9, meshlab_net), cores, all_cores.seconds,
+      all_cores.samples, all_cores.samples / all_cores.seconds, one_thread.seconds, one_thread.samples,
+      one_thread.samples / one_thread.seconds, cores, one_sample.seconds, one_sample.samples,
       one_sample.samples / one_sample.seconds, speedup, verdict(speedup >= 5), meshlab_net / one_sample.seconds);
   std::ofstream(report_path) << md;
   fmt::print("{}", md);

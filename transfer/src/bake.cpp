@@ -271,6 +271,9 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
   result.stats.max_distance = reach;
   result.stats.displacement_scale = reach;
 
+  const auto sampling_start = std::chrono::steady_clock::now();
+  result.stats.setup_seconds = std::chrono::duration<double>(sampling_start - start).count();
+
   // Step 3.
   const int size = options.size;
   const std::vector<uint64_t> owner = assign_texel_owners(lod, size);
@@ -331,6 +334,8 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
   });
 
   // Step 5.
+  result.stats.sampling_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - sampling_start).count();
   for (BakedMap* map : {&normal_map, &color_map, &displacement_map}) {
     if (map->texels.empty()) continue;
     fill_gutters(*map, covered);

@@ -69,6 +69,8 @@ nlohmann::ordered_json stats_json(const BakeStats& s) {
           {"max_distance", s.max_distance},
           {"displacement_scale", s.displacement_scale},
           {"bake_seconds", s.seconds},
+          {"setup_seconds", s.setup_seconds},
+          {"sampling_seconds", s.sampling_seconds},
           {"samples_per_second", s.seconds > 0 ? s.samples / s.seconds : 0.0}};
 }
 

@@ -80,7 +80,9 @@ struct BakeStats {
   size_t covered_texels = 0;
   double max_distance = 0;        // the ray reach used, model units
   double displacement_scale = 0;  // model units that map to the full [0,1] range / 2
-  double seconds = 0;
+  double seconds = 0;           // the whole bake, of which:
+  double setup_seconds = 0;     // the original's normals, textures, Embree scene, reach estimate
+  double sampling_seconds = 0;  // texel ownership and the samples
 };
 
 struct BakeResult {
