@@ -204,7 +204,8 @@ struct Row {
   double ratio;
   size_t lod_triangles;
   int size;
-  RenderStats stats;  // per variant: unbaked, meshlab, meshlod object, meshlod tangent
+  // Per variant: unbaked, MeshLab, meshlod triangles object / tangent, charts object / tangent.
+  RenderStats stats;
   double meshlab_seconds = 0;
   BakeStats bake_stats;
 };
@@ -220,6 +221,31 @@ BakedMap meshlod_map(const Mesh& original, const Mesh& lod, int size, NormalSpac
   if (stats) *stats = result.stats;
   write_map(result.maps[0], path, ImageBits::uint8);
   return read_map(path);
+}
+
+// meshlod's bake of one LOD in one atlas, in both normal spaces, kept for the renderer.
+struct MeshlodBake {
+  std::string atlas;
+  Mesh lod;
+  BakedMap object_map, tangent_map;
+  BakeStats stats;
+};
+
+std::unique_ptr<MeshlodBake> bake_meshlod(const Mesh& original, const Mesh& lod, int size, const std::string& atlas,
+                                          const std::string& dir) {
+  auto result = std::make_unique<MeshlodBake>();
+  result->atlas = atlas;
+  result->lod = lod;
+  if (atlas == "charts")
+    pack_charts(result->lod, size);
+  else
+    pack_triangles(result->lod, size);
+  compute_tangents(result->lod);
+  result->tangent_map = meshlod_map(original, result->lod, size, NormalSpace::tangent,
+                                    dir + "/" + atlas + "_tangent.png", &result->stats);
+  result->object_map =
+      meshlod_map(original, result->lod, size, NormalSpace::object, dir + "/" + atlas + "_object.png", nullptr);
+  return result;
 }
 
 Row compare_on(const std::string& model, const Mesh& original, const std::string& original_path, double ratio, int size,
@@ -238,12 +264,10 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
   save_mesh(lod, lod_path);
   compute_smooth_normals(lod);
 
-  Mesh baked_lod = lod;
-  pack_triangles(baked_lod, size);
-  compute_tangents(baked_lod);
-  const BakedMap tangent_map =
-      meshlod_map(original, baked_lod, size, NormalSpace::tangent, dir + "/tangent.png", &row.bake_stats);
-  const BakedMap object_map = meshlod_map(original, baked_lod, size, NormalSpace::object, dir + "/object.png", nullptr);
+  std::vector<std::unique_ptr<MeshlodBake>> bakes;
+  bakes.push_back(bake_meshlod(original, lod, size, "triangles", dir));
+  bakes.push_back(bake_meshlod(original, lod, size, "charts", dir));
+  row.bake_stats = bakes[0]->stats;
 
   const double meshlab_reach = std::max(0.02 * bounding_box(original).diagonal(), row.bake_stats.max_distance);
   auto meshlab = run_meshlab(original_path, lod_path, dir, size, meshlab_reach, true);
@@ -261,17 +285,20 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
                           return decode(
                               sample_map(meshlab->normal_map, interpolate(meshlab->lod, meshlab->lod.uvs[0], s)));
                         }});
-  variants.push_back({"meshlod object", &baked_lod, [&](const SurfacePoint& s) {
-                        return decode(sample_map(object_map, interpolate(baked_lod, baked_lod.uvs[0], s)));
-                      }});
-  variants.push_back({"meshlod tangent", &baked_lod, [&](const SurfacePoint& s) {
-                        const Vec3f x = decode(sample_map(tangent_map, interpolate(baked_lod, baked_lod.uvs[0], s)));
-                        const Vec3f n = interpolate(baked_lod, baked_lod.normals, s).normalized();
-                        const Vec4f t4 = interpolate(baked_lod, baked_lod.tangents, s);
-                        const Vec3f t = t4.head<3>().normalized();
-                        const Vec3f b = (t4.w() < 0 ? -1.0f : 1.0f) * n.cross(t);
-                        return Vec3f(x.x() * t + x.y() * b + x.z() * n);
-                      }});
+  for (const auto& bake : bakes) {
+    const MeshlodBake& m = *bake;
+    variants.push_back({m.atlas + " object", &m.lod, [&m](const SurfacePoint& s) {
+                          return decode(sample_map(m.object_map, interpolate(m.lod, m.lod.uvs[0], s)));
+                        }});
+    variants.push_back({m.atlas + " tangent", &m.lod, [&m](const SurfacePoint& s) {
+                          const Vec3f x = decode(sample_map(m.tangent_map, interpolate(m.lod, m.lod.uvs[0], s)));
+                          const Vec3f n = interpolate(m.lod, m.lod.normals, s).normalized();
+                          const Vec4f t4 = interpolate(m.lod, m.lod.tangents, s);
+                          const Vec3f t = t4.head<3>().normalized();
+                          const Vec3f b = (t4.w() < 0 ? -1.0f : 1.0f) * n.cross(t);
+                          return Vec3f(x.x() * t + x.y() * b + x.z() * n);
+                        }});
+  }
   // Half the bake's reach is the Hausdorff distance: two hits of one pixel farther apart than
   // that show different places.
   RenderStats stats = render_compare(original, variants, resolution, 0.5f * float(row.bake_stats.max_distance));
@@ -377,30 +404,36 @@ int main(int argc, char** argv) {
       "bake that same LOD at the same size into 8-bit maps. Errors: angle in degrees between each LOD's "
       "shading normal and the original's, over every pixel of 6 axis views (" +
       std::to_string(resolution) +
-      "² each) where both are hit. Target: meshlod's mean and p95 at most 0.7× "
-      "MeshLab's, in object and in tangent space.\n\n";
+      "² each) where both are hit, as mean / p95, with the ratio to MeshLab's. meshlod bakes twice: into the "
+      "same kind of per-triangle atlas as MeshLab (`--atlas triangles`) and into its chart atlas (`--atlas "
+      "charts`, the default for an LOD without UVs), each in object and tangent space. Target: meshlod's mean "
+      "and p95 at most 0.7× MeshLab's, in object and in tangent space.\n\n";
   std::vector<Row> all = rows;
   all.push_back(dragon_row);
+  // One cell per variant: mean / p95, and its ratio to MeshLab's.
   auto add_table = [&](const char* title, bool matched) {
     md += fmt::format("## {}\n\n", title);
     md +=
-        "| model | ratio | LOD tris | size | pixels | unbaked mean / p95 | MeshLab mean / p95 | meshlod object "
-        "mean / p95 | meshlod tangent mean / p95 | ratio to MeshLab (object, tangent; mean / p95) | verdict |\n";
-    md += "|---|---:|---:|---:|---:|---|---|---|---|---|---|\n";
+        "| model | ratio | LOD tris | size | pixels | unbaked | MeshLab | triangles object | triangles tangent | "
+        "charts object | charts tangent | verdict (triangles, charts) |\n";
+    md += "|---|---:|---:|---:|---:|---|---|---|---|---|---|---|\n";
     for (const Row& r : all) {
       const std::vector<AngleStats>& s = matched ? r.stats.matched : r.stats.all;
-      const AngleStats &u = s[0], &ml = s[1], &obj = s[2], &tan = s[3];
+      const AngleStats& ml = s[1];
       const bool have_meshlab = ml.pixels > 0;
-      auto ratio = [&](double a, double b) { return have_meshlab && b > 0 ? a / b : NAN; };
-      const bool pass = have_meshlab && ratio(obj.mean, ml.mean) <= 0.7 && ratio(obj.p95, ml.p95) <= 0.7 &&
-                        ratio(tan.mean, ml.mean) <= 0.7 && ratio(tan.p95, ml.p95) <= 0.7;
-      md += fmt::format(
-          "| {} | {} | {} | {} | {} | {:.2f} / {:.2f} | {} | {:.2f} / {:.2f} | {:.2f} / {:.2f} | "
-          "{:.2f} / {:.2f}, {:.2f} / {:.2f} | {} |\n",
-          r.model, r.ratio, r.lod_triangles, r.size, obj.pixels, u.mean, u.p95,
-          have_meshlab ? fmt::format("{:.2f} / {:.2f}", ml.mean, ml.p95) : "failed", obj.mean, obj.p95, tan.mean,
-          tan.p95, ratio(obj.mean, ml.mean), ratio(obj.p95, ml.p95), ratio(tan.mean, ml.mean), ratio(tan.p95, ml.p95),
-          have_meshlab ? verdict(pass) : "no peer");
+      auto cell = [&](const AngleStats& a) {
+        std::string text = fmt::format("{:.2f} / {:.2f}", a.mean, a.p95);
+        if (have_meshlab) text += fmt::format(" ({:.2f}× / {:.2f}×)", a.mean / ml.mean, a.p95 / ml.p95);
+        return text;
+      };
+      auto within = [&](const AngleStats& a) { return a.mean <= 0.7 * ml.mean && a.p95 <= 0.7 * ml.p95; };
+      const std::string verdicts =
+          have_meshlab ? verdict(within(s[2]) && within(s[3])) + ", " + verdict(within(s[4]) && within(s[5]))
+                       : "no peer";
+      md += fmt::format("| {} | {} | {} | {} | {} | {:.2f} / {:.2f} | {} | {} | {} | {} | {} | {} |\n", r.model,
+                        r.ratio, r.lod_triangles, r.size, s[2].pixels, s[0].mean, s[0].p95,
+                        have_meshlab ? fmt::format("{:.2f} / {:.2f}", ml.mean, ml.p95) : "failed", cell(s[2]),
+                        cell(s[3]), cell(s[4]), cell(s[5]), verdicts);
     }
     md += "\n";
   };
