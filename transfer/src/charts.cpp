@@ -3,11 +3,12 @@
 // Surface_mesh_parameterization), and the charts are packed into the square with gutters:
 //  1. region growing: a chart starts at the lowest-numbered free triangle and takes
 //     neighbours across manifold edges while their normal stays within a cone around the
-//     seed's;
+//     seed's and the chart stays a topological disk;
 //  2. flattening: a chart that is a topological disk goes through LSCM; one that is not (or
 //     that CGAL refuses) falls apart into single-triangle charts, laid flat exactly;
 //  3. packing: every chart scaled to its 3D area, boxes placed on shelves (tallest first),
-//     the largest common scale that fits found by bisection; charts keep 2 texels of gutter
+//     each chart turned to its smallest box, the largest common scale that fits found by
+//     bisection; charts keep 2 texels of gutter
 //     on every side, more than the baker's reach of sqrt(2) texels.
 #include "meshlod/transfer.h"
 
@@ -21,6 +22,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numeric>
 
@@ -60,19 +62,42 @@ std::vector<std::vector<uint32_t>> grow_charts(const Mesh& mesh, float cone_cos)
     }
   }
   std::vector<uint32_t> chart_of(triangle_count, UINT32_MAX);
+  std::vector<uint32_t> vertex_chart(mesh.positions.size(), UINT32_MAX);  // chart holding the position
+  std::map<std::pair<uint32_t, uint32_t>, int> chart_edge_faces;          // of the chart being grown
   std::vector<std::vector<uint32_t>> charts;
+  auto add = [&](uint32_t t, uint32_t id) {
+    chart_of[t] = id;
+    charts[id].push_back(t);
+    const Triangle p = mesh.position_triangle(t);
+    for (int k = 0; k < 3; ++k) {
+      vertex_chart[p[k]] = id;
+      ++chart_edge_faces[std::minmax(p[k], p[(k + 1) % 3])];
+    }
+  };
+  // A triangle joining across one edge keeps the chart a disk when its third corner is new, or
+  // when it also shares a second (consecutive) border edge, filling a notch; it would pinch a
+  // vertex or close a hole otherwise.
+  auto keeps_disk = [&](uint32_t t, uint32_t id) {
+    const Triangle p = mesh.position_triangle(t);
+    int shared = 0, corners_in = 0;
+    for (int k = 0; k < 3; ++k) {
+      corners_in += vertex_chart[p[k]] == id;
+      shared += chart_edge_faces.count(std::minmax(p[k], p[(k + 1) % 3])) > 0;
+    }
+    return corners_in == 2 || (corners_in == 3 && shared == 2);
+  };
   for (uint32_t seed = 0; seed < triangle_count; ++seed) {
     if (chart_of[seed] != UINT32_MAX) continue;
     const uint32_t id = static_cast<uint32_t>(charts.size());
-    charts.push_back({seed});
-    chart_of[seed] = id;
+    charts.emplace_back();
+    chart_edge_faces.clear();
+    add(seed, id);
     const bool usable_seed = normal[seed].allFinite();
     for (size_t next = 0; usable_seed && next < charts[id].size(); ++next)  // breadth first
       for (uint32_t n : neighbor[charts[id][next]]) {
         if (n == UINT32_MAX || chart_of[n] != UINT32_MAX || !normal[n].allFinite()) continue;
-        if (normal[n].dot(normal[seed]) < cone_cos) continue;
-        chart_of[n] = id;
-        charts[id].push_back(n);
+        if (normal[n].dot(normal[seed]) < cone_cos || !keeps_disk(n, id)) continue;
+        add(n, id);
       }
   }
   return charts;
@@ -131,10 +156,32 @@ bool flatten_with_lscm(const Mesh& mesh, Chart& chart) {
   return true;
 }
 
-void compute_box(Chart& chart) {
-  chart.min = chart.max = chart.corner_uv[0][0];
-  for (const auto& corners : chart.corner_uv)
-    for (const Vec2f& c : corners) {
+// Turns the chart to the smallest of 16 bounding boxes over a quarter turn (less wasted
+// atlas space), then records that box.
+void orient_and_box(Chart& chart) {
+  float best_area = std::numeric_limits<float>::infinity(), best_angle = 0;
+  for (int i = 0; i < 16; ++i) {
+    const float angle = float(M_PI / 2) * i / 16;
+    const Eigen::Rotation2Df rotation(angle);
+    Vec2f lo = Vec2f::Constant(std::numeric_limits<float>::infinity()), hi = -lo;
+    for (const auto& corners : chart.corner_uv)
+      for (const Vec2f& c : corners) {
+        const Vec2f r = rotation * c;
+        lo = lo.cwiseMin(r);
+        hi = hi.cwiseMax(r);
+      }
+    const float area = (hi - lo).prod();
+    if (area < best_area) {
+      best_area = area;
+      best_angle = angle;
+    }
+  }
+  const Eigen::Rotation2Df rotation(best_angle);
+  chart.min = Vec2f::Constant(std::numeric_limits<float>::infinity());
+  chart.max = -chart.min;
+  for (auto& corners : chart.corner_uv)
+    for (Vec2f& c : corners) {
+      c = rotation * c;
       chart.min = chart.min.cwiseMin(c);
       chart.max = chart.max.cwiseMax(c);
     }
@@ -183,7 +230,7 @@ size_t pack_charts(Mesh& mesh, int size, double cone_degrees) {
       for (uint32_t t : grown[c]) charts.push_back(Chart{{t}, {flatten_triangle(mesh, t)}, {}, {}});
     }
   }
-  for (Chart& chart : charts) compute_box(chart);
+  for (Chart& chart : charts) orient_and_box(chart);
 
   std::vector<uint32_t> tallest_first(charts.size());
   std::iota(tallest_first.begin(), tallest_first.end(), 0u);

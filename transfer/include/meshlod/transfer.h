@@ -42,7 +42,7 @@ void pack_triangles(Mesh& mesh, int size);
 // scaled to their 3D area and packed on shelves with 2 texels of gutter on every side. Wedges
 // are split only at chart borders. Returns the number of charts; throws UsageError when the
 // texture cannot hold them.
-size_t pack_charts(Mesh& mesh, int size, double cone_degrees = 60);
+size_t pack_charts(Mesh& mesh, int size, double cone_degrees = 40);
 
 // --- Baking -----------------------------------------------------------------------------------
 
