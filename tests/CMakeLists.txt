@@ -28,6 +28,6 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_malformed.cpp)
 endif()
 meshlod_add_test(test_simplify meshlod::simplify TBB::tbb)
 meshlod_add_test(test_cli)
-meshlod_add_test(test_transfer meshlod::transfer TBB::tbb nlohmann_json::nlohmann_json)
+meshlod_add_test(test_transfer meshlod::transfer meshlod::simplify TBB::tbb nlohmann_json::nlohmann_json)
 # The MikkTSpace oracle (npm `mikktspace`) is installed here on first use.
 target_compile_definitions(test_transfer PRIVATE MESHLOD_NODE_PREFIX="${CMAKE_BINARY_DIR}/node-oracle")

@@ -4,7 +4,9 @@
 // texture; gutters, determinism across thread counts, the command line.
 #include "fixtures.h"
 #include "meshlod/bake_files.h"
+#include "meshlod/closest_point.h"
 #include "meshlod/io.h"
+#include "meshlod/simplify.h"
 #include "meshlod/transfer.h"
 
 #include <gtest/gtest.h>
@@ -295,6 +297,41 @@ TEST(Bake, VertexColorsReadBackAtLodVertices) {
   for (size_t i = 3; i < decoded.texels.size(); i += 4)
     ASSERT_GT(decoded.texels[i], 0.99f) << "unfilled texel " << i / 4;
   fs::remove_all(dir);
+}
+
+// The same on a real scan with vertex colours (the Smithsonian coral, colours derived from its
+// texture) and a 2% LOD from the simplifier: colours vary at the scale of the scan's triangles, so
+// the check is statistical: read back inside each LOD corner, compared with the original's colour
+// at the closest point.
+TEST(Bake, VertexColoredScanReadsBack) {
+  MESHLOD_REQUIRE_SHARED(path, "smithsonian_usnm1145291/usnm_1145291_vcolor_DERIVED.ply");
+  const Mesh original = load_mesh(path);
+  SimplifyOptions simplify_options;
+  simplify_options.target_triangles = original.triangles.size() / 50;
+  Mesh lod = simplify(original, simplify_options).mesh;
+  lod.colors.clear();
+  pack_triangles(lod, 1024);
+  BakeOptions options;
+  options.size = 1024;
+  options.bake_normal = false;
+  const BakeResult result = bake(original, lod, options);
+  const SurfaceQuery query(original);
+  std::vector<float> differences;
+  for (size_t t = 0; t < lod.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      Vec3f w = Vec3f::Constant(0.1f);
+      w[k] = 0.8f;
+      const Vec3f p =
+          w[0] * lod.corner_position(t, 0) + w[1] * lod.corner_position(t, 1) + w[2] * lod.corner_position(t, 2);
+      const SurfacePoint s = query.closest_point(p);
+      const Triangle& o = original.triangles[s.triangle];
+      const Vec4f expected = (1 - s.barycentric.x() - s.barycentric.y()) * original.colors[o[0]] +
+                             s.barycentric.x() * original.colors[o[1]] + s.barycentric.y() * original.colors[o[2]];
+      differences.push_back((sample_map(result.maps[0], uv_at(lod, t, w)) - expected).head<3>().cwiseAbs().maxCoeff());
+    }
+  std::sort(differences.begin(), differences.end());
+  EXPECT_LT(differences[differences.size() / 2], 0.01) << "median channel difference";
+  EXPECT_LT(differences[differences.size() * 9 / 10], 0.05) << "90th percentile channel difference";
 }
 
 // A plane textured with a smooth periodic image whose UVs run over [0,2] (wrap mode repeat),
