@@ -6,10 +6,10 @@
 //     seed's and the chart stays a topological disk;
 //  2. flattening: a chart that is a topological disk goes through LSCM; one that is not (or
 //     that CGAL refuses) falls apart into single-triangle charts, laid flat exactly;
-//  3. packing: every chart scaled to its 3D area, boxes placed on shelves (tallest first),
-//     each chart turned to its smallest box, the largest common scale that fits found by
-//     bisection; charts keep 2 texels of gutter
-//     on every side, more than the baker's reach of sqrt(2) texels.
+//  3. packing: every chart scaled to its 3D area and turned to its smallest box; boxes placed
+//     tallest first where they rest lowest on the skyline; the largest common scale that fits
+//     found by bisection. Charts keep 2 texels of gutter on every side, more than the baker's
+//     reach of sqrt(2) texels.
 #include "meshlod/transfer.h"
 
 #include <CGAL/Polygon_mesh_processing/measure.h>
@@ -22,6 +22,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <deque>
 #include <limits>
 #include <map>
 #include <numeric>
@@ -187,24 +188,34 @@ void orient_and_box(Chart& chart) {
     }
 }
 
-// Step 3: shelf packing at `scale` texels per model unit; the chart origins in texels, or
-// nothing when the charts do not fit into size x size.
-bool shelf_pack(const std::vector<Chart>& charts, const std::vector<uint32_t>& tallest_first, float scale, int size,
-                std::vector<Vec2f>* origins) {
-  float x = 0, y = 0, shelf_height = 0;
+// Step 3: skyline packing at `scale` texels per model unit. The skyline is the filled height
+// of every texel column; each box goes where its top ends lowest (leftmost among equals). Fills
+// the chart origins in texels; false when the charts do not fit into size x size.
+bool skyline_pack(const std::vector<Chart>& charts, const std::vector<uint32_t>& tallest_first, float scale, int size,
+                  std::vector<Vec2f>* origins) {
+  std::vector<int> skyline(size, 0);
   if (origins) origins->assign(charts.size(), Vec2f::Zero());
   for (uint32_t c : tallest_first) {
     const Vec2f extent = (charts[c].max - charts[c].min) * scale + Vec2f::Constant(2 * chart_padding);
-    if (extent.x() > size) return false;
-    if (x + extent.x() > size) {
-      x = 0;
-      y += shelf_height;
-      shelf_height = 0;
+    const int width = static_cast<int>(std::ceil(extent.x())), height = static_cast<int>(std::ceil(extent.y()));
+    if (width > size || height > size) return false;
+    // The lowest base over every window of `width` columns: a sliding-window maximum.
+    int best_x = -1, best_base = size;
+    std::deque<int> window;  // columns of the current window, their skyline heights decreasing
+    for (int x = 0; x < size; ++x) {
+      while (!window.empty() && skyline[window.back()] <= skyline[x]) window.pop_back();
+      window.push_back(x);
+      if (window.front() <= x - width) window.pop_front();
+      if (x + 1 < width) continue;
+      const int base = skyline[window.front()];
+      if (base < best_base) {
+        best_base = base;
+        best_x = x + 1 - width;
+      }
     }
-    if (y + extent.y() > size) return false;
-    if (origins) (*origins)[c] = Vec2f(x + chart_padding, y + chart_padding);
-    x += extent.x();
-    shelf_height = std::max(shelf_height, extent.y());
+    if (best_x < 0 || best_base + height > size) return false;
+    std::fill(skyline.begin() + best_x, skyline.begin() + best_x + width, best_base + height);
+    if (origins) (*origins)[c] = Vec2f(best_x + chart_padding, best_base + chart_padding);
   }
   return true;
 }
@@ -243,10 +254,10 @@ size_t pack_charts(Mesh& mesh, int size, double cone_degrees) {
   double lo = 0, hi = size / std::sqrt(std::max(area, 1e-30));
   for (int i = 0; i < 40; ++i) {
     const double mid = 0.5 * (lo + hi);
-    (shelf_pack(charts, tallest_first, float(mid), size, nullptr) ? lo : hi) = mid;
+    (skyline_pack(charts, tallest_first, float(mid), size, nullptr) ? lo : hi) = mid;
   }
   std::vector<Vec2f> origins;
-  if (lo <= 0 || !shelf_pack(charts, tallest_first, float(lo), size, &origins))
+  if (lo <= 0 || !skyline_pack(charts, tallest_first, float(lo), size, &origins))
     throw UsageError("", fmt::format("{} charts do not fit into a {}x{} texture", charts.size(), size, size));
   const float scale = static_cast<float>(lo);
 
