@@ -494,6 +494,14 @@ TEST(BakeCli, WritesMapsLodAndSummary) {
   ASSERT_EQ(baked_lod.materials.size(), 1u);
   EXPECT_FALSE(baked_lod.materials[0].normal_texture.empty());
   EXPECT_EQ(read_map(dir + "/out/normal.png").width, 128);
+  EXPECT_NE(slurp(dir + "/out/lod.glb").find("\"TANGENT\""), std::string::npos) << "the GLB carries the tangents";
+
+  // Defaults: an LOD without UVs gets the chart atlas.
+  const auto defaults = test::run_command(meshlod_binary + " bake " + dir + "/original.ply " + dir + "/lod.ply -o " +
+                                          dir + "/out2 --size 256");
+  ASSERT_EQ(defaults.exit_code, 0) << defaults.err;
+  EXPECT_EQ(nlohmann::json::parse(slurp(dir + "/out2/summary.json"))["atlas"], "charts");
+  EXPECT_FALSE(fs::exists(dir + "/out2/color.png")) << "no colour source, so no colour map by default";
   fs::remove_all(dir);
 }
 
