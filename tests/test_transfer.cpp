@@ -129,12 +129,14 @@ std::vector<float> reference_tangents(const Mesh& mesh, std::string& why) {
     return {};
   }
   const std::string prefix = MESHLOD_NODE_PREFIX;
-  if (!fs::exists(prefix + "/node_modules/mikktspace")) {
-    const auto r = test::run_command("npm install --prefix " + prefix + " --no-audit --no-fund mikktspace@1.1.1");
-    if (r.exit_code != 0) {
-      why = "npm could not install mikktspace: " + r.err.substr(0, 200);
-      return {};
-    }
+  // CTest runs test cases in parallel: one installation at a time, under a lock.
+  fs::create_directories(prefix);
+  const auto install = test::run_command("flock " + prefix + "/.lock sh -c 'test -d " + prefix +
+                                         "/node_modules/mikktspace || npm install --prefix " + prefix +
+                                         " --no-audit --no-fund mikktspace@1.1.1'");
+  if (install.exit_code != 0) {
+    why = "npm could not install mikktspace: " + install.err.substr(0, 200);
+    return {};
   }
   nlohmann::json soup = {
       {"position", nlohmann::json::array()}, {"normal", nlohmann::json::array()}, {"uv", nlohmann::json::array()}};
