@@ -12,7 +12,7 @@ echo "== meshlod measure original vs 10% level"
 "$bin/meshlod" measure "$input" "$out/head-10pct.glb"
 echo "== meshlod chain: halve down to 1%"
 "$bin/meshlod" chain "$input" "$out/chain"
-echo "== meshlod bake: the scan's normals and colour texture onto its 1% level (chart atlas)"
+echo "== meshlod bake: the scan's normals and colour texture onto its 1% level (into the UVs the simplifier kept)"
 "$bin/meshlod" simplify "$input" "$out/head-1pct.ply" --ratio 0.01
 "$bin/meshlod" bake "$input" "$out/head-1pct.ply" -o "$out/bake" --size 1024
 echo "wrote $out/info.json, $out/head-10pct.glb (+ .json report), $out/chain/lod*.glb, $out/chain/report.json"
