@@ -35,3 +35,9 @@ target_compile_definitions(bench_simplify PRIVATE MESHLOD_SHARED_DATA_DIR="${PRO
 add_executable(bench_scale bench_scale.cpp)
 target_link_libraries(bench_scale PRIVATE meshlod::simplify meshlod::core fmt::fmt TBB::tbb)
 target_compile_definitions(bench_scale PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+# Baking against MeshLab, appearance and speed: benchmarks/results/bake.md (meshlabserver runs
+# under xvfb-run, installed by scripts/install-deps.sh --bench).
+add_executable(bench_bake bench_bake.cpp)
+target_link_libraries(bench_bake PRIVATE meshlod::transfer meshlod::simplify meshlod::core fmt::fmt TBB::tbb)
+target_compile_definitions(bench_bake PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

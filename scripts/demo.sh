@@ -12,6 +12,9 @@ echo "== meshlod measure original vs 10% level"
 "$bin/meshlod" measure "$input" "$out/head-10pct.glb"
 echo "== meshlod chain: halve down to 1%"
 "$bin/meshlod" chain "$input" "$out/chain"
+echo "== meshlod bake: the scan's normals and colour texture onto its 1% level (into the UVs the simplifier kept)"
+"$bin/meshlod" simplify "$input" "$out/head-1pct.ply" --ratio 0.01
+"$bin/meshlod" bake "$input" "$out/head-1pct.ply" -o "$out/bake" --size 1024
 echo "== meshlod-view: every level's error map on one colour scale"
 # VTK renders through X even off screen: a virtual display when there is none.
 display=()
@@ -19,4 +22,4 @@ display=()
 "${display[@]}" "$bin/meshlod-view" "$out/chain" --montage "$out/error-montage.png" \
   --level 4 --view iso --screenshot "$out/error-view-lod4.png"
 echo "wrote $out/info.json, $out/head-10pct.glb (+ .json report), $out/chain/lod*.glb, $out/chain/report.json,"
-echo "      $out/error-montage.png and $out/error-view-lod4.png"
+echo "      $out/bake/{lod.glb,normal.png,color.png,summary.json}, $out/error-montage.png and $out/error-view-lod4.png"

@@ -22,7 +22,7 @@ packages=(
   libmeshoptimizer-dev libtinyobjloader-dev libassimp-dev
   # meshlod-view renders through X even off screen: a virtual display and Mesa's software OpenGL
   xvfb xauth libgl1-mesa-dri
-  # JavaScript test oracles (the npm packages below)
+  # JavaScript test oracles: the npm packages below, and the MikkTSpace oracle of test_transfer
   nodejs
 )
 # Debian's nodejs needs its npm package; NodeSource's bundles npm.

@@ -29,6 +29,9 @@ endif()
 meshlod_add_test(test_simplify meshlod::simplify TBB::tbb)
 meshlod_add_test(test_cli)
 meshlod_add_test(test_build)
+meshlod_add_test(test_transfer meshlod::transfer meshlod::simplify TBB::tbb nlohmann_json::nlohmann_json)
+# The MikkTSpace oracle (npm `mikktspace`) is installed here on first use.
+target_compile_definitions(test_transfer PRIVATE MESHLOD_NODE_PREFIX="${CMAKE_BINARY_DIR}/node-oracle")
 
 # The viewer renders through X even off screen: with_display.sh gives it a virtual display
 # (xvfb-run) when there is none, for discovery and for every test; one X server at a time.
