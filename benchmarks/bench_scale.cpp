@@ -57,6 +57,7 @@ int main(int argc, char** argv) {
   meshlod::repair_mesh(mesh);
   mesh = subdivide(subdivide(mesh));
   fmt::print("bench_scale: {} triangles, {} vertices\n", mesh.triangles.size(), mesh.positions.size());
+  std::fflush(stdout);
   const std::string load_before = meshlod::bench::load_average();
   std::string rows;
   for (int threads : {1, 0}) {
@@ -69,12 +70,16 @@ int main(int argc, char** argv) {
     const meshlod::SimplifyResult result = meshlod::simplify(mesh, options);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double peak = memory.increase();
-    const meshlod::SurfaceDistance d = meshlod::measure_distance(mesh, result.mesh);
+    // One area sample per input face (plus every vertex): 21M closest points per direction.
+    meshlod::MeasureOptions measure;
+    measure.samples_per_face = 1;
+    const meshlod::SurfaceDistance d = meshlod::measure_distance(mesh, result.mesh, measure);
     rows += fmt::format("| {} | {} | {:.1f} | {:.2f} | {:.0f} | {:.0f} | {:.3f} | {:.4f} |\n",
                         threads ? "1 thread" : "all cores", result.mesh.triangles.size(), seconds,
                         mesh.triangles.size() / seconds / 1e6, peak / 1e6, peak / mesh.positions.size(),
                         d.percent(d.symmetric.max), d.percent(std::max(d.a_to_b.stats.rms, d.b_to_a.stats.rms)));
     fmt::print("bench_scale: {} s\n", seconds);
+    std::fflush(stdout);
   }
   std::ofstream(output) << fmt::format(
       "# Simplifier at scale\n\n"
@@ -83,7 +88,7 @@ int main(int argc, char** argv) {
       "Input: the dragon scan (`dragon_vrip.ply`, repaired), subdivided 1-to-4 twice: {} triangles, {} "
       "vertices. Target: 1% of the triangles. `peak MB` is the call's peak resident memory above the resident "
       "memory before it (input included in neither); errors by `meshlod::measure_distance` against the "
-      "subdivided input, in % of its diagonal.\n\n"
+      "subdivided input (all vertices + 1 area sample per input face, per direction), in % of its diagonal.\n\n"
       "| run | out tris | s | input Mtri/s | peak MB | B/vertex | H max % | RMS % |\n|---|---:|---:|---:|---:|---:|---:|---:|\n{}",
       meshlod::bench::today(), meshlod::bench::cpu_model(), meshlod::bench::memory_gb(),
       load_before, meshlod::bench::load_average(), mesh.triangles.size(), mesh.positions.size(), rows);
