@@ -131,22 +131,60 @@ TEST(Build, BatchReportsAFailedAssetAndBuildsTheOthers) {
   fs::remove_all(dir);
 }
 
-// The Khronos validator, installed by scripts/install-deps.sh.
+// The Khronos validator, installed by scripts/install-deps.sh: an untextured asset, and the
+// textured head with normal and colour maps baked onto its levels (tangents on every level).
 TEST(Build, GlbPassesTheKhronosValidator) {
   const std::string modules = std::string(MESHLOD_SOURCE_DIR) + "/.npm-tools/node_modules";
   if (!fs::exists(modules + "/gltf-validator")) GTEST_SKIP() << "gltf-validator missing: run scripts/install-deps.sh";
   const std::string dir = test::make_temp_dir("build-validator");
   save_mesh(test::make_torus(48, 24), dir + "/torus.ply");
   ASSERT_EQ(test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/torus.glb --quiet").exit_code, 0);
-  const auto v = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/gltf_validate.mjs " + modules +
-                                   " " + dir + "/torus.glb");
-  ASSERT_EQ(v.exit_code, 0) << v.err;
-  const nlohmann::json result = nlohmann::json::parse(v.out);
-  EXPECT_EQ(result["errors"], 0) << v.out;
-  EXPECT_EQ(result["warnings"], 0) << v.out;
+  ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.1,0.02 --bake normal,color "
+                              "--texture-size 256 --quiet").exit_code, 0);
+  for (const char* name : {"torus.glb", "head.glb"}) {
+    const auto v = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/gltf_validate.mjs " + modules +
+                                     " " + dir + "/" + name);
+    ASSERT_EQ(v.exit_code, 0) << v.err;
+    const nlohmann::json result = nlohmann::json::parse(v.out);
+    EXPECT_EQ(result["errors"], 0) << name << ": " << v.out;
+    EXPECT_EQ(result["warnings"], 0) << name << ": " << v.out;
+  }
   fs::remove_all(dir);
 }
 
+// --bake: each level below LOD0 gets its own material with a normal and a colour map baked from
+// the original, TANGENT, and bake statistics in the report.
+TEST(Build, BakesMapsOntoEveryLevel) {
+  const std::string dir = test::make_temp_dir("build-bake");
+  const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + dir +
+                                   "/head.glb --levels 0.1,0.02 --bake normal,color --texture-size 256 --no-timings --quiet");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json gltf = glb_json(dir + "/head.glb");
+  ASSERT_EQ(gltf["materials"].size(), 3u);  // the original's and one per baked level
+  EXPECT_EQ(gltf["images"].size(), 6u);
+  for (int level = 1; level < 3; ++level) {
+    const auto& primitive = gltf["meshes"][level]["primitives"][0];
+    EXPECT_TRUE(primitive["attributes"].contains("TANGENT"));
+    const auto& material = gltf["materials"][primitive["material"].get<int>()];
+    EXPECT_TRUE(material.contains("normalTexture"));
+    EXPECT_TRUE(material["pbrMetallicRoughness"].contains("baseColorTexture"));
+  }
+  const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/head.report.json"));
+  for (int level = 1; level < 3; ++level) {
+    const auto& bake = report["levels"][level]["bake"];
+    EXPECT_EQ(bake["atlas"], "keep");  // the simplifier kept the head's UVs
+    EXPECT_GT(bake["ray_hit_rate"].get<double>(), 0.9);
+    EXPECT_LT(bake["miss_rate"].get<double>(), 0.01);
+  }
+  // Deterministic with the bake too.
+  const std::string first = read_bytes(dir + "/head.glb");
+  ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir +
+                              "/head.glb --levels 0.1,0.02 --bake normal,color --texture-size 256 --no-timings --quiet --threads 1")
+                .exit_code,
+            0);
+  EXPECT_TRUE(read_bytes(dir + "/head.glb") == first);
+  fs::remove_all(dir);
+}
 
 // cmake/MeshLOD.cmake in a tiny Ninja project: the first build makes the LODs, the second does
 // nothing, and an options change builds them again.

@@ -73,6 +73,13 @@ void print_measure_text(const nlohmann::ordered_json& m) {
   }
 }
 
+AtlasChoice atlas_choice(const std::string& name) {
+  return name == "keep" ? AtlasChoice::keep
+         : name == "triangles" ? AtlasChoice::triangles
+         : name == "charts"    ? AtlasChoice::charts
+                               : AtlasChoice::automatic;
+}
+
 // --levels or --errors, at most one: the chain's levels.
 void add_level_options(CLI::App& sub, std::vector<double>& ratios, std::vector<double>& errors) {
   auto* levels = sub.add_option_group("levels", "At most one level list (default: halve down to 1%)");
@@ -124,7 +131,10 @@ int run(int argc, char** argv) {
   std::string measure_a, measure_b;
   MeasureOptions measure_options;
   BuildArguments build;
+  build.options.bake.size = 1024;
   bool no_timings = false;
+  std::vector<std::string> build_bake_maps;
+  std::string build_atlas = "auto";
   BakeFilesOptions bake_options;
   std::vector<std::string> bake_maps;
   std::string bake_space = "tangent", bake_atlas = "auto", bake_format = "png";
@@ -272,6 +282,13 @@ int run(int argc, char** argv) {
          sub.add_option("--jobs", build.jobs, "Assets built at the same time (default 1)")->check(CLI::Range(1, 1024));
          sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
          sub.add_flag("--quiet", build.quiet, "No progress and no table");
+         sub.add_option("--bake", build_bake_maps, "Maps to bake onto every level below LOD0: normal, color")
+             ->delimiter(',')
+             ->check(CLI::IsMember({"normal", "color"}));
+         sub.add_option("--texture-size", build.options.bake.size, "Baked map width and height, 16..8192 (default 1024)")
+             ->check(CLI::Range(16, 8192));
+         sub.add_option("--atlas", build_atlas, "UVs to bake into: auto (default), keep, charts or triangles, as for bake")
+             ->check(CLI::IsMember({"auto", "keep", "charts", "triangles"}));
        },
        [&] {
          for (double r : chain_ratios) build.options.levels.push_back({r, 0});
@@ -279,6 +296,10 @@ int run(int argc, char** argv) {
          apply_weights(attribute_weights, simplify_options);
          build.options.simplify = simplify_options;
          build.options.timings = !no_timings;
+         auto wants = [&](const char* map) { return std::count(build_bake_maps.begin(), build_bake_maps.end(), map) > 0; };
+         build.options.bake_normal = wants("normal");
+         build.options.bake_color = wants("color");
+         build.options.atlas = atlas_choice(build_atlas);
          run_build(build);
        }},
       {"bake", "Bake the original's normals, colours and texture into maps over an LOD (Cignoni 1998)",
@@ -321,10 +342,7 @@ int run(int argc, char** argv) {
          options.bake.bake_color = wants("color");
          options.bake.bake_displacement = wants("displacement");
          options.bake.normal_space = bake_space == "object" ? NormalSpace::object : NormalSpace::tangent;
-         options.atlas = bake_atlas == "keep"        ? AtlasChoice::keep
-                         : bake_atlas == "triangles" ? AtlasChoice::triangles
-                         : bake_atlas == "charts"    ? AtlasChoice::charts
-                                                     : AtlasChoice::automatic;
+         options.atlas = atlas_choice(bake_atlas);
          options.bits = bake_format == "exr" ? ImageBits::half_float : bake_bits == 16 ? ImageBits::uint16 : ImageBits::uint8;
          const BakeFilesResult result = bake_files(options);
          const double samples = std::max<double>(1, double(result.stats.samples));

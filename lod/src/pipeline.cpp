@@ -4,16 +4,74 @@
 
 #include <fmt/format.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 
 namespace meshlod {
 
 namespace {
 
+namespace fs = std::filesystem;
+
 double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// PNG bytes of a baked map: written through OpenImageIO (write_map) into a private temporary
+// directory, read back, removed.
+std::vector<uint8_t> encode_png(const BakedMap& map) {
+  static std::atomic<uint64_t> counter{0};
+  const fs::path dir = fs::temp_directory_path() / fmt::format("meshlod-bake-{}-{}", getpid(), counter++);
+  fs::create_directories(dir);
+  const std::string path = (dir / (map.name + ".png")).string();
+  std::vector<uint8_t> bytes;
+  try {
+    write_map(map, path, ImageBits::uint8);
+    std::ifstream in(path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  } catch (...) {
+    fs::remove_all(dir);
+    throw;
+  }
+  fs::remove_all(dir);
+  return bytes;
+}
+
+// Bakes the original onto `level` (its atlas, normals and tangents first) and gives it one
+// material with the maps embedded.
+void bake_level(const Mesh& original, BuiltLevel& level, const BuildOptions& options, const std::string& name) {
+  Mesh& lod = level.result.mesh;
+  level.atlas = prepare_for_bake(lod, options.atlas, options.bake.size, name);
+  BakeOptions bake_options = options.bake;
+  bake_options.bake_normal = options.bake_normal;
+  bake_options.bake_color =
+      options.bake_color && (original.has_colors() || std::any_of(original.materials.begin(), original.materials.end(),
+                                                                  [](const Material& m) { return !m.base_color_texture.empty(); }));
+  bake_options.bake_displacement = false;
+  bake_options.normal_space = NormalSpace::tangent;  // what glTF's normalTexture is
+  const BakeResult baked = bake(original, lod, bake_options, "original", name);
+  Material material;
+  material.name = name;
+  for (const BakedMap& map : baked.maps) {
+    Texture texture{"", encode_png(map), "image/png"};
+    if (map.name == "color") material.base_color_texture = std::move(texture);
+    if (map.name == "normal") material.normal_texture = std::move(texture);
+  }
+  // Without a baked colour map the level keeps the original's colour: its texture too when the
+  // level kept the original's UVs.
+  if (material.base_color_texture.empty() && !original.materials.empty()) {
+    material.base_color_factor = original.materials[0].base_color_factor;
+    if (level.atlas == "keep") material.base_color_texture = original.materials[0].base_color_texture;
+  }
+  lod.materials = {material};
+  lod.triangle_material.clear();
+  level.baked = true;
+  level.bake_stats = baked.stats;
 }
 
 }  // namespace
@@ -40,7 +98,7 @@ BuiltAsset build_asset(const std::string& input, const BuildOptions& options, co
   const Mesh* previous = &asset.original;
   double accumulated = 0;
   for (size_t i = 0; i < targets.size(); ++i) {
-    const double share = 0.1 + 0.8 * double(i) / targets.size();
+    const double share = 0.1 + 0.7 * double(i) / targets.size();
     report(fmt::format("simplify LOD{}", i + 1), share);
     SimplifyOptions o = options.simplify;
     if (targets[i].ratio > 0) {
@@ -62,6 +120,21 @@ BuiltAsset build_asset(const std::string& input, const BuildOptions& options, co
     asset.levels.push_back(std::move(level));
     previous = &asset.levels.back().result.mesh;
   }
+  // LOD0 with a normal map gets the MikkTSpace tangents its map was (most likely) baked in,
+  // written as TANGENT so that no engine has to guess the basis.
+  const bool lod0_normal_map = std::any_of(asset.original.materials.begin(), asset.original.materials.end(),
+                                           [](const Material& m) { return !m.normal_texture.empty(); });
+  if (lod0_normal_map && asset.original.has_uvs(0)) {
+    if (!asset.original.has_normals()) compute_smooth_normals(asset.original);
+    compute_tangents(asset.original, input);
+  }
+  // Baking changes a level's UVs and material, not its geometry: it runs after the whole chain,
+  // since each level is simplified from the previous one as simplified.
+  if (options.bake_normal || options.bake_color)
+    for (size_t i = 0; i < asset.levels.size(); ++i) {
+      report(fmt::format("bake LOD{}", i + 1), 0.9 + 0.1 * double(i) / asset.levels.size());
+      bake_level(asset.original, asset.levels[i], options, fmt::format("{}#LOD{}", input, i + 1));
+    }
   // Errors grow down the chain, so the coverages fall; above 1 means "fine even at full
   // screen", which engines read as 1.
   double previous_coverage = 1;
@@ -125,7 +198,21 @@ nlohmann::ordered_json build_report(const BuiltAsset& asset, const BuildOptions&
     out["level"] = i + 1;
     out.update(entry);
     out["screen_coverage"] = asset.screen_coverage[i + 1];
-    if (options.timings) out["seconds"] = {{"simplify", level.simplify_seconds}, {"measure", level.measure_seconds}};
+    if (level.baked) {
+      const double samples = std::max<double>(1.0, double(level.bake_stats.samples));
+      out["bake"] = {{"atlas", level.atlas},
+                     {"size", options.bake.size},
+                     {"supersample", options.bake.supersample},
+                     {"samples", level.bake_stats.samples},
+                     {"ray_hit_rate", level.bake_stats.ray_hits / samples},
+                     {"fallback_rate", level.bake_stats.fallbacks / samples},
+                     {"miss_rate", level.bake_stats.misses / samples},
+                     {"max_distance", level.bake_stats.max_distance}};
+    }
+    if (options.timings) {
+      out["seconds"] = {{"simplify", level.simplify_seconds}, {"measure", level.measure_seconds}};
+      if (level.baked) out["seconds"]["bake"] = level.bake_stats.seconds;
+    }
     levels.push_back(out);
   }
   doc["levels"] = levels;

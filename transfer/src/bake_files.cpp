@@ -22,24 +22,32 @@ bool uvs_inside_unit_square(const Mesh& mesh) {
   return true;
 }
 
+}  // namespace
+
+std::string prepare_for_bake(Mesh& lod, AtlasChoice choice, int size, const std::string& name) {
+  const bool keep = choice == AtlasChoice::keep || (choice == AtlasChoice::automatic && uvs_inside_unit_square(lod));
+  if (keep && !uvs_inside_unit_square(lod)) throw InputError(name, "--atlas keep needs texture coordinates inside [0,1]");
+  if (!lod.has_normals()) compute_smooth_normals(lod);
+  std::string atlas;
+  if (keep) {
+    atlas = "keep";
+  } else if (choice == AtlasChoice::triangles) {
+    pack_triangles(lod, size);
+    atlas = "triangles";
+  } else {
+    pack_charts(lod, size);
+    atlas = "charts";
+  }
+  compute_tangents(lod, name);
+  return atlas;
+}
+
+namespace {
+
 // The LOD as baked: its atlas, normals and tangents.
 Mesh prepare_lod(const BakeFilesOptions& options, std::string& atlas_name) {
   Mesh lod = load_mesh(options.lod_path);
-  const bool keep =
-      options.atlas == AtlasChoice::keep || (options.atlas == AtlasChoice::automatic && uvs_inside_unit_square(lod));
-  if (keep && !uvs_inside_unit_square(lod))
-    throw InputError(options.lod_path, "--atlas keep needs texture coordinates inside [0,1]");
-  if (!lod.has_normals()) compute_smooth_normals(lod);
-  if (keep) {
-    atlas_name = "keep";
-  } else if (options.atlas == AtlasChoice::triangles) {
-    pack_triangles(lod, options.bake.size);
-    atlas_name = "triangles";
-  } else {
-    pack_charts(lod, options.bake.size);
-    atlas_name = "charts";
-  }
-  compute_tangents(lod, options.lod_path);
+  atlas_name = prepare_for_bake(lod, options.atlas, options.bake.size, options.lod_path);
   return lod;
 }
 

@@ -274,6 +274,17 @@ void compute_tangents(Mesh& mesh, const std::string& name) {
   // One tangent per wedge: a wedge whose corners fall into different groups is split.
   mesh.tangents.clear();
   mesh.tangents = detail::split_wedges_by(mesh, corner_tangent, [](const Vec4f& a, const Vec4f& b) { return a == b; });
+  // Where the reference leaves a zero tangent (a group whose directions cancel, or UVs without
+  // area), glTF requires a unit one: any direction perpendicular to the normal will do, since
+  // the normal map has no usable basis there anyway.
+  for (size_t w = 0; w < mesh.tangents.size(); ++w) {
+    Vec4f& t = mesh.tangents[w];
+    if (t.head<3>().squaredNorm() > 1e-12f) continue;
+    const Vec3f& n = mesh.normals[w];
+    const Vec3f axis = std::abs(n.x()) < 0.9f ? Vec3f(1, 0, 0) : Vec3f(0, 1, 0);
+    const Vec3f perpendicular = (axis - axis.dot(n) * n).normalized();
+    t.head<3>() = perpendicular.allFinite() ? perpendicular : Vec3f(1, 0, 0);
+  }
 }
 
 }  // namespace meshlod

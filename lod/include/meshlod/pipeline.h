@@ -1,12 +1,14 @@
 // meshlod lod: `meshlod build`, one asset in, one engine-ready LOD asset and its report out.
 //
 // The stages, in order: load, repair, simplify the chain (each level from the previous one),
-// measure every level against the original in both directions, derive each level's screen
+// measure every level against the original in both directions, bake the requested maps onto
+// each level (its own material, PNGs embedded), derive each level's screen
 // coverage from its measured error, write the GLB (MSFT_lod, or one file per level) and the
 // report. Everything is computed before anything is written, and every file is written to a
 // temporary name and renamed: a failed build leaves no output behind.
 #pragma once
 
+#include "meshlod/bake_files.h"
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
 #include "meshlod/repair.h"
@@ -26,12 +28,20 @@ struct BuildOptions {
   // The display the screen coverages are computed for (see switch_threshold).
   double viewport_height_pixels = 1080;
   bool timings = true;  // seconds per stage in the report (the one non-deterministic part)
+  // Baking onto every level below LOD0 (meshlod::transfer): which maps, at what size, into
+  // which atlas. The colour map is left out when the original has no colours or texture.
+  bool bake_normal = false, bake_color = false;
+  BakeOptions bake;
+  AtlasChoice atlas = AtlasChoice::automatic;
 };
 
 struct BuiltLevel {
   SimplifyResult result;
   double accumulated_error = 0;
   SurfaceDistance measured;      // against the original, both directions
+  bool baked = false;            // result.mesh then carries the baked maps as its material
+  std::string atlas;
+  BakeStats bake_stats;
   double simplify_seconds = 0, measure_seconds = 0;
 };
 

@@ -12,6 +12,11 @@ namespace meshlod {
 
 enum class AtlasChoice { automatic, keep, triangles, charts };
 
+// Gives `lod` what a bake needs: its atlas (automatic: keep its UVs when they lie inside
+// [0,1]^2, else charts), smooth normals when it has none, and MikkTSpace tangents. Returns the
+// atlas used ("keep", "triangles" or "charts"). Throws InputError naming `name`.
+std::string prepare_for_bake(Mesh& lod, AtlasChoice choice, int size, const std::string& name);
+
 struct BakeFilesOptions {
   std::string original_path, lod_path, output_directory;
   BakeOptions bake;
