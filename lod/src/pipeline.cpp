@@ -1,6 +1,7 @@
 #include "meshlod/pipeline.h"
 
 #include "meshlod/reports.h"
+#include "meshlod/topology.h"
 
 #include <fmt/format.h>
 
@@ -119,6 +120,18 @@ BuiltAsset build_asset(const std::string& input, const BuildOptions& options, co
     level.measure_seconds = seconds_since(start);
     asset.levels.push_back(std::move(level));
     previous = &asset.levels.back().result.mesh;
+  }
+  // Integrity: no level may have non-manifold elements the repaired input did not have (save_mesh
+  // checks the rest: indices in range, finite values). A failure is an internal error, never a
+  // silently broken file.
+  const TopologyInfo input_topology = analyze_topology(asset.original);
+  for (size_t i = 0; i < asset.levels.size(); ++i) {
+    const TopologyInfo t = analyze_topology(asset.levels[i].result.mesh);
+    if (t.non_manifold_edges > input_topology.non_manifold_edges ||
+        t.non_manifold_vertices > input_topology.non_manifold_vertices)
+      throw std::runtime_error(fmt::format("LOD{} has {} non-manifold edges and {} vertices, the input {} and {}", i + 1,
+                                           t.non_manifold_edges, t.non_manifold_vertices,
+                                           input_topology.non_manifold_edges, input_topology.non_manifold_vertices));
   }
   // LOD0 with a normal map gets the MikkTSpace tangents its map was (most likely) baked in,
   // written as TANGENT so that no engine has to guess the basis.
