@@ -3,6 +3,7 @@
 # Idempotent: when everything is present it only checks (no apt-get update).
 #   scripts/install-deps.sh          build, tests and demo
 #   scripts/install-deps.sh --bench  also the peers the benchmarks run (MeshLab)
+#   scripts/install-deps.sh --fuzz   also clang and its libFuzzer runtime (make fuzz)
 set -euo pipefail
 
 packages=(
@@ -29,6 +30,9 @@ packages=(
 command -v npm >/dev/null 2>&1 || packages+=(npm)
 if [ "${1:-}" = "--bench" ]; then
   packages+=(meshlab)
+fi
+if [ "${1:-}" = "--fuzz" ]; then
+  packages+=(clang libclang-rt-14-dev)
 fi
 
 missing=()
