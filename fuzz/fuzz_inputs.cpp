@@ -79,26 +79,33 @@ void load_one(const uint8_t* data, size_t size) {
   fs::remove(fs::path(saved.path()).replace_extension(".mtl"), ignored);
 }
 
+namespace {
+
+// The small mesh of the bytes, repaired, and its simplification to a target the bytes choose;
+// false when repair leaves no face.
+bool simplified_small_mesh(ByteReader& in, Mesh& original, Mesh& simplified) {
+  original = small_mesh(in);
+  repair_mesh(original);
+  if (original.triangles.empty()) return false;
+  SimplifyOptions options;
+  options.target_triangles = 1 + in.byte() % original.triangles.size();
+  options.lock_border = in.byte() & 1;
+  simplified = simplify(original, options).mesh;
+  return true;
+}
+
+}  // namespace
+
 void simplify_one(const uint8_t* data, size_t size) {
   ByteReader in(data, size);
-  Mesh mesh = small_mesh(in);
-  repair_mesh(mesh);
-  if (mesh.triangles.empty()) return;
-  SimplifyOptions options;
-  options.target_triangles = 1 + in.byte() % mesh.triangles.size();
-  options.lock_border = in.byte() & 1;
-  const SimplifyResult result = simplify(mesh, options);
-  validate(result.mesh, "simplified");
+  Mesh original, simplified;
+  if (simplified_small_mesh(in, original, simplified)) validate(simplified, "simplified");
 }
 
 void bake_one(const uint8_t* data, size_t size) {
   ByteReader in(data, size);
-  Mesh original = small_mesh(in);
-  repair_mesh(original);
-  if (original.triangles.empty()) return;
-  SimplifyOptions options;
-  options.target_triangles = 1 + in.byte() % original.triangles.size();
-  Mesh lod = simplify(original, options).mesh;
+  Mesh original, lod;
+  if (!simplified_small_mesh(in, original, lod)) return;
   prepare_for_bake(lod, AtlasChoice::triangles, 16, "lod");
   BakeOptions bake_options;
   bake_options.size = 16;
