@@ -15,6 +15,8 @@ echo "== meshlod chain: halve down to 1%"
 echo "== meshlod bake: the scan's normals and colour texture onto its 1% level (into the UVs the simplifier kept)"
 "$bin/meshlod" simplify "$input" "$out/head-1pct.ply" --ratio 0.01
 "$bin/meshlod" bake "$input" "$out/head-1pct.ply" -o "$out/bake" --size 1024
+echo "== meshlod build: the engine asset, a GLB with MSFT_lod, maps baked onto every level, and its report"
+"$bin/meshlod" build "$input" -o "$out/head-lods.glb" --levels 0.25,0.05,0.01 --bake normal,color --texture-size 512
 echo "== meshlod-view: every level's error map on one colour scale"
 # VTK renders through X even off screen: a virtual display when there is none.
 display=()
@@ -22,4 +24,5 @@ display=()
 "${display[@]}" "$bin/meshlod-view" "$out/chain" --montage "$out/error-montage.png" \
   --level 4 --view iso --screenshot "$out/error-view-lod4.png"
 echo "wrote $out/info.json, $out/head-10pct.glb (+ .json report), $out/chain/lod*.glb, $out/chain/report.json,"
-echo "      $out/bake/{lod.glb,normal.png,color.png,summary.json}, $out/error-montage.png and $out/error-view-lod4.png"
+echo "      $out/bake/{lod.glb,normal.png,color.png,summary.json}, $out/head-lods.glb (+ .report.json),"
+echo "      $out/error-montage.png and $out/error-view-lod4.png"
