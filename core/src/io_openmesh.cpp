@@ -9,7 +9,9 @@
 #include <OpenMesh/Core/System/omstream.hh>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cstring>
+#include <iterator>
 #include <fstream>
 #include <sstream>
 
@@ -183,28 +185,56 @@ void check_numeric_tokens(std::istream& in, const std::string& path, const char*
   }
 }
 
+bool is_ply_type(const std::string& type) {
+  static const char* const types[] = {"char",  "uchar",  "short",  "ushort", "int",     "uint",    "float",
+                                      "double", "int8", "uint8", "int16",  "uint16", "int32", "uint32",
+                                      "float32", "float64"};
+  return std::find(std::begin(types), std::end(types), type) != std::end(types);
+}
+
 void check_ply(const std::string& path, size_t file_size) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
   if (!std::getline(in, line) || line.rfind("ply", 0) != 0) throw InputError(path, "not a PLY file (missing 'ply' magic)");
   size_t declared = 0;
-  bool binary = false, ended = false;
+  bool binary = false, ended = false, in_element = false;
   for (int lines = 0; lines < 10000 && std::getline(in, line); ++lines) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.rfind("end_header", 0) == 0) {
       ended = true;
       break;
     }
+    // The header's grammar, line by line: OpenMesh's reader crashes on some lines it does not
+    // know (found by fuzz_load), so nothing else gets through.
     std::istringstream words(line);
-    std::string keyword, name;
+    std::string keyword, name, extra;
     words >> keyword;
+    auto malformed = [&] { return InputError(path, "malformed PLY header line: '" + line.substr(0, 64) + "'"); };
+    if (keyword == "comment" || keyword == "obj_info") continue;
     if (keyword == "format") {
-      words >> name;
+      std::string version;
+      words >> name >> version;
+      if (version.empty() || (name != "ascii" && name != "binary_little_endian" && name != "binary_big_endian"))
+        throw malformed();
       binary = name != "ascii";
     } else if (keyword == "element") {
       long long count = -1;
       words >> name >> count;
-      if (!words || count < 0) throw InputError(path, "malformed PLY element line: " + line.substr(0, 64));
+      if (!words || count < 0 || (words >> extra)) throw malformed();
       declared += static_cast<size_t>(count);
+      in_element = true;
+    } else if (keyword == "property" && in_element) {
+      std::string type;
+      words >> type;
+      if (type == "list") {
+        std::string count_type;
+        words >> count_type >> type;
+        if (!is_ply_type(count_type)) throw malformed();
+      }
+      words >> name;
+      if (!is_ply_type(type) || name.empty() || (words >> extra)) throw malformed();
+    } else {
+      throw malformed();
     }
   }
   if (!ended) throw InputError(path, "malformed PLY header: no end_header");
