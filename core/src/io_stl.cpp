@@ -9,13 +9,80 @@
 
 #include <cstring>
 #include <fstream>
+#include <sstream>
 
 namespace meshlod::detail {
 
 namespace {
 
+// An ASCII STL line by line against its grammar: solid, then per facet "facet normal x y z",
+// "outer loop", three or more "vertex x y z", "endloop", "endfacet"; then endsolid. Assimp
+// leaks memory on some lines it does not know (found by fuzz_load), so nothing else gets
+// through.
+void check_ascii_stl(std::istream& in, const std::string& path) {
+  enum class Expect { solid, facet_or_end, outer_loop, vertex, vertex_or_endloop, endfacet, nothing };
+  Expect expect = Expect::solid;
+  int vertices = 0;
+  std::string line;
+  for (size_t number = 1; std::getline(in, line); ++number) {
+    std::istringstream words(line);
+    std::string keyword, word;
+    if (!(words >> keyword)) continue;  // blank line
+    auto malformed = [&] {
+      return InputError(path, fmt::format("malformed ASCII STL line {}: '{}'", number, line.substr(0, 48)));
+    };
+    auto three_numbers = [&] {
+      for (int k = 0; k < 3; ++k)
+        if (!(words >> word) || !is_number(word))
+          throw InputError(path, fmt::format("malformed ASCII STL line {}: '{}' is not a number", number, word.substr(0, 32)));
+      if (words >> word) throw malformed();
+    };
+    switch (expect) {
+      case Expect::solid:
+        if (keyword != "solid") throw malformed();
+        expect = Expect::facet_or_end;
+        break;
+      case Expect::facet_or_end:
+        if (keyword == "endsolid") {
+          expect = Expect::nothing;
+        } else if (keyword == "facet" && (words >> word) && word == "normal") {
+          three_numbers();
+          expect = Expect::outer_loop;
+        } else {
+          throw malformed();
+        }
+        break;
+      case Expect::outer_loop:
+        if (keyword != "outer" || !(words >> word) || word != "loop" || (words >> word)) throw malformed();
+        expect = Expect::vertex, vertices = 0;
+        break;
+      case Expect::vertex:
+      case Expect::vertex_or_endloop:
+        if (keyword == "vertex") {
+          three_numbers();
+          expect = ++vertices >= 3 ? Expect::vertex_or_endloop : Expect::vertex;
+        } else if (keyword == "endloop" && expect == Expect::vertex_or_endloop && !(words >> word)) {
+          expect = Expect::endfacet;
+        } else {
+          throw malformed();
+        }
+        break;
+      case Expect::endfacet:
+        if (keyword != "endfacet" || (words >> word)) throw malformed();
+        expect = Expect::facet_or_end;
+        break;
+      case Expect::nothing:
+        // Some exporters write several solids in one file.
+        if (keyword != "solid") throw malformed();
+        expect = Expect::facet_or_end;
+        break;
+    }
+  }
+  if (expect != Expect::nothing) throw InputError(path, "truncated ASCII STL: no endsolid");
+}
+
 // Assimp accepts some damaged files; these checks give the clear answer first: a binary
-// file's size must match its triangle count, an ASCII file's coordinates must be numbers.
+// file's size must match its triangle count, an ASCII file must follow the grammar above.
 void check_stl(const std::string& path, size_t file_size) {
   std::ifstream in(path, std::ios::binary);
   char header[84] = {};
@@ -29,13 +96,7 @@ void check_stl(const std::string& path, size_t file_size) {
                                        "the file has {} bytes", triangles, 84 + 50 * size_t(triangles), file_size));
   in.clear();
   in.seekg(0);
-  std::string token;
-  while (in >> token) {
-    if (token != "vertex" && token != "normal") continue;
-    for (int k = 0; k < 3; ++k)
-      if (!(in >> token) || !is_number(token))
-        throw InputError(path, fmt::format("malformed ASCII STL: '{}' is not a number", token.substr(0, 32)));
-  }
+  check_ascii_stl(in, path);
 }
 
 }  // namespace
