@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cstring>
 #include <iterator>
+#include <limits>
 #include <fstream>
 #include <sstream>
 
@@ -185,11 +186,15 @@ void check_numeric_tokens(std::istream& in, const std::string& path, const char*
   }
 }
 
-bool is_ply_type(const std::string& type) {
-  static const char* const types[] = {"char",  "uchar",  "short",  "ushort", "int",     "uint",    "float",
-                                      "double", "int8", "uint8", "int16",  "uint16", "int32", "uint32",
-                                      "float32", "float64"};
-  return std::find(std::begin(types), std::end(types), type) != std::end(types);
+// Bytes of a PLY scalar type in a binary file; 0 for a name that is not a PLY type.
+size_t ply_type_bytes(const std::string& type) {
+  static const std::pair<const char*, size_t> types[] = {
+      {"char", 1},  {"uchar", 1},  {"int8", 1},  {"uint8", 1},   {"short", 2},   {"ushort", 2},
+      {"int16", 2}, {"uint16", 2}, {"int", 4},   {"uint", 4},    {"int32", 4},   {"uint32", 4},
+      {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
+  for (const auto& [name, bytes] : types)
+    if (type == name) return bytes;
+  return 0;
 }
 
 void check_ply(const std::string& path, size_t file_size) {
@@ -198,9 +203,10 @@ void check_ply(const std::string& path, size_t file_size) {
   if (!std::getline(in, line) || line.rfind("ply", 0) != 0) throw InputError(path, "not a PLY file (missing 'ply' magic)");
   size_t declared = 0;
   bool binary = false, ended = false, in_element = false;
+  size_t element_count = 0, binary_body = 0;  // the least a binary body can take
   for (int lines = 0; lines < 10000 && std::getline(in, line); ++lines) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.rfind("end_header", 0) == 0) {
+    if (line == "end_header") {
       ended = true;
       break;
     }
@@ -209,7 +215,12 @@ void check_ply(const std::string& path, size_t file_size) {
     std::istringstream words(line);
     std::string keyword, name, extra;
     words >> keyword;
-    auto malformed = [&] { return InputError(path, "malformed PLY header line: '" + line.substr(0, 64) + "'"); };
+    auto malformed = [&] {
+      std::string shown = line.substr(0, 64);
+      for (char& c : shown)
+        if (!std::isprint(static_cast<unsigned char>(c))) c = '?';
+      return InputError(path, "malformed PLY header line: '" + shown + "'");
+    };
     if (keyword == "comment" || keyword == "obj_info") continue;
     if (keyword == "format") {
       std::string version;
@@ -222,17 +233,25 @@ void check_ply(const std::string& path, size_t file_size) {
       words >> name >> count;
       if (!words || count < 0 || (words >> extra)) throw malformed();
       declared += static_cast<size_t>(count);
+      element_count = static_cast<size_t>(count);
       in_element = true;
     } else if (keyword == "property" && in_element) {
       std::string type;
       words >> type;
+      size_t bytes = 0;  // at least, per element: a list may be empty, its count may not
       if (type == "list") {
         std::string count_type;
         words >> count_type >> type;
-        if (!is_ply_type(count_type)) throw malformed();
+        bytes = ply_type_bytes(count_type);
+        if (bytes == 0 || ply_type_bytes(type) == 0) throw malformed();
+      } else {
+        bytes = ply_type_bytes(type);
       }
       words >> name;
-      if (!is_ply_type(type) || name.empty() || (words >> extra)) throw malformed();
+      if (bytes == 0 || name.empty() || (words >> extra)) throw malformed();
+      if (element_count > 0 && bytes > (std::numeric_limits<size_t>::max() - binary_body) / element_count)
+        throw InputError(path, "header declares more data than any file can hold");
+      binary_body += element_count * bytes;
     } else {
       throw malformed();
     }
@@ -242,6 +261,10 @@ void check_ply(const std::string& path, size_t file_size) {
   if (declared * (binary ? 1 : 2) > file_size)
     throw InputError(path, fmt::format("header declares {} elements, more than the {}-byte file can hold", declared,
                                        file_size));
+  const size_t header_bytes = static_cast<size_t>(in.tellg());
+  if (binary && binary_body > file_size - std::min(file_size, header_bytes))
+    throw InputError(path, fmt::format("truncated binary PLY: the header's elements take at least {} bytes, the file "
+                                       "has {} after its header", binary_body, file_size - std::min(file_size, header_bytes)));
   if (!binary) check_numeric_tokens(in, path, "ASCII PLY");
 }
 
