@@ -221,11 +221,14 @@ void check_ply(const std::string& path, size_t file_size) {
         if (!std::isprint(static_cast<unsigned char>(c))) c = '?';
       return InputError(path, "malformed PLY header line: '" + shown + "'");
     };
+    if (std::any_of(line.begin(), line.end(), [](char c) { return !std::isprint(static_cast<unsigned char>(c)) && c != '\t'; }))
+      throw malformed();
     if (keyword == "comment" || keyword == "obj_info") continue;
     if (keyword == "format") {
       std::string version;
       words >> name >> version;
-      if (version.empty() || (name != "ascii" && name != "binary_little_endian" && name != "binary_big_endian"))
+      if (version != "1.0" || (words >> extra) ||
+          (name != "ascii" && name != "binary_little_endian" && name != "binary_big_endian"))
         throw malformed();
       binary = name != "ascii";
     } else if (keyword == "element") {
