@@ -1,7 +1,10 @@
-// meshlod simplify: quadric-error edge collapse (Garland & Heckbert, "Surface simplification
-// using quadric error metrics", SIGGRAPH 1997) with optimal vertex placement, boundary
-// constraint planes (GH97 section 6.1), seam-preserving wedge handling, and the guards that
-// keep a surface intact: the link condition (Dey et al. 1999), no face flips, no slivers.
+// meshlod simplify: edge collapse ordered and placed by Lindstrom & Turk's memoryless volume
+// metric ("Fast and memory efficient polygonal simplification", 1998), with Garland & Heckbert
+// quadrics ("Surface simplification using quadric error metrics", SIGGRAPH 1997) against the
+// original for the error bound, the reported error and placement along borders and seams
+// (constraint planes, GH97 section 6.1), Hoppe's attribute quadrics (1999), seam-preserving
+// wedge handling, and the guards that keep a surface intact: the link condition (Dey et al.
+// 1999), no face flips, no slivers.
 #pragma once
 
 #include "meshlod/mesh.h"
@@ -16,7 +19,7 @@ struct SimplifyOptions {
   size_t target_triangles = 0;
   // Stop before any collapse whose error exceeds this, in model units (the error is the
   // area-weighted RMS distance of the new vertex to the planes of the original faces it
-  // stands for). Infinity: no error bound.
+  // stands for, whatever metric orders the collapses). Infinity: no error bound.
   double max_error = std::numeric_limits<double>::infinity();
   // Open borders do not move at all (otherwise they move only along themselves).
   bool lock_border = false;
