@@ -5,11 +5,12 @@
 //      attribute seams (Garland & Heckbert 1997): they measure the distance to the original
 //      that error bounds and reports speak of, and place vertices along borders;
 //   3. passes until a stop condition holds: build position -> triangle adjacency, classify
-//      positions, list the edges, price every edge in parallel (Lindstrom & Turk's
-//      volume-preserving placement and swept-volume cost, plus the quadric distance and the
-//      attribute error), then collapse greedily in cost order, at most one collapse per
-//      position and pass, each checked against the link condition, face flips, slivers and
-//      seam consistency;
+//      positions, list the edges, sum each position's faces once (its "star"), price every
+//      edge in parallel from the stars of its ends (Lindstrom & Turk's volume-preserving
+//      placement and swept-volume cost, plus the quadric distance and the attribute error),
+//      then choose the cheapest edges in cost order, at most one collapse per position and
+//      pass, and collapse them in batches in edge order, each checked against the link
+//      condition, face flips, slivers and seam consistency;
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
@@ -59,7 +60,9 @@ struct Quadric {
   Vec3d vector() const { return {b0, b1, b2}; }
 };
 
-Quadric operator+(Quadric a, const Quadric& b) { return a += b; }
+Quadric operator+(Quadric a, const Quadric& b) {
+  return a += b;
+}
 
 // Error of a quadric at v as a distance: the weighted RMS distance to its planes.
 double quadric_distance(const Quadric& q, const Vec3d& v) {
@@ -94,9 +97,9 @@ Vec3d optimal_point(const Quadric& q, const Vec3d& a, const Vec3d& b) {
 // and what is left is the attribute error. Channels are pre-multiplied by their weight.
 struct AttributeChannel {
   double m00 = 0, m01 = 0, m02 = 0, m11 = 0, m12 = 0, m22 = 0;  // sum a g g^T
-  Vec3d gd = Vec3d::Zero();  // sum a d g
-  Vec3d e = Vec3d::Zero();   // sum a g
-  double dd = 0, f = 0;      // sum a d^2, sum a d
+  Vec3d gd = Vec3d::Zero();                                     // sum a d g
+  Vec3d e = Vec3d::Zero();                                      // sum a g
+  double dd = 0, f = 0;                                         // sum a d^2, sum a d
 };
 
 void add(AttributeChannel& a, const AttributeChannel& b) {
@@ -113,6 +116,19 @@ std::pair<double, double> channel_optimum(const AttributeChannel& c, double w, c
   return {predicted / w, std::max(0.0, error)};
 }
 
+// m^-1 r by cofactors for a symmetric 3x3 m, which is positive definite wherever it is used
+// (regularised); NaN when singular.
+Vec3d solve_symmetric(const Eigen::Matrix3d& m, const Vec3d& r) {
+  const double c00 = m(1, 1) * m(2, 2) - m(1, 2) * m(1, 2), c01 = m(0, 2) * m(1, 2) - m(0, 1) * m(2, 2),
+               c02 = m(0, 1) * m(1, 2) - m(0, 2) * m(1, 1), c11 = m(0, 0) * m(2, 2) - m(0, 2) * m(0, 2),
+               c12 = m(0, 1) * m(0, 2) - m(0, 0) * m(1, 2), c22 = m(0, 0) * m(1, 1) - m(0, 1) * m(0, 1);
+  const double det = m(0, 0) * c00 + m(0, 1) * c01 + m(0, 2) * c02;
+  if (!(std::abs(det) > 0)) return Vec3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  return Vec3d(c00 * r.x() + c01 * r.y() + c02 * r.z(), c01 * r.x() + c11 * r.y() + c12 * r.z(),
+               c02 * r.x() + c12 * r.y() + c22 * r.z()) /
+         det;
+}
+
 double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2) {
   const double lengths = (p1 - p0).squaredNorm() + (p2 - p1).squaredNorm() + (p0 - p2).squaredNorm();
   const double area = 0.5 * (p1 - p0).cross(p2 - p0).norm();
@@ -127,16 +143,28 @@ constexpr double kDistanceWeight = 4.0;
 enum class PositionKind : uint8_t { free, border, fixed };
 
 struct Edge {
-  uint32_t a, b;    // positions, a < b
-  uint8_t faces;    // live triangles on the edge (1 = border, 3 = "3 or more")
+  uint32_t a, b;     // positions, a < b
+  uint32_t face[2];  // the live triangles on the edge (UINT32_MAX where there is none)
+  uint8_t faces;     // live triangles on the edge (1 = border, 3 = "3 or more")
 };
 
-struct Candidate {
-  uint32_t edge;
-  uint8_t keep;     // 0: v computed by optimal placement; 1: v = position a; 2: v = position b
+// Sums over the live faces around one position, per pass, from which the swept volumes of
+// every edge at it are assembled without walking its faces again. They are taken in a frame
+// centred on the position: every face through it has offset 0 there, so single precision
+// loses nothing to cancellation, and the faces of the other end shift by the edge vector.
+struct Star {
+  float normal[3] = {0, 0, 0};            // sum n, n = (x1 - x0) x (x2 - x0)
+  float hessian[6] = {0, 0, 0, 0, 0, 0};  // sum n n^T: xx xy xz yy yz zz
+  float neighbour[3] = {0, 0, 0};         // sum of the faces' other corners, relative to the position
+  float area = 0;
+  float corners = 0;  // how many corners `neighbour` sums
+};
+
+struct Candidate {  // of the edge with the same index
+  Vec3f point;      // where the merged position goes
   float cost;       // what orders the collapses: geometry and weighted attributes
-  Vec3d point;
   float distance;   // the geometric part: what error bounds and reports speak of
+  uint8_t keep;     // 0: point computed by optimal placement; 1: point = position a; 2: point = position b
 };
 
 // Sums over the faces around an edge for Lindstrom & Turk's memoryless metric ("Fast and
@@ -169,7 +197,7 @@ struct SweptVolume {
     if (n2 > 0) m += normal_sum * normal_sum.transpose() / n2, r += normal_sum * (offset_sum / n2);
     if (trace > 0) m += kVolumeWeight / trace * hessian, r += kVolumeWeight / trace * linear;
     if (neighbours > 0) m += kShapeWeight * Eigen::Matrix3d::Identity(), r += kShapeWeight / neighbours * neighbour_sum;
-    const Vec3d v = m.ldlt().solve(r);
+    const Vec3d v = solve_symmetric(m, r);
     const Vec3d middle = 0.5 * (a + b);
     return v.allFinite() && (v - middle).norm() <= 2.0 * (b - a).norm() ? v : middle;
   }
@@ -187,10 +215,11 @@ class Simplifier {
   bool run_pass();
   void build_adjacency();
   void classify_and_list_edges();
-  Candidate price(uint32_t edge_index) const;
+  Candidate price(const Edge& e) const;
   SweptVolume swept_volume(const Edge& e) const;
+  void compute_stars();
   double swept_border_area(const Edge& e, const Vec3d& v) const;
-  bool try_collapse(const Candidate& candidate);
+  bool try_collapse(uint32_t edge_index, const Candidate& candidate);
   SimplifyResult finish();
 
   Vec3d current(uint32_t wedge) const { return positions_[wedge_position_[wedge]]; }
@@ -220,6 +249,7 @@ class Simplifier {
     std::vector<Vec4f>* colors = nullptr;
     int component = 0;
     double weight = 1;
+    float low = 0, high = 0;  // the input's range
     float get(uint32_t w) const {
       return normals ? (*normals)[w][component] : uvs ? (*uvs)[w][component] : (*colors)[w][component];
     }
@@ -235,10 +265,12 @@ class Simplifier {
   std::vector<uint32_t> adjacency_fill_;
   std::vector<std::vector<Edge>> chunk_edges_;
   std::vector<Candidate> candidates_;
-  std::vector<std::pair<float, uint32_t>> order_;  // (cost, candidate) of the candidates allowed
+  std::vector<uint32_t> batch_;
+  std::vector<std::pair<float, uint32_t>> order_;       // (cost, candidate) of the candidates allowed
   std::vector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
   std::vector<PositionKind> kind_;
   std::vector<Edge> edges_;
+  std::vector<Star> stars_;
   std::vector<char> touched_;
   double max_error_internal_ = 0;
   double reached_error_ = 0;
@@ -254,7 +286,8 @@ void Simplifier::prepare() {
   centre_ = (0.5 * (box.min + box.max)).cast<double>();
   scale_ = std::max<double>(box.diagonal(), 1e-30);
   positions_.resize(input_.positions.size());
-  for (size_t p = 0; p < positions_.size(); ++p) positions_[p] = (input_.positions[p].cast<double>() - centre_) / scale_;
+  for (size_t p = 0; p < positions_.size(); ++p)
+    positions_[p] = (input_.positions[p].cast<double>() - centre_) / scale_;
   wedge_position_ = input_.wedge_position;
   attributes_.normals = input_.normals;
   attributes_.uvs = input_.uvs;
@@ -265,6 +298,11 @@ void Simplifier::prepare() {
     for (int k = 0; k < 2 && !uv.empty(); ++k) channels_.push_back({nullptr, &uv, nullptr, k, options_.uv_weight});
   for (int k = 0; k < 4 && attributes_.has_colors(); ++k)
     channels_.push_back({nullptr, nullptr, &attributes_.colors, k, options_.color_weight});
+  for (Channel& channel : channels_) {
+    channel.low = std::numeric_limits<float>::infinity(), channel.high = -channel.low;
+    for (uint32_t w = 0; w < wedge_position_.size(); ++w)
+      channel.low = std::min(channel.low, channel.get(w)), channel.high = std::max(channel.high, channel.get(w));
+  }
   for (size_t t = 0; t < input_.triangles.size(); ++t) {
     const Triangle p = input_.position_triangle(t);
     if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) continue;
@@ -416,7 +454,11 @@ void Simplifier::classify_and_list_edges() {
         if (faces == 1) border = true;
         if (faces > 2) fixed = true;
         if (faces == 2) parent[find(ring[i].second)] = find(ring[i + 1].second);
-        if (ring[i].first > a) out.push_back({a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(faces, 3))});
+        if (ring[i].first > a) {
+          Edge edge{a, ring[i].first, {UINT32_MAX, UINT32_MAX}, static_cast<uint8_t>(std::min<size_t>(faces, 3))};
+          for (size_t k = 0; k < std::min<size_t>(faces, 2); ++k) edge.face[k] = adjacency_[begin + ring[i + k].second];
+          out.push_back(edge);
+        }
         i = j;
       }
       size_t fans = 0;
@@ -426,16 +468,23 @@ void Simplifier::classify_and_list_edges() {
       kind_[a] = fixed ? PositionKind::fixed : border ? PositionKind::border : PositionKind::free;
     }
   });
+  // Concatenated with each chunk's list released as soon as it is copied, so that the edges
+  // are not held twice.
+  size_t total = 0;
+  for (const auto& list : per_chunk) total += list.size();
   edges_.clear();
-  for (const auto& list : per_chunk) edges_.insert(edges_.end(), list.begin(), list.end());
+  edges_.reserve(total);
+  for (auto& list : per_chunk) {
+    edges_.insert(edges_.end(), list.begin(), list.end());
+    std::vector<Edge>().swap(list);
+  }
 }
 
 // Where the merged vertex goes and what it costs. A border position may only slide along a
 // border edge, so an interior edge with one border end keeps that end in place.
-Candidate Simplifier::price(uint32_t edge_index) const {
-  const Edge& e = edges_[edge_index];
-  Candidate c{edge_index, 0, std::numeric_limits<float>::infinity(), Vec3d::Zero(),
-              std::numeric_limits<float>::infinity()};
+Candidate Simplifier::price(const Edge& e) const {
+  constexpr float kNever = std::numeric_limits<float>::infinity();
+  Candidate c{Vec3f::Zero(), kNever, kNever, 0};
   const PositionKind ka = kind_[e.a], kb = kind_[e.b];
   const bool border_edge = e.faces == 1;
   if (e.faces > 2) return c;
@@ -447,42 +496,45 @@ Candidate Simplifier::price(uint32_t edge_index) const {
   const Quadric q = quadrics_[e.a] + quadrics_[e.b];
   const Vec3d& pa = positions_[e.a];
   const Vec3d& pb = positions_[e.b];
-  const SweptVolume swept = swept_volume(e);
+  const SweptVolume swept = swept_volume(e);  // centred on a
+  Vec3d point;
   if (a_moves && b_moves) {
     // On borders and seams the constraint planes of the quadric hold those curves in place.
-    c.point = border_edge || on_seam_[e.a] || on_seam_[e.b] ? optimal_point(q, pa, pb) : swept.placement(pa, pb);
+    point = border_edge || on_seam_[e.a] || on_seam_[e.b] ? optimal_point(q, pa, pb)
+                                                          : pa + swept.placement(Vec3d::Zero(), pb - pa);
   } else {
     c.keep = a_moves ? 2 : 1;
-    c.point = a_moves ? pb : pa;
+    point = a_moves ? pb : pa;
   }
-  c.distance = static_cast<float>(quadric_distance(q, c.point));
+  c.point = point.cast<float>();
+  c.distance = static_cast<float>(quadric_distance(q, point));
   // The order is Lindstrom & Turk's: the swept volume, plus the swept border area times the
   // edge length, so that both are volumes; as a length (its cube root), plus the quadric
   // distance to the original, which the memoryless volume alone lets drift at thin features.
   // On the scans at 10% and 1%, ordering by the volume gives a 25% lower RMS distance than
   // ordering by the quadric (GH97); the distance term (weight 4) lowers the Hausdorff maximum
   // by 15-30% at the cost of about 1% of RMS.
-  double cost = swept.squared_volume(c.point);
-  if (border_edge) cost += (pb - pa).squaredNorm() * std::pow(swept_border_area(e, c.point), 2);
+  double cost = swept.squared_volume(point - pa);
+  if (border_edge) cost += (pb - pa).squaredNorm() * std::pow(swept_border_area(e, point), 2);
   if (!channels_.empty()) {
     // Wedge pairs of the faces on the edge; each merged pair leaves an attribute error, a
     // distance in the units the weights set, which the faces' area turns into a volume.
     double squared = 0;
-    for (uint32_t i = adjacency_offset_[e.a]; i < adjacency_offset_[e.a + 1]; ++i) {
-      const Triangle& t = triangles_[adjacency_[i]];
+    for (uint32_t face : e.face) {
+      if (face == UINT32_MAX) continue;
+      const Triangle& t = triangles_[face];
       int ka = -1, kb = -1;
       for (int k = 0; k < 3; ++k) {
         if (wedge_position_[t[k]] == e.a) ka = k;
         if (wedge_position_[t[k]] == e.b) kb = k;
       }
-      if (ka < 0 || kb < 0) continue;
       const uint32_t wa = t[ka], wb = t[kb];
       const double w = attribute_weight_[wa] + attribute_weight_[wb];
       if (!(w > 0)) continue;
       for (size_t j = 0; j < channels_.size(); ++j) {
         AttributeChannel merged = attribute_quadrics_[wa * channels_.size() + j];
         add(merged, attribute_quadrics_[wb * channels_.size() + j]);
-        squared += channel_optimum(merged, w, c.point).second / w;
+        squared += channel_optimum(merged, w, point).second / w;
       }
     }
     cost += swept.area * swept.area * squared;
@@ -493,31 +545,73 @@ Candidate Simplifier::price(uint32_t edge_index) const {
 
 // The faces around a and b, as Lindstrom & Turk see them: moving a (or b) to v sweeps, for
 // each of its faces (x0 = a, x1, x2), the tetrahedron (v, x0, x1, x2) of signed volume
-// n.(v - x0) / 6 with n = (x1 - x0) x (x2 - x0).
+// n.(v - x0) / 6 with n = (x1 - x0) x (x2 - x0). Assembled from the two stars in a frame
+// centred on a; the faces on the edge belong to both stars and count once, on a's side.
 SweptVolume Simplifier::swept_volume(const Edge& e) const {
-  SweptVolume s;
-  for (uint32_t p : {e.a, e.b}) {
-    const uint32_t other = p == e.a ? e.b : e.a;
-    for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i) {
-      const Triangle& t = triangles_[adjacency_[i]];
-      int corner = -1;
-      bool has_other = false;
-      for (int k = 0; k < 3; ++k) {
-        if (wedge_position_[t[k]] == p) corner = k;
-        has_other |= wedge_position_[t[k]] == other;
-      }
-      if (corner < 0 || (p == e.b && has_other)) continue;  // faces on the edge count once
-      const Vec3d x0 = current(t[corner]), x1 = current(t[(corner + 1) % 3]), x2 = current(t[(corner + 2) % 3]);
-      const Vec3d n = (x1 - x0).cross(x2 - x0);
-      const double d = n.dot(x0);
-      s.normal_sum += n, s.offset_sum += d;
-      s.hessian += n * n.transpose(), s.linear += n * d, s.constant += d * d;
-      s.area += 0.5 * n.norm();
-      for (int k : {(corner + 1) % 3, (corner + 2) % 3})
-        if (wedge_position_[t[k]] != other) s.neighbour_sum += current(t[k]), s.neighbours += 1;
-    }
+  const Star& sa = stars_[e.a];
+  const Star& sb = stars_[e.b];
+  Vec3d normal_b(sb.normal[0], sb.normal[1], sb.normal[2]);
+  Eigen::Matrix3d hessian_b;
+  hessian_b << sb.hessian[0], sb.hessian[1], sb.hessian[2], sb.hessian[1], sb.hessian[3], sb.hessian[4], sb.hessian[2],
+      sb.hessian[4], sb.hessian[5];
+  Vec3d neighbour_b(sb.neighbour[0], sb.neighbour[1], sb.neighbour[2]);
+  double area_b = sb.area, corners_b = sb.corners;
+  const Vec3d& pa = positions_[e.a];
+  const Vec3d& pb = positions_[e.b];
+  int shared = 0;
+  for (uint32_t t : e.face) {
+    if (t == UINT32_MAX) continue;
+    const Triangle& tri = triangles_[t];
+    const Vec3d x0 = current(tri[0]), x1 = current(tri[1]), x2 = current(tri[2]);
+    const Vec3d n = (x1 - x0).cross(x2 - x0);
+    normal_b -= n;
+    hessian_b -= n * n.transpose();
+    area_b -= 0.5 * n.norm();
+    neighbour_b -= x0 + x1 + x2 - 3 * pb;  // its corners other than b, relative to b
+    corners_b -= 2;
+    ++shared;
   }
+  const Vec3d delta = pb - pa;
+  SweptVolume s;
+  s.normal_sum = Vec3d(sa.normal[0], sa.normal[1], sa.normal[2]) + normal_b;
+  s.offset_sum = normal_b.dot(delta);
+  s.hessian << sa.hessian[0], sa.hessian[1], sa.hessian[2], sa.hessian[1], sa.hessian[3], sa.hessian[4], sa.hessian[2],
+      sa.hessian[4], sa.hessian[5];
+  s.hessian += hessian_b;
+  s.linear = hessian_b * delta;
+  s.constant = delta.dot(hessian_b * delta);
+  s.area = sa.area + area_b;
+  // Neighbours other than a and b: a's star counts b once per shared face.
+  s.neighbour_sum =
+      Vec3d(sa.neighbour[0], sa.neighbour[1], sa.neighbour[2]) - shared * delta + neighbour_b + corners_b * delta;
+  s.neighbours = sa.corners - shared + corners_b;
   return s;
+}
+
+void Simplifier::compute_stars() {
+  stars_.resize(positions_.size());
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(positions_.size()), 4096),
+                    [&](const tbb::blocked_range<uint32_t>& r) {
+                      for (uint32_t p = r.begin(); p < r.end(); ++p) {
+                        Star star;
+                        const Vec3d origin = positions_[p];
+                        for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i) {
+                          const Triangle& t = triangles_[adjacency_[i]];
+                          const Vec3d x0 = current(t[0]) - origin, x1 = current(t[1]) - origin,
+                                      x2 = current(t[2]) - origin;
+                          const Vec3d n = (x1 - x0).cross(x2 - x0);
+                          const double h[6] = {n.x() * n.x(), n.x() * n.y(), n.x() * n.z(),
+                                               n.y() * n.y(), n.y() * n.z(), n.z() * n.z()};
+                          for (int k = 0; k < 3; ++k) star.normal[k] += float(n[k]);
+                          for (int k = 0; k < 6; ++k) star.hessian[k] += float(h[k]);
+                          const Vec3d others = x0 + x1 + x2;  // the corner at p is the origin
+                          for (int k = 0; k < 3; ++k) star.neighbour[k] += float(others[k]);
+                          star.area += float(0.5 * n.norm());
+                          star.corners += 2;
+                        }
+                        stars_[p] = star;
+                      }
+                    });
 }
 
 // Area swept by the border edges at a and b (and by the edge itself) when they move to v.
@@ -533,7 +627,8 @@ double Simplifier::swept_border_area(const Edge& e, const Vec3d& v) const {
         bool opposite = false;
         for (uint32_t j = adjacency_offset_[p]; j < adjacency_offset_[p + 1] && !opposite; ++j) {
           const Triangle& u = triangles_[adjacency_[j]];
-          for (int m = 0; m < 3; ++m) opposite |= wedge_position_[u[m]] == to && wedge_position_[u[(m + 1) % 3]] == from;
+          for (int m = 0; m < 3; ++m)
+            opposite |= wedge_position_[u[m]] == to && wedge_position_[u[(m + 1) % 3]] == from;
         }
         if (opposite || (p == e.b && (from == e.a || to == e.a))) continue;  // the edge itself once
         squared += 0.25 * (positions_[from] - v).cross(positions_[to] - v).squaredNorm();
@@ -543,10 +638,10 @@ double Simplifier::swept_border_area(const Edge& e, const Vec3d& v) const {
   return std::sqrt(squared);
 }
 
-bool Simplifier::try_collapse(const Candidate& candidate) {
-  const Edge& e = edges_[candidate.edge];
+bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
+  const Edge& e = edges_[edge_index];
   const uint32_t a = e.a, b = e.b;
-  const Vec3d v = candidate.point;
+  const Vec3d v = candidate.point.cast<double>();
   auto triangles_of = [&](uint32_t p) {
     return std::pair(adjacency_.begin() + adjacency_offset_[p], adjacency_.begin() + adjacency_offset_[p + 1]);
   };
@@ -623,8 +718,7 @@ bool Simplifier::try_collapse(const Candidate& candidate) {
   const uint32_t moving = candidate.keep == 2 ? a : candidate.keep == 1 ? b : UINT32_MAX;
   if (moving != UINT32_MAX && kind_[moving == a ? b : a] != PositionKind::free)
     for (uint32_t c : moving == a ? neighbours_a : neighbours_b)
-      if (c != a && c != b && kind_[c] != PositionKind::free &&
-          !std::binary_search(common.begin(), common.end(), c))
+      if (c != a && c != b && kind_[c] != PositionKind::free && !std::binary_search(common.begin(), common.end(), c))
         return false;
   // Valence cap: a position that cannot move (a non-manifold spot) would otherwise swallow
   // its neighbours pass after pass and become a hub of slivers.
@@ -655,7 +749,8 @@ bool Simplifier::try_collapse(const Candidate& candidate) {
       if (!(l1 > 0)) return false;
       if (l0 > 0 && n0.dot(n1) < cos_limit * l0 * l1) return false;
       const double q1 = triangle_quality(after[0], after[1], after[2]);
-      if (q1 < options_.min_triangle_quality && q1 < 0.5 * triangle_quality(before[0], before[1], before[2])) return false;
+      if (q1 < options_.min_triangle_quality && q1 < 0.5 * triangle_quality(before[0], before[1], before[2]))
+        return false;
     }
   }
 
@@ -667,8 +762,13 @@ bool Simplifier::try_collapse(const Candidate& candidate) {
     for (size_t j = 0; j < channels_.size(); ++j) {
       AttributeChannel& merged = attribute_quadrics_[wb * channels_.size() + j];
       add(merged, attribute_quadrics_[wa * channels_.size() + j]);
-      if (w > 0 && channels_[j].weight > 0)
-        channels_[j].set(wb, static_cast<float>(channel_optimum(merged, w, v).first / channels_[j].weight));
+      // The optimum, kept within the input's range of the channel: where the linear fields
+      // extrapolate, a UV must not leave [0, 1] when the input's all lie inside, nor a colour
+      // its range.
+      if (w > 0 && channels_[j].weight > 0) {
+        const double value = channel_optimum(merged, w, v).first / channels_[j].weight;
+        channels_[j].set(wb, std::clamp(static_cast<float>(value), channels_[j].low, channels_[j].high));
+      }
     }
     attribute_weight_[wb] = w;
     if (attributes_.has_normals() && attributes_.normals[wb].norm() > 0) attributes_.normals[wb].normalize();
@@ -705,11 +805,12 @@ bool Simplifier::try_collapse(const Candidate& candidate) {
 bool Simplifier::run_pass() {
   build_adjacency();
   classify_and_list_edges();
+  compute_stars();
   std::vector<Candidate>& candidates = candidates_;
   candidates.resize(edges_.size());
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(edges_.size()), 1024),
                     [&](const tbb::blocked_range<uint32_t>& r) {
-                      for (uint32_t i = r.begin(); i < r.end(); ++i) candidates[i] = price(i);
+                      for (uint32_t i = r.begin(); i < r.end(); ++i) candidates[i] = price(edges_[i]);
                     });
   // Sort small (cost, index) keys rather than the candidates themselves.
   std::vector<std::pair<float, uint32_t>>& order = order_;
@@ -718,23 +819,51 @@ bool Simplifier::run_pass() {
     if (std::isfinite(candidates[i].cost) && candidates[i].distance <= max_error_internal_)
       order.push_back({candidates[i].cost, i});
   if (order.empty()) return false;
-  std::sort(order.begin(), order.end());
   // Collapse the cheapest quarter of the list only, so that each pass stays close to the
-  // greedy order a priority queue would follow (a half per pass costs 3-10% of RMS on the
-  // scans, a tenth gains 1-3% and takes twice as long).
-  const float pass_limit = order[(order.size() - 1) / 4].first;
+  // greedy order a priority queue would follow (a half per pass costs 5-10% of RMS on the
+  // scans, a tenth gains 1-3% and takes twice as long). Only the front of the list is ever
+  // used: sort that, and more when a pass goes past it.
+  const size_t quarter = (order.size() - 1) / 4;
+  std::nth_element(order.begin(), order.begin() + quarter, order.end());
+  std::sort(order.begin(), order.begin() + quarter + 1);
+  size_t sorted = quarter + 1;
+  const float pass_limit = order[quarter].first;
   touched_.assign(positions_.size(), 0);
   const size_t before = collapses_;
   // Cheap edges that fail their checks stay cheap: past the limit a pass goes on until it
   // has done a useful share of work, or the same blocked edges would end every pass.
   const size_t useful = order.size() / 32 + 1;
-  for (const auto& [cost, index] : order) {
-    const Candidate& c = candidates[index];
-    if (options_.target_triangles > 0 && live_triangles_ <= options_.target_triangles) break;
-    if (c.cost > pass_limit && collapses_ - before >= useful) break;
-    const Edge& e = edges_[c.edge];
-    if (touched_[e.a] || touched_[e.b]) continue;
-    try_collapse(c);
+  const size_t target = options_.target_triangles;
+  std::vector<uint32_t>& batch = batch_;
+  size_t next = 0;
+  while (next < order.size() && !(target > 0 && live_triangles_ <= target)) {
+    // Choose in cost order the edges whose ends no earlier choice of this pass holds, no
+    // more than reach the target (a collapse removes one or two triangles), then collapse
+    // them in edge order: it follows the input's vertex order, so neighbouring collapses
+    // find each other's data in the cache, where cost order jumps across the whole mesh.
+    const size_t needed = target > 0 ? (live_triangles_ - target + 1) / 2 : SIZE_MAX;
+    batch.clear();
+    for (; next < order.size() && batch.size() < needed; ++next) {
+      if (next == sorted) {
+        const size_t end = std::min(order.size(), sorted + sorted / 4 + 1024);
+        std::nth_element(order.begin() + sorted, order.begin() + (end - 1), order.end());
+        std::sort(order.begin() + sorted, order.begin() + end);
+        sorted = end;
+      }
+      const auto& [cost, index] = order[next];
+      if (cost > pass_limit && collapses_ - before + batch.size() >= useful) break;
+      const Edge& e = edges_[index];
+      if (touched_[e.a] || touched_[e.b]) continue;
+      touched_[e.a] = touched_[e.b] = 1;
+      batch.push_back(index);
+    }
+    if (batch.empty()) break;
+    std::sort(batch.begin(), batch.end());
+    for (uint32_t index : batch) {
+      if (target > 0 && live_triangles_ <= target) break;
+      // A failed collapse frees its ends for the edges after it.
+      if (!try_collapse(index, candidates[index])) touched_[edges_[index].a] = touched_[edges_[index].b] = 0;
+    }
   }
   ++passes_;
   // Compact the triangle list for the next pass.
