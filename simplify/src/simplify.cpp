@@ -410,12 +410,15 @@ void Simplifier::build_adjacency() {
       for (uint32_t w : triangles_[t]) adjacency_[fill[wedge_position_[w]]++] = static_cast<uint32_t>(t);
 }
 
-// Classifies each position and lists every edge once, from its lower position, with its
-// face count. A position is `fixed` when an edge at it has 3+ faces or its faces form more
-// than one fan; `border` when an edge at it has one face.
+// Lists every edge once, from its lower position, with its face count, and on the first pass
+// classifies each position: `fixed` when an edge at it has 3+ faces or its faces form more
+// than one fan, `border` when an edge at it has one face. Once is enough: a collapse that
+// passes the link condition and the pinch guard leaves every other position's class as it
+// was, and the survivor takes the stricter class of the two (try_collapse).
 void Simplifier::classify_and_list_edges() {
   const uint32_t n = static_cast<uint32_t>(positions_.size());
-  kind_.assign(n, PositionKind::free);
+  const bool classify = passes_ == 0;
+  if (classify) kind_.assign(n, PositionKind::free);
   // Fixed chunks, each with its own edge list, concatenated in order: deterministic for any
   // thread count, and no allocation per position.
   constexpr uint32_t chunk = 4096;
@@ -440,8 +443,10 @@ void Simplifier::classify_and_list_edges() {
       }
       std::sort(ring.begin(), ring.end());
       // Fans: triangles sharing an edge at `a` are joined (tiny union-find over the ring).
-      parent.resize(end - begin);
-      std::iota(parent.begin(), parent.end(), 0u);
+      if (classify) {
+        parent.resize(end - begin);
+        std::iota(parent.begin(), parent.end(), 0u);
+      }
       auto find = [&](uint32_t x) {
         while (parent[x] != x) x = parent[x] = parent[parent[x]];
         return x;
@@ -453,7 +458,7 @@ void Simplifier::classify_and_list_edges() {
         const size_t faces = j - i;
         if (faces == 1) border = true;
         if (faces > 2) fixed = true;
-        if (faces == 2) parent[find(ring[i].second)] = find(ring[i + 1].second);
+        if (classify && faces == 2) parent[find(ring[i].second)] = find(ring[i + 1].second);
         if (ring[i].first > a) {
           Edge edge{a, ring[i].first, {UINT32_MAX, UINT32_MAX}, static_cast<uint8_t>(std::min<size_t>(faces, 3))};
           for (size_t k = 0; k < std::min<size_t>(faces, 2); ++k) edge.face[k] = adjacency_[begin + ring[i + k].second];
@@ -461,6 +466,7 @@ void Simplifier::classify_and_list_edges() {
         }
         i = j;
       }
+      if (!classify) continue;
       size_t fans = 0;
       for (uint32_t i = 0; i < parent.size(); ++i) fans += find(i) == i;
       if (fans > 1) fixed = true;
@@ -796,6 +802,7 @@ bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
   quadrics_[b] += quadrics_[a];
   position_forward_[a] = b;
   on_seam_[b] |= on_seam_[a];
+  kind_[b] = std::max(kind_[a], kind_[b]);
   touched_[a] = touched_[b] = 1;
   reached_error_ = std::max(reached_error_, double(candidate.distance));
   ++collapses_;
