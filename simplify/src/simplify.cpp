@@ -20,6 +20,7 @@
 #include <Eigen/Dense>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numeric>
 
@@ -58,11 +59,41 @@ struct Quadric {
     return m;
   }
   Vec3d vector() const { return {b0, b1, b2}; }
+  // The same quadric for coordinates taken from an origin moved by -delta (x = x' + delta).
+  Quadric shifted(const Vec3d& delta) const {
+    Quadric q = *this;
+    const Vec3d ad = matrix() * delta;
+    q.b0 += ad.x(), q.b1 += ad.y(), q.b2 += ad.z();
+    q.c += 2 * vector().dot(delta) + delta.dot(ad);
+    return q;
+  }
 };
 
 Quadric operator+(Quadric a, const Quadric& b) {
   return a += b;
 }
+
+// A quadric as stored per position, in single precision and in a frame centred on the
+// position: there its terms are of the size of the errors they measure, so they keep their
+// precision, where in a frame centred on the model c and b.v would cancel to a few digits.
+struct StoredQuadric {
+  float a00 = 0, a01 = 0, a02 = 0, a11 = 0, a12 = 0, a22 = 0, b0 = 0, b1 = 0, b2 = 0, c = 0, weight = 0;
+
+  StoredQuadric() = default;
+  explicit StoredQuadric(const Quadric& q)
+      : a00(float(q.a00)),
+        a01(float(q.a01)),
+        a02(float(q.a02)),
+        a11(float(q.a11)),
+        a12(float(q.a12)),
+        a22(float(q.a22)),
+        b0(float(q.b0)),
+        b1(float(q.b1)),
+        b2(float(q.b2)),
+        c(float(q.c)),
+        weight(float(q.weight)) {}
+  Quadric expand() const { return {a00, a01, a02, a11, a12, a22, b0, b1, b2, c, weight}; }
+};
 
 // Error of a quadric at v as a distance: the weighted RMS distance to its planes.
 double quadric_distance(const Quadric& q, const Vec3d& v) {
@@ -143,9 +174,8 @@ constexpr double kDistanceWeight = 4.0;
 enum class PositionKind : uint8_t { free, border, fixed };
 
 struct Edge {
-  uint32_t a, b;     // positions, a < b
-  uint32_t face[2];  // the live triangles on the edge (UINT32_MAX where there is none)
-  uint8_t faces;     // live triangles on the edge (1 = border, 3 = "3 or more")
+  uint32_t a, b;  // positions, a < b
+  uint8_t faces;  // live triangles on the edge (1 = border, 3 = "3 or more")
 };
 
 // Sums over the live faces around one position, per pass, from which the swept volumes of
@@ -162,9 +192,7 @@ struct Star {
 
 struct Candidate {  // of the edge with the same index
   Vec3f point;      // where the merged position goes
-  float cost;       // what orders the collapses: geometry and weighted attributes
-  float distance;   // the geometric part: what error bounds and reports speak of
-  uint8_t keep;     // 0: point computed by optimal placement; 1: point = position a; 2: point = position b
+  float cost;       // what orders the collapses (infinite: not allowed, or past the error bound)
 };
 
 // Sums over the faces around an edge for Lindstrom & Turk's memoryless metric ("Fast and
@@ -216,6 +244,8 @@ class Simplifier {
   void build_adjacency();
   void classify_and_list_edges();
   Candidate price(const Edge& e) const;
+  std::pair<bool, bool> movable_ends(const Edge& e) const;
+  std::array<uint32_t, 2> faces_on(const Edge& e) const;
   SweptVolume swept_volume(const Edge& e) const;
   void compute_stars();
   double swept_border_area(const Edge& e, const Vec3d& v) const;
@@ -237,7 +267,11 @@ class Simplifier {
   std::vector<uint32_t> triangle_origin_;
   std::vector<char> triangle_alive_;
   size_t live_triangles_ = 0;
-  std::vector<Quadric> quadrics_;
+  std::vector<StoredQuadric> quadrics_;  // each centred on its position
+  // Position p's quadric for coordinates relative to `origin`.
+  Quadric quadric_at(uint32_t p, const Vec3d& origin) const {
+    return quadrics_[p].expand().shifted(origin - positions_[p]);
+  }
   std::vector<uint32_t> position_forward_;  // merged positions point to their survivor
   std::vector<char> on_seam_;               // positions with more than one wedge
   Mesh attributes_;                         // per-wedge attributes, updated on collapse
@@ -325,7 +359,7 @@ void Simplifier::prepare() {
 }
 
 void Simplifier::compute_quadrics() {
-  quadrics_.assign(positions_.size(), Quadric{});
+  std::vector<Quadric> quadrics(positions_.size());  // double while summing
   attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), AttributeChannel{});
   attribute_weight_.assign(channels_.empty() ? 0 : wedge_position_.size(), 0.0);
   for (const Triangle& t : triangles_) {
@@ -334,8 +368,8 @@ void Simplifier::compute_quadrics() {
     const double area = 0.5 * cross.norm();
     if (!(area > 0)) continue;
     const Vec3d n = cross.normalized();
-    const Quadric q = Quadric::plane(n, -n.dot(p0), area);
-    for (uint32_t w : t) quadrics_[wedge_position_[w]] += q;
+    const Quadric q = Quadric::plane(n, 0.0, area);  // the plane passes through every corner
+    for (uint32_t w : t) quadrics[wedge_position_[w]] += q;
     if (channels_.empty()) continue;
     // Gradient of each channel within the face: g.(p1-p0) = s1-s0, g.(p2-p0) = s2-s0, g.n = 0.
     Eigen::Matrix3d frame;
@@ -388,12 +422,16 @@ void Simplifier::compute_quadrics() {
         const Vec3d n = (pb - pa).cross(face_normal).normalized();
         if (!n.allFinite()) continue;
         // Each side adds its own plane for a seam; a border has one side.
-        const Quadric q = Quadric::plane(n, -n.dot(pa), options_.border_weight * (pb - pa).squaredNorm());
-        quadrics_[a] += q;
-        quadrics_[b] += q;
+        // The plane passes through a and, being perpendicular to the edge's face, through b.
+        const Quadric q = Quadric::plane(n, 0.0, options_.border_weight * (pb - pa).squaredNorm());
+        quadrics[a] += q;
+        quadrics[b] += q;
       }
     }
   }
+  quadrics_.clear();
+  quadrics_.reserve(quadrics.size());
+  for (const Quadric& q : quadrics) quadrics_.emplace_back(q);
 }
 
 void Simplifier::build_adjacency() {
@@ -419,6 +457,9 @@ void Simplifier::classify_and_list_edges() {
   const uint32_t n = static_cast<uint32_t>(positions_.size());
   const bool classify = passes_ == 0;
   if (classify) kind_.assign(n, PositionKind::free);
+  // The last pass's lists are released first: they would double the peak memory.
+  std::vector<Edge>().swap(edges_);
+  std::vector<Candidate>().swap(candidates_);
   // Fixed chunks, each with its own edge list, concatenated in order: deterministic for any
   // thread count, and no allocation per position.
   constexpr uint32_t chunk = 4096;
@@ -460,9 +501,7 @@ void Simplifier::classify_and_list_edges() {
         if (faces > 2) fixed = true;
         if (classify && faces == 2) parent[find(ring[i].second)] = find(ring[i + 1].second);
         if (ring[i].first > a) {
-          Edge edge{a, ring[i].first, {UINT32_MAX, UINT32_MAX}, static_cast<uint8_t>(std::min<size_t>(faces, 3))};
-          for (size_t k = 0; k < std::min<size_t>(faces, 2); ++k) edge.face[k] = adjacency_[begin + ring[i + k].second];
-          out.push_back(edge);
+          out.push_back({a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(faces, 3))});
         }
         i = j;
       }
@@ -478,7 +517,6 @@ void Simplifier::classify_and_list_edges() {
   // are not held twice.
   size_t total = 0;
   for (const auto& list : per_chunk) total += list.size();
-  edges_.clear();
   edges_.reserve(total);
   for (auto& list : per_chunk) {
     edges_.insert(edges_.end(), list.begin(), list.end());
@@ -486,34 +524,51 @@ void Simplifier::classify_and_list_edges() {
   }
 }
 
+// Which ends of an edge may move: free positions anywhere, border ones only along a border.
+std::pair<bool, bool> Simplifier::movable_ends(const Edge& e) const {
+  auto movable = [&](uint32_t p) {
+    return kind_[p] == PositionKind::free || (kind_[p] == PositionKind::border && e.faces == 1);
+  };
+  return {movable(e.a), movable(e.b)};
+}
+
+// The live triangles on an edge with at most two (UINT32_MAX where there is none).
+std::array<uint32_t, 2> Simplifier::faces_on(const Edge& e) const {
+  std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
+  size_t found = 0;
+  for (uint32_t i = adjacency_offset_[e.a]; i < adjacency_offset_[e.a + 1] && found < 2; ++i) {
+    const Triangle& t = triangles_[adjacency_[i]];
+    if (wedge_position_[t[0]] == e.b || wedge_position_[t[1]] == e.b || wedge_position_[t[2]] == e.b)
+      faces[found++] = adjacency_[i];
+  }
+  return faces;
+}
+
 // Where the merged vertex goes and what it costs. A border position may only slide along a
 // border edge, so an interior edge with one border end keeps that end in place.
 Candidate Simplifier::price(const Edge& e) const {
-  constexpr float kNever = std::numeric_limits<float>::infinity();
-  Candidate c{Vec3f::Zero(), kNever, kNever, 0};
-  const PositionKind ka = kind_[e.a], kb = kind_[e.b];
+  Candidate c{Vec3f::Zero(), std::numeric_limits<float>::infinity()};
   const bool border_edge = e.faces == 1;
   if (e.faces > 2) return c;
-  const bool a_moves = ka == PositionKind::free || (ka == PositionKind::border && border_edge);
-  const bool b_moves = kb == PositionKind::free || (kb == PositionKind::border && border_edge);
+  const auto [a_moves, b_moves] = movable_ends(e);
   if (!a_moves && !b_moves) return c;
   // An interior edge joining two border positions would pinch the surface.
-  if (!border_edge && ka != PositionKind::free && kb != PositionKind::free) return c;
-  const Quadric q = quadrics_[e.a] + quadrics_[e.b];
+  if (!border_edge && kind_[e.a] != PositionKind::free && kind_[e.b] != PositionKind::free) return c;
   const Vec3d& pa = positions_[e.a];
   const Vec3d& pb = positions_[e.b];
-  const SweptVolume swept = swept_volume(e);  // centred on a
+  const Quadric q = quadrics_[e.a].expand() + quadric_at(e.b, pa);  // centred on a
+  const SweptVolume swept = swept_volume(e);                        // centred on a
   Vec3d point;
   if (a_moves && b_moves) {
     // On borders and seams the constraint planes of the quadric hold those curves in place.
-    point = border_edge || on_seam_[e.a] || on_seam_[e.b] ? optimal_point(q, pa, pb)
-                                                          : pa + swept.placement(Vec3d::Zero(), pb - pa);
+    point = pa + (border_edge || on_seam_[e.a] || on_seam_[e.b] ? optimal_point(q, Vec3d::Zero(), pb - pa)
+                                                                : swept.placement(Vec3d::Zero(), pb - pa));
   } else {
-    c.keep = a_moves ? 2 : 1;
     point = a_moves ? pb : pa;
   }
+  const double distance = quadric_distance(q, point - pa);
+  if (!(distance <= max_error_internal_)) return c;
   c.point = point.cast<float>();
-  c.distance = static_cast<float>(quadric_distance(q, point));
   // The order is Lindstrom & Turk's: the swept volume, plus the swept border area times the
   // edge length, so that both are volumes; as a length (its cube root), plus the quadric
   // distance to the original, which the memoryless volume alone lets drift at thin features.
@@ -526,7 +581,7 @@ Candidate Simplifier::price(const Edge& e) const {
     // Wedge pairs of the faces on the edge; each merged pair leaves an attribute error, a
     // distance in the units the weights set, which the faces' area turns into a volume.
     double squared = 0;
-    for (uint32_t face : e.face) {
+    for (uint32_t face : faces_on(e)) {
       if (face == UINT32_MAX) continue;
       const Triangle& t = triangles_[face];
       int ka = -1, kb = -1;
@@ -545,7 +600,7 @@ Candidate Simplifier::price(const Edge& e) const {
     }
     cost += swept.area * swept.area * squared;
   }
-  c.cost = static_cast<float>(std::cbrt(std::sqrt(cost)) + kDistanceWeight * c.distance);
+  c.cost = static_cast<float>(std::cbrt(std::sqrt(cost)) + kDistanceWeight * distance);
   return c;
 }
 
@@ -565,7 +620,7 @@ SweptVolume Simplifier::swept_volume(const Edge& e) const {
   const Vec3d& pa = positions_[e.a];
   const Vec3d& pb = positions_[e.b];
   int shared = 0;
-  for (uint32_t t : e.face) {
+  for (uint32_t t : faces_on(e)) {
     if (t == UINT32_MAX) continue;
     const Triangle& tri = triangles_[t];
     const Vec3d x0 = current(tri[0]), x1 = current(tri[1]), x2 = current(tri[2]);
@@ -699,7 +754,7 @@ bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
   pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
   for (size_t i = 1; i < pairs.size(); ++i)
     if (pairs[i].first == pairs[i - 1].first) return false;  // one wedge of a split in two at b
-  const bool a_moves = candidate.keep != 1, b_moves = candidate.keep != 2;
+  const auto [a_moves, b_moves] = movable_ends(e);
   auto all_paired = [&](const std::vector<uint32_t>& wedges, bool side_a) {
     for (uint32_t w : wedges) {
       bool found = false;
@@ -721,7 +776,7 @@ bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
   if (common.size() != shared_faces) return false;
   // Merging an interior position into a border one must not join the border to itself
   // through the interior: that would pinch the surface at the border.
-  const uint32_t moving = candidate.keep == 2 ? a : candidate.keep == 1 ? b : UINT32_MAX;
+  const uint32_t moving = a_moves && !b_moves ? a : b_moves && !a_moves ? b : UINT32_MAX;
   if (moving != UINT32_MAX && kind_[moving == a ? b : a] != PositionKind::free)
     for (uint32_t c : moving == a ? neighbours_a : neighbours_b)
       if (c != a && c != b && kind_[c] != PositionKind::free && !std::binary_search(common.begin(), common.end(), c))
@@ -798,13 +853,14 @@ bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
             break;
           }
   }
+  const Quadric merged = quadric_at(a, v) + quadric_at(b, v);  // centred on v
+  quadrics_[b] = StoredQuadric(merged);
   positions_[b] = v;
-  quadrics_[b] += quadrics_[a];
   position_forward_[a] = b;
   on_seam_[b] |= on_seam_[a];
   kind_[b] = std::max(kind_[a], kind_[b]);
   touched_[a] = touched_[b] = 1;
-  reached_error_ = std::max(reached_error_, double(candidate.distance));
+  reached_error_ = std::max(reached_error_, quadric_distance(merged, Vec3d::Zero()));
   ++collapses_;
   return true;
 }
@@ -823,8 +879,7 @@ bool Simplifier::run_pass() {
   std::vector<std::pair<float, uint32_t>>& order = order_;
   order.clear();
   for (uint32_t i = 0; i < candidates.size(); ++i)
-    if (std::isfinite(candidates[i].cost) && candidates[i].distance <= max_error_internal_)
-      order.push_back({candidates[i].cost, i});
+    if (std::isfinite(candidates[i].cost)) order.push_back({candidates[i].cost, i});
   if (order.empty()) return false;
   // Collapse the cheapest quarter of the list only, so that each pass stays close to the
   // greedy order a priority queue would follow (a half per pass costs 5-10% of RMS on the
