@@ -2,12 +2,13 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <sys/wait.h>
-#include <unistd.h>
 
 namespace meshlod::test {
 
@@ -137,12 +138,12 @@ Mesh make_uv_sphere(int rings, int segments, float radius) {
 Mesh make_icosphere(int subdivisions) {
   Mesh m;
   const float t = (1.0f + std::sqrt(5.0f)) / 2.0f;
-  const float raw[12][3] = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
-                            {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  const float raw[12][3] = {{-1, t, 0},  {1, t, 0},  {-1, -t, 0}, {1, -t, 0}, {0, -1, t},  {0, 1, t},
+                            {0, -1, -t}, {0, 1, -t}, {t, 0, -1},  {t, 0, 1},  {-t, 0, -1}, {-t, 0, 1}};
   for (const auto& v : raw) m.positions.push_back(Vec3f(v[0], v[1], v[2]).normalized());
-  std::vector<Triangle> faces = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+  std::vector<Triangle> faces = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
                                  {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
-                                 {3, 8, 9},  {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+                                 {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
   for (int s = 0; s < subdivisions; ++s) {
     std::map<std::pair<uint32_t, uint32_t>, uint32_t> midpoint;
     auto mid = [&](uint32_t a, uint32_t b) {
@@ -210,7 +211,8 @@ void append(Mesh& a, const Mesh& b) {
   a.normals.insert(a.normals.end(), b.normals.begin(), b.normals.end());
   for (int s = 0; s < 2; ++s) a.uvs[s].insert(a.uvs[s].end(), b.uvs[s].begin(), b.uvs[s].end());
   a.colors.insert(a.colors.end(), b.colors.begin(), b.colors.end());
-  for (const Triangle& t : b.triangles) a.triangles.push_back({t[0] + wedge_offset, t[1] + wedge_offset, t[2] + wedge_offset});
+  for (const Triangle& t : b.triangles)
+    a.triangles.push_back({t[0] + wedge_offset, t[1] + wedge_offset, t[2] + wedge_offset});
 }
 
 std::string make_temp_dir(const std::string& name) {
@@ -252,9 +254,21 @@ namespace meshlod::test {
 CommandResult run_command(const std::string& command) {
   const std::string dir = make_temp_dir("cmd");
   const std::string out = dir + "/out", err = dir + "/err";
-  const int status = std::system((command + " >" + out + " 2>" + err).c_str());
+  const std::string line = command + " >" + out + " 2>" + err;
   CommandResult result;
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  // fork and wait4 rather than std::system: wait4 reports the peak memory of this one
+  // command and its descendants (getrusage's would be the largest of every command so far).
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execl("/bin/sh", "sh", "-c", line.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  int status = 0;
+  rusage usage{};
+  if (pid > 0 && wait4(pid, &status, 0, &usage) == pid) {
+    result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    result.peak_rss_kb = usage.ru_maxrss;
+  }
   auto slurp = [](const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());

@@ -53,6 +53,7 @@ namespace meshlod::test {
 struct CommandResult {
   int exit_code = -1;
   std::string out, err;
+  long peak_rss_kb = 0;  // the largest resident set of the shell and everything it ran
 };
 // Runs a shell command, capturing standard output and standard error separately.
 CommandResult run_command(const std::string& command);

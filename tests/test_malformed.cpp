@@ -2,13 +2,12 @@
 // lists each file with the exit code and a piece of the one-line error it must produce.
 // The binary is run as a child process, not the library called in-process, because a
 // crash, a hang or a second stderr line is exactly what these files are meant to provoke.
-#include <gtest/gtest.h>
+#include "fixtures.h"
 
-#include <sys/wait.h>
+#include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cctype>
-#include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -38,10 +37,14 @@ struct Case {
 };
 
 // A function, not a global: the manifest is read while test parameters are registered.
-std::string corpus_dir() { return std::string(MESHLOD_TEST_DATA_DIR) + "/malformed"; }
+std::string corpus_dir() {
+  return std::string(MESHLOD_TEST_DATA_DIR) + "/malformed";
+}
 
 // Names the row in failure output instead of gtest's byte dump.
-void PrintTo(const Case& c, std::ostream* os) { *os << c.file; }
+void PrintTo(const Case& c, std::ostream* os) {
+  *os << c.file;
+}
 
 std::vector<Case> read_manifest() {
   std::vector<Case> cases;
@@ -73,27 +76,16 @@ std::string quoted(const std::string& s) {
   return out + "'";
 }
 
-struct Outcome {
-  int exit_code = -1;  // -1 when the child did not exit normally
-  std::string err;
-};
+// The inputs are at most a few kilobytes: a case that needs more than the program's own
+// footprint believed a count it should have checked.
+constexpr long kPeakLimitKb = 400 * 1024;
 
-Outcome run_info(const std::string& path) {
+meshlod::test::CommandResult run_info(const std::string& path) {
   // timeout turns a hang into exit code 124 instead of a stuck test run; the address-space
   // limit turns allocating for a header's claimed counts into a fast failure rather than
-  // gigabytes of RAM (a good load needs well under 1 GiB). "2>&1 >/dev/null" sends stderr
-  // into the pipe and discards stdout.
-  const std::string command = std::string(kMemoryLimit) + "timeout 10 " + quoted(MESHLOD_BINARY) + " info " +
-                              quoted(path) + " 2>&1 >/dev/null";
-  Outcome outcome;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return outcome;
-  char buffer[4096];
-  size_t n;
-  while ((n = fread(buffer, 1, sizeof buffer, pipe)) > 0) outcome.err.append(buffer, n);
-  const int status = pclose(pipe);
-  if (status != -1 && WIFEXITED(status)) outcome.exit_code = WEXITSTATUS(status);
-  return outcome;
+  // gigabytes of RAM (a good load needs well under 1 GiB).
+  return meshlod::test::run_command(std::string(kMemoryLimit) + "timeout 10 " + quoted(MESHLOD_BINARY) + " info " +
+                                    quoted(path));
 }
 
 class Malformed : public testing::TestWithParam<Case> {};
@@ -101,10 +93,11 @@ class Malformed : public testing::TestWithParam<Case> {};
 TEST_P(Malformed, FailsWithOneLineNamingTheFile) {
   const Case& c = GetParam();
   const std::string path = corpus_dir() + "/" + c.file;
-  const Outcome outcome = run_info(path);
+  const meshlod::test::CommandResult outcome = run_info(path);
   SCOPED_TRACE("stderr: " + outcome.err);
 
   EXPECT_EQ(outcome.exit_code, c.exit_code);
+  EXPECT_LT(outcome.peak_rss_kb, kPeakLimitKb);
   EXPECT_EQ(std::count(outcome.err.begin(), outcome.err.end(), '\n'), 1);
   EXPECT_TRUE(!outcome.err.empty() && outcome.err.back() == '\n');
   EXPECT_EQ(outcome.err.rfind("meshlod info: ", 0), 0u);
@@ -117,7 +110,9 @@ TEST_P(Malformed, FailsWithOneLineNamingTheFile) {
 }
 
 // A missing or mangled manifest would otherwise pass by generating no tests at all.
-TEST(MalformedManifest, ListsTheCorpus) { EXPECT_GE(read_manifest().size(), 24u); }
+TEST(MalformedManifest, ListsTheCorpus) {
+  EXPECT_GE(read_manifest().size(), 24u);
+}
 
 INSTANTIATE_TEST_SUITE_P(Corpus, Malformed, testing::ValuesIn(read_manifest()),
                          [](const testing::TestParamInfo<Case>& info) {

@@ -1,21 +1,22 @@
 // The meshlod command line: a table of subcommands over the library calls. Every failure is
 // one line, "meshlod <command>: <file>: <problem>", and a documented exit code (reports.h).
 #include "build_command.h"
-#include "meshlod/repair.h"
 #include "meshlod/bake_files.h"
+#include "meshlod/repair.h"
 #include "meshlod/reports.h"
 
-#include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <tbb/global_control.h>
+#include <CLI/CLI.hpp>
 
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <iostream>
+#include <limits>
 #include <memory>
 
 namespace {
@@ -39,14 +40,15 @@ void print_info_text(const nlohmann::ordered_json& info) {
   const auto& topo = info["topology"];
   const auto& box = info["bounding_box"];
   fmt::print("{}\n", info["file"].get<std::string>());
-  fmt::print("  triangles {}  vertices {}  wedges {}\n", info["triangles"].get<size_t>(), info["vertices"].get<size_t>(),
-             info["wedges"].get<size_t>());
+  fmt::print("  triangles {}  vertices {}  wedges {}\n", info["triangles"].get<size_t>(),
+             info["vertices"].get<size_t>(), info["wedges"].get<size_t>());
   std::string attributes;
   for (const auto& a : info["attributes"]) attributes += " " + a.get<std::string>();
   fmt::print("  attributes:{}  materials {}\n", attributes.empty() ? " none" : attributes, info["materials"].size());
-  fmt::print("  bounding box [{:.6g} {:.6g} {:.6g}] - [{:.6g} {:.6g} {:.6g}]  diagonal {:.6g}\n", box["min"][0].get<double>(),
-             box["min"][1].get<double>(), box["min"][2].get<double>(), box["max"][0].get<double>(), box["max"][1].get<double>(),
-             box["max"][2].get<double>(), box["diagonal"].get<double>());
+  fmt::print("  bounding box [{:.6g} {:.6g} {:.6g}] - [{:.6g} {:.6g} {:.6g}]  diagonal {:.6g}\n",
+             box["min"][0].get<double>(), box["min"][1].get<double>(), box["min"][2].get<double>(),
+             box["max"][0].get<double>(), box["max"][1].get<double>(), box["max"][2].get<double>(),
+             box["diagonal"].get<double>());
   fmt::print("  components {}  boundary edges {} in {} loops  non-manifold edges {} vertices {}\n",
              topo["connected_components"].get<size_t>(), topo["boundary_edges"].get<size_t>(),
              topo["boundary_loops"].get<size_t>(), topo["non_manifold_edges"].get<size_t>(),
@@ -74,11 +76,26 @@ void print_measure_text(const nlohmann::ordered_json& m) {
 }
 
 AtlasChoice atlas_choice(const std::string& name) {
-  return name == "keep" ? AtlasChoice::keep
+  return name == "keep"        ? AtlasChoice::keep
          : name == "triangles" ? AtlasChoice::triangles
          : name == "charts"    ? AtlasChoice::charts
                                : AtlasChoice::automatic;
 }
+
+// A real-valued option within bounds, said in the message as `range` ("in (0, 1]"). CLI11's
+// own Range lets NaN through and prints an open bound as 1.79e308 in full.
+CLI::Validator number(double low, double high, bool low_included, const std::string& range) {
+  return CLI::Validator(
+      [=](std::string& text) -> std::string {
+        double value = 0;
+        const bool parsed = CLI::detail::lexical_cast(text, value);
+        const bool above = low_included ? value >= low : value > low;
+        if (parsed && std::isfinite(value) && above && value <= high) return {};
+        return "'" + text + "' must be a number " + range;
+      },
+      range);
+}
+constexpr double kUnbounded = std::numeric_limits<double>::max();
 
 // --levels or --errors, at most one: the chain's levels.
 void add_level_options(CLI::App& sub, std::vector<double>& ratios, std::vector<double>& errors) {
@@ -101,8 +118,8 @@ void apply_weights(const std::vector<std::string>& items, SimplifyOptions& optio
   for (const std::string& item : items) {
     const size_t eq = item.find('=');
     const std::string name = item.substr(0, eq);
-    double* target = name == "normal" ? &options.normal_weight
-                     : name == "uv"   ? &options.uv_weight
+    double* target = name == "normal"  ? &options.normal_weight
+                     : name == "uv"    ? &options.uv_weight
                      : name == "color" ? &options.color_weight
                                        : nullptr;
     if (!target || eq == std::string::npos) throw UsageError("", "--weights takes normal=W, uv=W and color=W");
@@ -151,8 +168,10 @@ int run(int argc, char** argv) {
          LoadOptions options;
          const Mesh mesh = load_mesh(info_path, options, &load);
          const auto info = info_json(info_path, mesh, load, analyze_topology(mesh));
-         if (common.json) std::cout << info.dump(2) << "\n";
-         else print_info_text(info);
+         if (common.json)
+           std::cout << info.dump(2) << "\n";
+         else
+           print_info_text(info);
        }},
       {"measure", "Metro-style symmetric Hausdorff distance between two meshes",
        [&](CLI::App& sub) {
@@ -160,17 +179,20 @@ int run(int argc, char** argv) {
          sub.add_option("B", measure_b, "Mesh to compare")->required();
          sub.add_option("--samples-per-face", measure_options.samples_per_face,
                         "Area samples per surface, as a multiple of the larger face count (default 10)")
-             ->check(CLI::Range(0.0, 1000.0));
+             ->check(number(0, 1000, true, "in [0, 1000]"));
          sub.add_option("--seed", measure_options.seed, "Sampling seed (default 1)");
-         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
+         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")
+             ->check(CLI::Range(0, 1024));
          sub.add_flag("--json", common.json, "Print JSON instead of text");
        },
        [&] {
          const Mesh a = load_mesh(measure_a);
          const Mesh b = load_mesh(measure_b);
          const auto result = measure_json(measure_distance(a, b, measure_options));
-         if (common.json) std::cout << result.dump(2) << "\n";
-         else print_measure_text(result);
+         if (common.json)
+           std::cout << result.dump(2) << "\n";
+         else
+           print_measure_text(result);
        }},
       {"simplify", "Simplify a mesh to a triangle count, a ratio or an error bound",
        [&](CLI::App& sub) {
@@ -178,21 +200,24 @@ int run(int argc, char** argv) {
          sub.add_option("OUT", simplify_out, "Output mesh (.glb, .ply or .obj)")->required();
          auto* stop = sub.add_option_group("stop", "Exactly one stop condition");
          stop->add_option("--ratio", ratio, "Keep this fraction of the triangles, in (0, 1]")
-             ->check(CLI::Range(0.0, 1.0).description("") & CLI::NonNegativeNumber);
+             ->check(number(0, 1, false, "in (0, 1]"));
          stop->add_option("--triangles", target_triangles, "Stop at this many triangles (>= 1)")
-             ->check(CLI::PositiveNumber);
-         stop->add_option("--error", error_relative, "Stop before the error exceeds this fraction of the diagonal (e.g. 0.001)")
-             ->check(CLI::PositiveNumber);
+             ->check(CLI::Range(size_t(1), size_t(UINT32_MAX)));
+         stop->add_option("--error", error_relative,
+                          "Stop before the error exceeds this fraction of the diagonal (e.g. 0.001)")
+             ->check(number(0, kUnbounded, false, "above 0"));
          stop->add_option("--error-abs", error_absolute, "Stop before the error exceeds this distance, in model units")
-             ->check(CLI::PositiveNumber);
+             ->check(number(0, kUnbounded, false, "above 0"));
          stop->require_option(1);
          sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
          sub.add_option("--weights", attribute_weights,
                         "Attribute weights, e.g. normal=0.001,uv=0.01,color=0.001 (cost of one unit of change "
                         "relative to one bounding-box diagonal of geometric error)")
              ->delimiter(',');
-         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
-         sub.add_option("--report", report_path, "Write a JSON report of the level (with measured Hausdorff distances)");
+         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")
+             ->check(CLI::Range(0, 1024));
+         sub.add_option("--report", report_path,
+                        "Write a JSON report of the level (with measured Hausdorff distances)");
        },
        [&] {
          if (ratio == 0 && target_triangles == 0 && error_relative == 0 && error_absolute == 0)
@@ -202,7 +227,8 @@ int run(int argc, char** argv) {
          SimplifyOptions options = simplify_options;
          apply_weights(attribute_weights, options);
          const double diagonal = bounding_box(mesh).diagonal();
-         if (ratio > 0) options.target_triangles = std::max<size_t>(1, size_t(std::llround(ratio * mesh.triangles.size())));
+         if (ratio > 0)
+           options.target_triangles = std::max<size_t>(1, size_t(std::llround(ratio * mesh.triangles.size())));
          if (target_triangles > 0) options.target_triangles = target_triangles;
          if (error_relative > 0) options.max_error = error_relative * diagonal;
          if (error_absolute > 0) options.max_error = error_absolute;
@@ -212,8 +238,10 @@ int run(int argc, char** argv) {
          save_mesh(result.mesh, simplify_out);
          if (!report_path.empty()) {
            nlohmann::ordered_json report;
-           report["input"] = {{"file", simplify_in}, {"triangles", mesh.triangles.size()},
-                              {"vertices", mesh.positions.size()}, {"diagonal", diagonal},
+           report["input"] = {{"file", simplify_in},
+                              {"triangles", mesh.triangles.size()},
+                              {"vertices", mesh.positions.size()},
+                              {"diagonal", diagonal},
                               {"repairs", repair.lines()}};
            report["level"] = level_json(result, result.error, seconds, measure_distance(mesh, result.mesh));
            write_file_atomically(report_path, report.dump(2) + "\n");
@@ -231,7 +259,8 @@ int run(int argc, char** argv) {
              ->check(CLI::IsMember({"glb", "ply", "obj"}));
          sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
          sub.add_option("--weights", attribute_weights, "Attribute weights, as for simplify")->delimiter(',');
-         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
+         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")
+             ->check(CLI::Range(0, 1024));
          sub.add_option("--report", report_path, "Report path (default OUTDIR/report.json)");
        },
        [&] {
@@ -247,8 +276,10 @@ int run(int argc, char** argv) {
          std::filesystem::create_directories(chain_out);
          const std::string ext = chain_format.empty() ? "glb" : chain_format;
          nlohmann::ordered_json report;
-         report["input"] = {{"file", chain_in}, {"triangles", mesh.triangles.size()},
-                            {"vertices", mesh.positions.size()}, {"diagonal", bounding_box(mesh).diagonal()},
+         report["input"] = {{"file", chain_in},
+                            {"triangles", mesh.triangles.size()},
+                            {"vertices", mesh.positions.size()},
+                            {"diagonal", bounding_box(mesh).diagonal()},
                             {"repairs", repair.lines()}};
          report["levels"] = nlohmann::ordered_json::array();
          for (size_t i = 0; i < chain.size(); ++i) {
@@ -269,7 +300,8 @@ int run(int argc, char** argv) {
          sub.add_option("IN", build.inputs, "Input meshes (OBJ, PLY, OFF, STL, glTF, GLB)");
          sub.add_option("-o,--output", build.output, "Output GLB (one input)");
          sub.add_option("--outdir", build.outdir, "Output directory: one GLB per input, named after it");
-         sub.add_option("--manifest", build.manifest, "JSON list of {\"input\": ..., \"output\": ...} (paths relative to it)");
+         sub.add_option("--manifest", build.manifest,
+                        "JSON list of {\"input\": ..., \"output\": ...} (paths relative to it)");
          add_level_options(sub, chain_ratios, chain_errors);
          sub.add_option("--report", build.report, "Report path (one input; default OUT.report.json)");
          sub.add_flag("--split", build.split, "One GLB per level: OUT_LOD0.glb, OUT_LOD1.glb, ...");
@@ -277,17 +309,20 @@ int run(int argc, char** argv) {
          sub.add_option("--weights", attribute_weights, "Attribute weights, as for simplify")->delimiter(',');
          sub.add_option("--viewport-height", build.options.viewport_height_pixels,
                         "Viewport height in pixels the screen coverages are computed for (default 1080)")
-             ->check(CLI::Range(1.0, 1e6));
+             ->check(number(1, 1e6, true, "in [1, 1000000]"));
          sub.add_flag("--no-timings", no_timings, "Leave the seconds out of the report (byte-identical reports)");
          sub.add_option("--jobs", build.jobs, "Assets built at the same time (default 1)")->check(CLI::Range(1, 1024));
-         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
+         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")
+             ->check(CLI::Range(0, 1024));
          sub.add_flag("--quiet", build.quiet, "No progress and no table");
          sub.add_option("--bake", build_bake_maps, "Maps to bake onto every level below LOD0: normal, color")
              ->delimiter(',')
              ->check(CLI::IsMember({"normal", "color"}));
-         sub.add_option("--texture-size", build.options.bake.size, "Baked map width and height, 16..8192 (default 1024)")
+         sub.add_option("--texture-size", build.options.bake.size,
+                        "Baked map width and height, 16..8192 (default 1024)")
              ->check(CLI::Range(16, 8192));
-         sub.add_option("--atlas", build_atlas, "UVs to bake into: auto (default), keep, charts or triangles, as for bake")
+         sub.add_option("--atlas", build_atlas,
+                        "UVs to bake into: auto (default), keep, charts or triangles, as for bake")
              ->check(CLI::IsMember({"auto", "keep", "charts", "triangles"}));
        },
        [&] {
@@ -296,7 +331,9 @@ int run(int argc, char** argv) {
          apply_weights(attribute_weights, simplify_options);
          build.options.simplify = simplify_options;
          build.options.timings = !no_timings;
-         auto wants = [&](const char* map) { return std::count(build_bake_maps.begin(), build_bake_maps.end(), map) > 0; };
+         auto wants = [&](const char* map) {
+           return std::count(build_bake_maps.begin(), build_bake_maps.end(), map) > 0;
+         };
          build.options.bake_normal = wants("normal");
          build.options.bake_color = wants("color");
          build.options.atlas = atlas_choice(build_atlas);
@@ -306,7 +343,8 @@ int run(int argc, char** argv) {
        [&](CLI::App& sub) {
          sub.add_option("ORIGINAL", bake_options.original_path, "The high-resolution mesh")->required();
          sub.add_option("LOD", bake_options.lod_path, "The simplified mesh of the same object")->required();
-         sub.add_option("-o,--output", bake_options.output_directory, "Output directory (created if missing)")->required();
+         sub.add_option("-o,--output", bake_options.output_directory, "Output directory (created if missing)")
+             ->required();
          sub.add_option("--maps", bake_maps,
                         "Maps to bake: normal, color, displacement (default normal,color; color only when the "
                         "original has vertex colours or a texture)")
@@ -316,7 +354,8 @@ int run(int argc, char** argv) {
              ->check(CLI::Range(16, 8192));
          sub.add_option("--supersample", bake_options.bake.supersample, "N x N samples per texel, 1..8 (default 2)")
              ->check(CLI::Range(1, 8));
-         sub.add_option("--space", bake_space, "Normal map space: tangent (MikkTSpace, glTF) or object (default tangent)")
+         sub.add_option("--space", bake_space,
+                        "Normal map space: tangent (MikkTSpace, glTF) or object (default tangent)")
              ->check(CLI::IsMember({"tangent", "object"}));
          sub.add_option("--atlas", bake_atlas,
                         "UVs to bake into: keep (the LOD's own), charts (LSCM charts), triangles (per-triangle "
@@ -324,14 +363,15 @@ int run(int argc, char** argv) {
              ->check(CLI::IsMember({"auto", "keep", "charts", "triangles"}));
          sub.add_option("--max-distance", bake_options.bake.max_distance,
                         "Ray reach along the LOD normal, model units (default: 2x the estimated Hausdorff distance)")
-             ->check(CLI::PositiveNumber);
+             ->check(number(0, kUnbounded, false, "above 0"));
          sub.add_option("--bits", bake_bits, "PNG bits per channel: 8 (dithered) or 16 (default 8)")
              ->check(CLI::IsMember({8, 16}));
          sub.add_option("--format", bake_format, "Map file format: png or exr (half float) (default png)")
              ->check(CLI::IsMember({"png", "exr"}));
          sub.add_flag("--uv-transfer", bake_options.uv_transfer,
                       "Also write lod_uv_transfer.glb: the LOD with the original's UVs and textures");
-         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
+         sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")
+             ->check(CLI::Range(0, 1024));
        },
        [&] {
          BakeFilesOptions options = bake_options;
@@ -343,14 +383,17 @@ int run(int argc, char** argv) {
          options.bake.bake_displacement = wants("displacement");
          options.bake.normal_space = bake_space == "object" ? NormalSpace::object : NormalSpace::tangent;
          options.atlas = atlas_choice(bake_atlas);
-         options.bits = bake_format == "exr" ? ImageBits::half_float : bake_bits == 16 ? ImageBits::uint16 : ImageBits::uint8;
+         options.bits = bake_format == "exr" ? ImageBits::half_float
+                        : bake_bits == 16    ? ImageBits::uint16
+                                             : ImageBits::uint8;
          const BakeFilesResult result = bake_files(options);
          const double samples = std::max<double>(1, double(result.stats.samples));
-         fmt::print("{} -> {}: {} atlas, {} samples ({:.1f}% ray hits, {:.1f}% closest-point fallbacks, {:.2f}% misses), "
-                    "{:.2f} s\n",
-                    options.lod_path, options.output_directory, result.atlas, result.stats.samples,
-                    100.0 * result.stats.ray_hits / samples, 100.0 * result.stats.fallbacks / samples,
-                    100.0 * result.stats.misses / samples, result.total_seconds);
+         fmt::print(
+             "{} -> {}: {} atlas, {} samples ({:.1f}% ray hits, {:.1f}% closest-point fallbacks, {:.2f}% misses), "
+             "{:.2f} s\n",
+             options.lod_path, options.output_directory, result.atlas, result.stats.samples,
+             100.0 * result.stats.ray_hits / samples, 100.0 * result.stats.fallbacks / samples,
+             100.0 * result.stats.misses / samples, result.total_seconds);
        }},
   };
 
@@ -404,4 +447,6 @@ int run(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) { return run(argc, argv); }
+int main(int argc, char** argv) {
+  return run(argc, argv);
+}
