@@ -173,6 +173,10 @@ constexpr double kDistanceWeight = 4.0;
 
 enum class PositionKind : uint8_t { free, border, fixed };
 
+// A position's state within a pass: untouched, held by a chosen collapse not yet tried, or
+// merged (at most one collapse per position and pass).
+constexpr char kFree = 0, kPending = 1, kCollapsed = 2;
+
 struct Edge {
   uint32_t a, b;  // positions, a < b
   uint8_t faces;  // live triangles on the edge (1 = border, 3 = "3 or more")
@@ -299,7 +303,7 @@ class Simplifier {
   std::vector<uint32_t> adjacency_fill_;
   std::vector<std::vector<Edge>> chunk_edges_;
   std::vector<Candidate> candidates_;
-  std::vector<uint32_t> batch_;
+  std::vector<uint32_t> batch_, deferred_, deferred_next_;
   std::vector<std::pair<float, uint32_t>> order_;       // (cost, candidate) of the candidates allowed
   std::vector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
   std::vector<PositionKind> kind_;
@@ -859,7 +863,6 @@ bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
   position_forward_[a] = b;
   on_seam_[b] |= on_seam_[a];
   kind_[b] = std::max(kind_[a], kind_[b]);
-  touched_[a] = touched_[b] = 1;
   reached_error_ = std::max(reached_error_, quadric_distance(merged, Vec3d::Zero()));
   ++collapses_;
   return true;
@@ -890,13 +893,16 @@ bool Simplifier::run_pass() {
   std::sort(order.begin(), order.begin() + quarter + 1);
   size_t sorted = quarter + 1;
   const float pass_limit = order[quarter].first;
-  touched_.assign(positions_.size(), 0);
+  touched_.assign(positions_.size(), kFree);
   const size_t before = collapses_;
   // Cheap edges that fail their checks stay cheap: past the limit a pass goes on until it
   // has done a useful share of work, or the same blocked edges would end every pass.
   const size_t useful = order.size() / 32 + 1;
   const size_t target = options_.target_triangles;
   std::vector<uint32_t>& batch = batch_;
+  std::vector<uint32_t>& deferred = deferred_;
+  std::vector<uint32_t>& deferred_next = deferred_next_;
+  deferred.clear();
   size_t next = 0;
   while (next < order.size() && !(target > 0 && live_triangles_ <= target)) {
     // Choose in cost order the edges whose ends no earlier choice of this pass holds, no
@@ -905,6 +911,27 @@ bool Simplifier::run_pass() {
     // find each other's data in the cache, where cost order jumps across the whole mesh.
     const size_t needed = target > 0 ? (live_triangles_ - target + 1) / 2 : SIZE_MAX;
     batch.clear();
+    // An edge passed over because a choice still pending held one of its ends comes back in
+    // the next batch, before anything dearer: that choice may fail its checks. Without this
+    // a failing choice blocks its neighbours for the pass, and at 1% of the triangles, where
+    // many fail, a pass does half the work and the order drifts from the greedy one (dragon:
+    // twice the passes, RMS 40% higher).
+    auto choose = [&](uint32_t index) {
+      const Edge& e = edges_[index];
+      if (touched_[e.a] == kPending || touched_[e.b] == kPending) {
+        if (touched_[e.a] != kCollapsed && touched_[e.b] != kCollapsed) deferred_next.push_back(index);
+      } else if (touched_[e.a] == kFree && touched_[e.b] == kFree) {
+        touched_[e.a] = touched_[e.b] = kPending;
+        batch.push_back(index);
+      }
+    };
+    deferred_next.clear();
+    for (uint32_t index : deferred) {
+      if (batch.size() < needed)
+        choose(index);
+      else
+        deferred_next.push_back(index);
+    }
     for (; next < order.size() && batch.size() < needed; ++next) {
       if (next == sorted) {
         const size_t end = std::min(order.size(), sorted + sorted / 4 + 1024);
@@ -914,17 +941,16 @@ bool Simplifier::run_pass() {
       }
       const auto& [cost, index] = order[next];
       if (cost > pass_limit && collapses_ - before + batch.size() >= useful) break;
-      const Edge& e = edges_[index];
-      if (touched_[e.a] || touched_[e.b]) continue;
-      touched_[e.a] = touched_[e.b] = 1;
-      batch.push_back(index);
+      choose(index);
     }
+    std::swap(deferred, deferred_next);
     if (batch.empty()) break;
     std::sort(batch.begin(), batch.end());
     for (uint32_t index : batch) {
+      const Edge& e = edges_[index];
       if (target > 0 && live_triangles_ <= target) break;
-      // A failed collapse frees its ends for the edges after it.
-      if (!try_collapse(index, candidates[index])) touched_[edges_[index].a] = touched_[edges_[index].b] = 0;
+      const bool collapsed = try_collapse(index, candidates[index]);
+      touched_[e.a] = touched_[e.b] = collapsed ? kCollapsed : kFree;
     }
   }
   ++passes_;
