@@ -25,8 +25,8 @@
 
 #include <meshoptimizer.h>
 
-#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <OpenMesh/Core/System/config.h>
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <OpenMesh/Core/System/omstream.hh>
 #include <OpenMesh/Tools/Decimater/DecimaterT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
@@ -59,8 +59,8 @@
 #include <vtkPoints.h>
 #include <vtkPolyData.h>
 #include <vtkQuadricDecimation.h>
-#include <vtkRenderer.h>
 #include <vtkRenderWindow.h>
+#include <vtkRenderer.h>
 #include <vtkSmartPointer.h>
 #include <vtkTable.h>
 #include <vtkTextProperty.h>
@@ -83,8 +83,8 @@
 #include <cmath>
 #include <csignal>
 #include <cstdint>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
@@ -102,25 +102,25 @@
 
 using meshlod::bench::cpu_model;
 using meshlod::bench::load_average;
-using meshlod::bench::today;
 using meshlod::bench::PeakMemory;
+using meshlod::bench::today;
 
 namespace {
 
 namespace fs = std::filesystem;
 
-constexpr int kRuns = 3;                    // median of 3 for the fast tools
-constexpr double kSlowMs = 5000;            // a tool slower than this runs once
-constexpr double kCountTolerance = 0.01;    // the "same output triangle count (±1%)"
-constexpr int kCalibrations = 10;           // attempts to bring a peer within the tolerance
+constexpr int kRuns = 3;                  // median of 3 for the fast tools
+constexpr double kSlowMs = 5000;          // a tool slower than this runs once
+constexpr double kCountTolerance = 0.01;  // the "same output triangle count (±1%)"
+constexpr int kCalibrations = 10;         // attempts to bring a peer within the tolerance
 // A peer stuck on a model stops instead of the run (CGAL's triangle policies looped forever on
 // dragon_vrip_res2): 2 minutes plus 8 per million input triangles, several times what the
 // slowest child (simplification, calibration and measuring) needs on a busy 2-core machine.
 constexpr double kChildSeconds = 120, kChildSecondsPerTriangle = 480e-6;
-constexpr double kAccuracyAim = 0.9;        // "aim for 10% better than the best"
-constexpr double kAllCoresSpeedup = 1.6;    // all cores vs meshopt_simplify, largest model
-constexpr double kBytesPerVertex = 160;     // peak working memory per input vertex
-constexpr size_t kMinTriangles = 30000;     // the "at least 30k triangles"
+constexpr double kAccuracyAim = 0.9;      // "aim for 10% better than the best"
+constexpr double kAllCoresSpeedup = 1.6;  // all cores vs meshopt_simplify, largest model
+constexpr double kBytesPerVertex = 160;   // peak working memory per input vertex
+constexpr size_t kMinTriangles = 30000;   // the "at least 30k triangles"
 const std::vector<double> kRatios = {0.1, 0.01};
 const std::vector<std::string> kPlotted = {"dragon_vrip", "bunny"};
 
@@ -211,22 +211,23 @@ using Factory = std::function<std::unique_ptr<Simplification>(const meshlod::Mes
 
 class MeshlodSimplification : public Simplification {
  public:
-  MeshlodSimplification(const meshlod::Mesh& input, size_t request, bool one_thread) : input_(input) {
+  // The copy is meshlod's "own structure", made before the clock like every peer's (the CLI
+  // repairs the mesh it loaded in place).
+  MeshlodSimplification(const meshlod::Mesh& input, size_t request, bool one_thread) : mesh_(input) {
     options_.target_triangles = request;
     if (one_thread) limit_.emplace(tbb::global_control::max_allowed_parallelism, 1);
   }
   // The repair the CLI runs first (dropping duplicate faces, splitting non-manifold spots)
   // is part of the timed call.
   void simplify() override {
-    meshlod::Mesh repaired = input_;
-    meshlod::repair_mesh(repaired);
-    result_ = meshlod::simplify(repaired, options_);
+    meshlod::repair_mesh(mesh_);
+    result_ = meshlod::simplify(mesh_, options_);
   }
   meshlod::Mesh output() override { return std::move(result_.mesh); }
-  size_t input_triangles() const override { return input_.triangles.size(); }
+  size_t input_triangles() const override { return mesh_.triangles.size(); }
 
  private:
-  const meshlod::Mesh& input_;
+  meshlod::Mesh mesh_;
   meshlod::SimplifyOptions options_;
   std::optional<tbb::global_control> limit_;  // for this object's lifetime: warm-up and the call
   meshlod::SimplifyResult result_;
@@ -247,8 +248,8 @@ class MeshoptSimplification : public Simplification {
     const size_t target = request_ * 3;
     const float unbounded = 1.0f;  // relative to the mesh extent: no error bound
     const size_t count =
-        sloppy_ ? meshopt_simplifySloppy(result_.data(), indices_.data(), indices_.size(), coordinates_.data(), vertices,
-                                         3 * sizeof(float), target, unbounded, nullptr)
+        sloppy_ ? meshopt_simplifySloppy(result_.data(), indices_.data(), indices_.size(), coordinates_.data(),
+                                         vertices, 3 * sizeof(float), target, unbounded, nullptr)
                 : meshopt_simplify(result_.data(), indices_.data(), indices_.size(), coordinates_.data(), vertices,
                                    3 * sizeof(float), target, unbounded, 0, nullptr);
     result_.resize(count);
@@ -258,7 +259,8 @@ class MeshoptSimplification : public Simplification {
     for (size_t i = 0; i < coordinates_.size(); i += 3)
       points.emplace_back(coordinates_[i], coordinates_[i + 1], coordinates_[i + 2]);
     std::vector<meshlod::Triangle> triangles;
-    for (size_t i = 0; i + 2 < result_.size(); i += 3) triangles.push_back({result_[i], result_[i + 1], result_[i + 2]});
+    for (size_t i = 0; i + 2 < result_.size(); i += 3)
+      triangles.push_back({result_[i], result_[i + 1], result_[i + 2]});
     return indexed_mesh(points, triangles);
   }
   size_t input_triangles() const override { return input_triangles_; }
@@ -357,7 +359,8 @@ class OpenMeshSimplification : public Simplification {
  public:
   OpenMeshSimplification(const meshlod::Mesh& input, size_t request) : request_(request) {
     std::vector<OmMesh::VertexHandle> vertices;
-    for (const meshlod::Vec3f& p : input.positions) vertices.push_back(mesh_.add_vertex(OmMesh::Point(p.x(), p.y(), p.z())));
+    for (const meshlod::Vec3f& p : input.positions)
+      vertices.push_back(mesh_.add_vertex(OmMesh::Point(p.x(), p.y(), p.z())));
     for (const meshlod::Triangle& t : input.triangles) {
       // A face OpenMesh refuses (non-manifold edge or vertex) gets its own copies of its
       // vertices, as OpenMesh's own readers do, so that no triangle is lost.
@@ -447,7 +450,8 @@ class VtkSimplification : public Simplification {
     const vtkIdType* ids = nullptr;
     for (polys->InitTraversal(); polys->GetNextCell(size, ids);)
       if (size == 3)
-        triangles.push_back({static_cast<uint32_t>(ids[0]), static_cast<uint32_t>(ids[1]), static_cast<uint32_t>(ids[2])});
+        triangles.push_back(
+            {static_cast<uint32_t>(ids[0]), static_cast<uint32_t>(ids[1]), static_cast<uint32_t>(ids[2])});
     return indexed_mesh(points, triangles);
   }
   size_t input_triangles() const override { return static_cast<size_t>(input_->GetNumberOfPolys()); }
@@ -479,7 +483,9 @@ struct Tool {
 bool is_meshlod(Role role) {
   return role == Role::meshlod_one_thread || role == Role::meshlod_all_cores || role == Role::meshlod_attributes;
 }
-bool is_contender(Role role) { return role == Role::reference || role == Role::peer; }
+bool is_contender(Role role) {
+  return role == Role::reference || role == Role::peer;
+}
 
 std::vector<Tool> all_tools() {
   auto meshlod = [](bool one_thread) {
@@ -494,8 +500,13 @@ std::vector<Tool> all_tools() {
     return [policy](const meshlod::Mesh& m, size_t n) { return std::make_unique<CgalSimplification>(m, n, policy); };
   };
   return {
-      {"meshlod 1 thread", "`meshlod::repair_mesh` on a copy, then `meshlod::simplify`, TBB limited to 1 thread", Role::meshlod_one_thread, meshlod(true)},
-      {"meshlod all cores", "`meshlod::repair_mesh` on a copy, then `meshlod::simplify`, all cores", Role::meshlod_all_cores, meshlod(false)},
+      {"meshlod 1 thread",
+       "`meshlod::repair_mesh` (in place, on a copy made before the clock), then `meshlod::simplify`, TBB limited to 1 "
+       "thread",
+       Role::meshlod_one_thread, meshlod(true)},
+      {"meshlod all cores",
+       "`meshlod::repair_mesh` (in place, on a copy made before the clock), then `meshlod::simplify`, all cores",
+       Role::meshlod_all_cores, meshlod(false)},
       {"meshlod with attributes", "`meshlod::simplify` on the mesh as loaded (seams and attributes kept), all cores",
        Role::meshlod_attributes, meshlod(false), true},
       {"meshopt", "`meshopt_simplify`, target_error 1 (unbounded)", Role::reference, meshopt(false)},
@@ -532,17 +543,17 @@ class Stopwatch {
 // What a child reports through its pipe: plain data only.
 struct Outcome {
   char failure[256] = {};
-  size_t request = 0;           // the triangle count asked for (peers: after calibration)
+  size_t request = 0;  // the triangle count asked for (peers: after calibration)
   size_t tool_input_triangles = 0;
   size_t output_triangles = 0;
-  bool counts_varied = false;   // the runs did not all give the same triangle count
+  bool counts_varied = false;  // the runs did not all give the same triangle count
   int runs = 0;
   double ms[kRuns] = {};
-  double peak_bytes = 0;        // the largest over the runs
+  double peak_bytes = 0;                    // the largest over the runs
   double hausdorff = 0, mean = 0, rms = 0;  // % of the original's diagonal
   uint64_t output_hash = 0;
-  bool errors_reused = false;   // the output equals an earlier row's, whose errors it takes
-  double child_seconds = 0;     // the whole child, calibration and measuring included
+  bool errors_reused = false;  // the output equals an earlier row's, whose errors it takes
+  double child_seconds = 0;    // the whole child, calibration and measuring included
 
   double median_ms() const {
     std::vector<double> sorted(ms, ms + runs);
@@ -623,7 +634,7 @@ struct Job {
   const meshlod::Mesh* original;  // the geometry every tool gets
   const meshlod::Mesh* loaded;    // as loaded, for meshlod_attributes
   size_t target;
-  std::vector<Outcome> earlier;   // this case's rows so far
+  std::vector<Outcome> earlier;  // this case's rows so far
 };
 
 // Measuring the distance takes far longer than most simplifications; an output identical to an
@@ -808,9 +819,13 @@ std::string joined(const std::vector<std::string>& parts, const std::string& sep
   return out;
 }
 
-std::string pct(double value) { return fixed(value, value < 0.1 ? 4 : 3); }
+std::string pct(double value) {
+  return fixed(value, value < 0.1 ? 4 : 3);
+}
 
-std::string pass_text(bool pass) { return pass ? "pass" : "**FAIL**"; }
+std::string pass_text(bool pass) {
+  return pass ? "pass" : "**FAIL**";
+}
 
 Verdict accuracy_verdict(const Case& c, double Outcome::*metric) {
   const Row* meshlod = c.with_role(Role::meshlod_one_thread);
@@ -820,8 +835,10 @@ Verdict accuracy_verdict(const Case& c, double Outcome::*metric) {
   const double ratio = meshlod->outcome.*metric / (best->outcome.*metric);
   std::string cell = fixed(ratio, 2) + "× " + best->tool->name + " (" + pct(meshlod->outcome.*metric) + "% vs " +
                      pct(best->outcome.*metric) + "%)";
-  if (!meshlod->on_target()) return {"**FAIL**: meshlod stopped at " + with_commas(meshlod->outcome.output_triangles) +
-                                         " triangles, outside ±1% of the target; " + cell, 0};
+  if (!meshlod->on_target())
+    return {"**FAIL**: meshlod stopped at " + with_commas(meshlod->outcome.output_triangles) +
+                " triangles, outside ±1% of the target; " + cell,
+            0};
   const bool pass = ratio <= 1.0;
   return {pass_text(pass) + " " + cell + (ratio <= kAccuracyAim ? ", aim met" : ", aim (≤0.90×) missed"), pass};
 }
@@ -856,7 +873,9 @@ Verdict memory_verdict(const Case& c) {
 // ---------------------------------------------------------------------------------------------
 // Report.
 
-std::string ratio_text(double ratio) { return fixed(ratio, ratio < 0.1 ? 2 : 1); }
+std::string ratio_text(double ratio) {
+  return fixed(ratio, ratio < 0.1 ? 2 : 1);
+}
 
 std::string notes(const Case& c, const Row& row) {
   const Outcome& o = row.outcome;
@@ -875,8 +894,8 @@ std::string notes(const Case& c, const Row& row) {
 
 void write_row(std::ostream& out, const Case& c, const Row& row) {
   const Outcome& o = row.outcome;
-  out << "| " << ratio_text(c.ratio) << " | " << (is_meshlod(row.tool->role) ? "**" + row.tool->name + "**" : row.tool->name)
-      << " | ";
+  out << "| " << ratio_text(c.ratio) << " | "
+      << (is_meshlod(row.tool->role) ? "**" + row.tool->name + "**" : row.tool->name) << " | ";
   if (!o.ok()) {
     out << "– | – | – | – | – | – | – | – | – | – | – | " << notes(c, row) << " |\n";
     return;
@@ -948,16 +967,19 @@ void write_observations(std::ostream& out, const std::vector<Case>& cases) {
     std::vector<std::string> failed, off, varied;
     for (const Row& row : c.rows) {
       const Outcome& o = row.outcome;
-      if (!o.ok()) failed.push_back(row.tool->name + " (" + o.failure + ")");
-      else if (!row.on_target()) off.push_back(row.tool->name + " " + with_commas(o.output_triangles));
+      if (!o.ok())
+        failed.push_back(row.tool->name + " (" + o.failure + ")");
+      else if (!row.on_target())
+        off.push_back(row.tool->name + " " + with_commas(o.output_triangles));
       if (o.ok() && o.counts_varied) varied.push_back(row.tool->name);
     }
     std::vector<std::string> parts;
     const Row* one = c.with_role(Role::meshlod_one_thread);
     const Row* all = c.with_role(Role::meshlod_all_cores);
     if (one && all && one->outcome.ok() && all->outcome.ok() && one->outcome.output_hash != all->outcome.output_hash)
-      parts.push_back("**meshlod's output differs between 1 thread and all cores**, although simplify.h promises "
-                      "the same output for any thread count");
+      parts.push_back(
+          "**meshlod's output differs between 1 thread and all cores**, although simplify.h promises "
+          "the same output for any thread count");
     if (!failed.empty()) parts.push_back("**failed**: " + joined(failed, ", "));
     if (!off.empty())
       parts.push_back("outside ±1% of the target (contenders among them are left out of the best peer): " +
@@ -973,10 +995,9 @@ void write_observations(std::ostream& out, const std::vector<Case>& cases) {
 
 void write_report(std::ostream& out, const std::vector<Case>& cases, const std::vector<std::string>& plots,
                   const std::string& load_before, const std::string& load_after, double minutes) {
-  const std::string largest =
-      std::max_element(cases.begin(), cases.end(), [](const Case& a, const Case& b) {
-        return a.input_triangles < b.input_triangles;
-      })->model;
+  const std::string largest = std::max_element(cases.begin(), cases.end(), [](const Case& a, const Case& b) {
+                                return a.input_triangles < b.input_triangles;
+                              })->model;
   out << "# Simplification: meshlod against its peers\n\n"
       << "Written by `benchmarks/bench_simplify.cpp` (`make bench`) on " << today() << " in " << fixed(minutes, 1)
       << " minutes. Machine: " << cpu_model() << ", " << std::thread::hardware_concurrency()
@@ -1028,15 +1049,15 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
 // Chart: Hausdorff error against output triangles, one line per tool, log-log.
 
 const std::array<std::array<unsigned char, 3>, 10> kColors = {{{214, 39, 40},
-                                                                {255, 127, 14},
-                                                                {148, 103, 189},
-                                                                {31, 119, 180},
-                                                                {174, 199, 232},
-                                                                {44, 160, 44},
-                                                                {152, 223, 138},
-                                                                {23, 190, 207},
-                                                                {140, 86, 75},
-                                                                {127, 127, 127}}};
+                                                               {255, 127, 14},
+                                                               {148, 103, 189},
+                                                               {31, 119, 180},
+                                                               {174, 199, 232},
+                                                               {44, 160, 44},
+                                                               {152, 223, 138},
+                                                               {23, 190, 207},
+                                                               {140, 86, 75},
+                                                               {127, 127, 127}}};
 
 bool meshlod_output_independent_of_threads(const std::vector<Case>& cases, const std::string& model) {
   for (const Case& c : cases) {
@@ -1194,8 +1215,12 @@ int run(const std::string& output, const std::vector<std::string>& args) {
       continue;
     }
     for (double ratio : choice.ratios) {
-      Case c{model.name, original.positions.size(), original.triangles.size(), ratio,
-             size_t(std::llround(ratio * double(original.triangles.size()))), {}};
+      Case c{model.name,
+             original.positions.size(),
+             original.triangles.size(),
+             ratio,
+             size_t(std::llround(ratio * double(original.triangles.size()))),
+             {}};
       for (const Tool& tool : tools) {
         if (tool.uses_loaded_mesh && !has_attributes(loaded)) continue;
         std::cerr << "bench_simplify: " << model.name << " " << ratio_text(ratio) << " " << tool.name << ": ";
