@@ -30,3 +30,11 @@ if(NOT TARGET CLI11::CLI11)
   target_include_directories(meshlod_cli11 SYSTEM INTERFACE ${CLI11_INCLUDE_DIR})
   add_library(CLI11::CLI11 ALIAS meshlod_cli11)
 endif()
+
+# NVIDIA Texture Tools 2 (Debian's libnvtt-dev) ships neither a config file nor a pkg-config one.
+find_path(NVTT_INCLUDE_DIR nvtt/nvtt.h REQUIRED)
+find_library(NVTT_LIBRARY nvtt REQUIRED)
+add_library(meshlod_nvtt INTERFACE)
+target_include_directories(meshlod_nvtt SYSTEM INTERFACE ${NVTT_INCLUDE_DIR})
+target_link_libraries(meshlod_nvtt INTERFACE ${NVTT_LIBRARY})
+add_library(meshlod::nvtt ALIAS meshlod_nvtt)

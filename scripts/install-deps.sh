@@ -14,6 +14,7 @@ packages=(
   libopenmesh-dev
   libembree-dev
   libopenimageio-dev openimageio-tools
+  libnvtt-dev
   libvtk9-dev
   libeigen3-dev libtbb-dev
   libtinygltf-dev libstb-dev

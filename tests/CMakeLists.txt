@@ -30,6 +30,7 @@ meshlod_add_test(test_simplify meshlod::simplify TBB::tbb)
 meshlod_add_test(test_cli)
 meshlod_add_test(test_build)
 meshlod_add_test(test_transfer meshlod::transfer meshlod::simplify TBB::tbb nlohmann_json::nlohmann_json)
+meshlod_add_test(test_textures meshlod::transfer TBB::tbb)
 # The MikkTSpace oracle (npm `mikktspace`) is installed here on first use.
 target_compile_definitions(test_transfer PRIVATE MESHLOD_NODE_PREFIX="${CMAKE_BINARY_DIR}/node-oracle")
 

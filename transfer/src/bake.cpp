@@ -8,7 +8,8 @@
 //  4. per owned texel, N x N stratified samples clamped onto the owner triangle: the LOD
 //     point and normal, the corresponding original point (the nearest trusted ray hit along
 //     +-normal, else the exact closest point), the original's attributes there; box filter;
-//  5. push-pull fill of the texels no triangle owns.
+//  5. gutters: every chart grown into the texels around it (a dilation), push-pull for the
+//     rest, so that mip levels average only a chart's own values; normals renormalized.
 // Every texel is computed on its own from the same inputs, so the maps do not depend on the
 // thread count; ownership is an order-independent minimum.
 #include "images.h"
@@ -24,7 +25,10 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <numeric>
 #include <optional>
+#include <tuple>
 
 namespace meshlod {
 
@@ -242,6 +246,39 @@ Vec3f to_tangent_space(const LodPoint& s, const Vec3f& world) {
   return (frame.inverse() * world).normalized();
 }
 
+// Charts: triangles joined through corners with the same position and the same UV (union-find
+// with the smaller root kept, so the labels do not depend on any order but the triangles').
+std::vector<int32_t> triangle_charts(const Mesh& lod) {
+  std::vector<int32_t> parent(lod.triangles.size());
+  std::iota(parent.begin(), parent.end(), 0);
+  auto root = [&](int32_t t) {
+    while (parent[t] != t) t = parent[t] = parent[parent[t]];
+    return t;
+  };
+  std::map<std::tuple<uint32_t, float, float>, int32_t> first_triangle;
+  for (size_t t = 0; t < lod.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t wedge = lod.triangles[t][k];
+      const Vec2f& uv = lod.uvs[0][wedge];
+      const auto [it, inserted] =
+          first_triangle.emplace(std::make_tuple(lod.wedge_position[wedge], uv.x(), uv.y()), int32_t(t));
+      if (inserted) continue;
+      const int32_t a = root(it->second), b = root(int32_t(t));
+      if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    }
+  for (size_t t = 0; t < parent.size(); ++t) parent[t] = root(int32_t(t));
+  return parent;
+}
+
+void renormalize_normals(BakedMap& map) {
+  tbb::parallel_for(size_t(0), size_t(map.width) * map.height, [&](size_t i) {
+    float* p = &map.texels[i * 3];
+    Vec3f n = 2 * Vec3f(p[0], p[1], p[2]).array() - 1;
+    n = n.squaredNorm() > 0 ? n.normalized() : Vec3f(0, 0, 1);
+    for (int k = 0; k < 3; ++k) p[k] = 0.5f * n[k] + 0.5f;
+  });
+}
+
 struct TexelCounts {
   size_t samples = 0, ray_hits = 0, fallbacks = 0, misses = 0, covered = 0;
 };
@@ -336,9 +373,23 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
   // Step 5.
   result.stats.sampling_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - sampling_start).count();
-  for (BakedMap* map : {&normal_map, &color_map, &displacement_map}) {
-    if (map->texels.empty()) continue;
-    fill_gutters(*map, covered);
+  TexelCharts& charts = result.texel_charts;
+  charts.width = charts.height = size;
+  charts.chart.assign(texels, TexelCharts::mixed_chart);
+  {
+    const std::vector<int32_t> chart_of = triangle_charts(lod);
+    for (size_t i = 0; i < texels; ++i)
+      if (covered[i]) charts.chart[i] = chart_of[owner[i] & 0xffffffffu];
+  }
+  charts.covered = covered;
+  std::vector<BakedMap*> maps;
+  for (BakedMap* map : {&normal_map, &color_map, &displacement_map})
+    if (!map->texels.empty()) maps.push_back(map);
+  std::vector<uint8_t> filled = covered;
+  dilate_charts(maps, charts, filled, gutter_dilation_texels);
+  for (BakedMap* map : maps) {
+    fill_gutters(*map, filled);
+    if (map == &normal_map) renormalize_normals(*map);
     result.maps.push_back(std::move(*map));
   }
   for (const TexelCounts& c : row_counts) {

@@ -118,7 +118,7 @@ BakeFilesResult bake_files(const BakeFilesOptions& options) {
     output.add(path);
     maps[map.name] = path;
     if (extension != "png") continue;  // glTF textures are PNG or JPEG
-    Texture texture{path, {}, "image/png"};
+    Texture texture{path, {}, "image/png", {}};
     if (map.name == "color") material.base_color_texture = texture;
     if (map.name == "normal" && options.bake.normal_space == NormalSpace::tangent) material.normal_texture = texture;
   }

@@ -8,8 +8,9 @@
 //     that CGAL refuses) falls apart into single-triangle charts, laid flat exactly;
 //  3. packing: every chart scaled to its 3D area and turned to its smallest box; boxes placed
 //     tallest first where they rest lowest on the skyline; the largest common scale that fits
-//     found by bisection. Charts keep 2 texels of gutter on every side, more than the baker's
-//     reach of sqrt(2) texels.
+//     found by bisection. Charts keep 8 texels of gutter on every side (16 between two
+//     charts): beyond the baker's reach of sqrt(2) texels, and wide enough that the mip levels
+//     down to a quarter of the size average no other chart into a chart (mips.h measures it).
 #include "meshlod/transfer.h"
 
 #include <CGAL/Polygon_mesh_processing/measure.h>
@@ -35,7 +36,7 @@ using Kernel = CGAL::Simple_cartesian<double>;
 using ChartMesh = CGAL::Surface_mesh<Kernel::Point_3>;
 using VertexIndex = ChartMesh::Vertex_index;
 
-constexpr float chart_padding = 2.0f;  // texels on every side of a chart's box
+constexpr float chart_padding = 8.0f;  // texels on every side of a chart's box
 
 struct Chart {
   std::vector<uint32_t> triangles;

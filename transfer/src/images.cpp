@@ -146,6 +146,50 @@ void fill_gutters(BakedMap& map, const std::vector<uint8_t>& covered) {
   map.texels = std::move(levels[0].value);
 }
 
+void dilate_charts(std::vector<BakedMap*> maps, TexelCharts& charts, std::vector<uint8_t>& filled, int rings) {
+  const int width = charts.width, height = charts.height;
+  for (int ring = 0; ring < rings; ++ring) {
+    // A texel joins this ring when a neighbour was filled before it: it reads only texels
+    // filled in earlier rings, so writing in place changes nothing another texel reads.
+    std::vector<uint8_t> grown = filled;
+    tbb::parallel_for(0, height, [&](int y) {
+      for (int x = 0; x < width; ++x) {
+        const size_t i = size_t(y) * width + x;
+        if (filled[i]) continue;
+        int count = 0;
+        int32_t chart = TexelCharts::mixed_chart;
+        bool single_chart = true;
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int nx = x + dx, ny = y + dy;
+            if (nx < 0 || ny < 0 || nx >= width || ny >= height) continue;
+            const size_t n = size_t(ny) * width + nx;
+            if (!filled[n]) continue;
+            if (count == 0) chart = charts.chart[n];
+            single_chart = single_chart && charts.chart[n] == chart;
+            ++count;
+          }
+        if (count == 0) continue;
+        for (BakedMap* map : maps) {
+          const int c = map->channels;
+          float* out = &map->texels[i * c];
+          std::fill(out, out + c, 0.0f);
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int nx = x + dx, ny = y + dy;
+              if (nx < 0 || ny < 0 || nx >= width || ny >= height || !filled[size_t(ny) * width + nx]) continue;
+              const float* in = &map->texels[(size_t(ny) * width + nx) * c];
+              for (int k = 0; k < c; ++k) out[k] += in[k] / count;
+            }
+        }
+        charts.chart[i] = single_chart ? chart : TexelCharts::mixed_chart;
+        grown[i] = 1;
+      }
+    });
+    filled = std::move(grown);
+  }
+}
+
 void write_map(const BakedMap& map, const std::string& path, ImageBits bits) {
   const std::filesystem::path target(path);
   const std::string temporary =

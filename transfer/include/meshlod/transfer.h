@@ -85,9 +85,26 @@ struct BakeStats {
   double sampling_seconds = 0;  // texel ownership and the samples
 };
 
+// Where each texel of the maps came from, for mip chains (mips.h). Charts are the LOD's
+// triangles connected through corners that share a position and a UV.
+struct TexelCharts {
+  int width = 0, height = 0;
+  std::vector<uint8_t> covered;  // 1: a triangle owns the texel (baked from the original)
+  // The chart the texel's value comes from: its owner's, or for gutter texels the one chart
+  // the gutter dilation took it from; mixed_chart where it blended several (or push-pull).
+  std::vector<int32_t> chart;
+  static constexpr int32_t mixed_chart = -1;
+};
+
+// Gutter texels within this many texels of a chart take that chart's border values (a
+// dilation, ring by ring); the rest is filled by push-pull. Twice the chart atlas padding, so
+// the gap between two charts is filled from its two sides.
+constexpr int gutter_dilation_texels = 16;
+
 struct BakeResult {
   std::vector<BakedMap> maps;
   BakeStats stats;
+  TexelCharts texel_charts;
 };
 
 // Bakes `original`'s attributes into textures over `lod`'s UV set 0 (prepare it with
@@ -103,6 +120,12 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
 // Push-pull fill (Gortler et al. 1996) of the texels whose `covered` flag is 0, so that mip
 // levels never average in background. Covered texels are left unchanged.
 void fill_gutters(BakedMap& map, const std::vector<uint8_t>& covered);
+
+// Grows every chart of `charts` into the gutter by `rings` texels: each ring's texels take the
+// average of their filled 8-neighbours in every map (same size as `charts`), and that chart
+// (mixed_chart where neighbours of several charts meet). Marks the grown texels covered in
+// `filled`, which starts as charts.covered. Deterministic: each ring reads only the previous.
+void dilate_charts(std::vector<BakedMap*> maps, TexelCharts& charts, std::vector<uint8_t>& filled, int rings);
 
 enum class ImageBits { uint8, uint16, half_float };
 
