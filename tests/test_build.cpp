@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -183,6 +184,84 @@ TEST(Build, BakesMapsOntoEveryLevel) {
                 .exit_code,
             0);
   EXPECT_TRUE(read_bytes(dir + "/head.glb") == first);
+  fs::remove_all(dir);
+}
+
+// --compress: every baked texture also references a DDS (BC5 normals, BC1 colour, mips
+// included) through MSFT_texture_dds, used but not required; the PNG stays its source. The
+// DDS files read back through OpenImageIO, the validator finds no error, and the report gives
+// the compression errors per level.
+TEST(Build, CompressEmbedsDdsThroughMsftTextureDds) {
+  const std::string dir = test::make_temp_dir("build-compress");
+  const std::string command =
+      meshlod_binary + " build " + head + " -o " + dir +
+      "/head.glb --levels 0.1,0.02 --bake normal,color --texture-size 256 --compress --no-timings --quiet";
+  const auto r = test::run_command(command);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json gltf = glb_json(dir + "/head.glb");
+  const auto& used = gltf["extensionsUsed"];
+  EXPECT_NE(std::find(used.begin(), used.end(), "MSFT_texture_dds"), used.end()) << used;
+  EXPECT_FALSE(gltf.contains("extensionsRequired"));
+  const std::string glb = read_bytes(dir + "/head.glb");
+  uint32_t json_length = 0;
+  std::memcpy(&json_length, glb.data() + 12, 4);
+  const size_t bin = 20 + json_length + 8;
+  size_t dds_textures = 0;
+  for (const auto& texture : gltf["textures"]) {
+    if (!texture.contains("extensions")) continue;  // the original's own textures on LOD0
+    ++dds_textures;
+    EXPECT_EQ(gltf["images"][texture["source"].get<int>()]["mimeType"], "image/png");
+    const auto& image = gltf["images"][texture["extensions"]["MSFT_texture_dds"]["source"].get<int>()];
+    EXPECT_EQ(image["mimeType"], "image/vnd-ms.dds");
+    const auto& view = gltf["bufferViews"][image["bufferView"].get<int>()];
+    const std::string dds = glb.substr(bin + view.value("byteOffset", 0), view["byteLength"].get<size_t>());
+    EXPECT_EQ(dds.substr(0, 4), "DDS ");
+    const std::string path = dir + "/texture" + std::to_string(dds_textures) + ".dds";
+    std::ofstream(path, std::ios::binary) << dds;
+    const auto info = test::run_command("oiiotool --info -v " + path);
+    EXPECT_EQ(info.exit_code, 0) << info.err;
+    EXPECT_NE(info.out.find("256 x  256"), std::string::npos) << info.out;
+    EXPECT_NE(info.out.find("MIP-map levels: 256x256 128x128 64x64"), std::string::npos) << info.out;
+  }
+  EXPECT_EQ(dds_textures, 4u) << "a normal and a colour map on each of the two levels";
+
+  const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/head.report.json"));
+  for (int level = 1; level < 3; ++level) {
+    const auto& bake = report["levels"][level]["bake"];
+    EXPECT_GE(bake["mips"]["clean_share"].size(), 9u);
+    const auto& normal = bake["compressed"]["normal"];
+    EXPECT_EQ(normal["format"], "BC5");
+    EXPECT_GT(normal["ratio"].get<double>(), 3.9);
+    EXPECT_LT(normal["levels"][0]["mean_angle_degrees"].get<double>(), 2.0);
+    EXPECT_LT(normal["levels"][0]["p99_angle_degrees"].get<double>(), 6.0);
+    const auto& color = bake["compressed"]["color"];
+    EXPECT_EQ(color["format"], "BC1");
+    EXPECT_GT(color["ratio"].get<double>(), 7.9);
+    EXPECT_GT(color["levels"][0]["psnr_db"].get<double>(), 25.0);
+  }
+
+  const std::string modules = std::string(MESHLOD_SOURCE_DIR) + "/.npm-tools/node_modules";
+  if (fs::exists(modules + "/gltf-validator")) {
+    const auto v = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/gltf_validate.mjs " +
+                                     modules + " " + dir + "/head.glb");
+    ASSERT_EQ(v.exit_code, 0) << v.err;
+    const nlohmann::json result = nlohmann::json::parse(v.out);
+    EXPECT_EQ(result["errors"], 0) << v.out;
+    // The validator knows no DDS: each DDS image gives a warning for its mimeType and one for
+    // its unrecognized bytes, and nothing else may warn.
+    EXPECT_EQ(result["warnings"], 2 * dds_textures) << v.out;
+    for (const std::string message : result["messages"]) {
+      if (message.rfind("1 ", 0) != 0) continue;  // severity 1: warnings
+      EXPECT_TRUE(message.find("'image/vnd-ms.dds'") != std::string::npos ||
+                  message.find("IMAGE_UNRECOGNIZED_FORMAT") != std::string::npos)
+          << message;
+    }
+  }
+  const std::string first = read_bytes(dir + "/head.glb");
+  ASSERT_EQ(test::run_command(command + " --threads 1").exit_code, 0);
+  EXPECT_TRUE(read_bytes(dir + "/head.glb") == first) << "byte-identical across thread counts";
+  EXPECT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/x.glb --compress").exit_code, 2)
+      << "--compress needs --bake";
   fs::remove_all(dir);
 }
 

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <tiny_gltf.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -200,6 +201,20 @@ int add_texture(tinygltf::Model& model, const Texture& texture, const std::strin
   tinygltf::Texture t;
   t.source = static_cast<int>(model.images.size() - 1);
   t.sampler = sampler;
+  if (!texture.dds.empty()) {
+    // MSFT_texture_dds: clients that know it load the DDS, the others `source`; so the
+    // extension is used but not required.
+    tinygltf::Image dds;
+    dds.bufferView = add_buffer_view(model, texture.dds.data(), texture.dds.size(), 0);
+    dds.mimeType = "image/vnd-ms.dds";
+    model.images.push_back(dds);
+    tinygltf::Value::Object extension;
+    extension["source"] = tinygltf::Value(static_cast<int>(model.images.size() - 1));
+    t.extensions["MSFT_texture_dds"] = tinygltf::Value(extension);
+    if (std::find(model.extensionsUsed.begin(), model.extensionsUsed.end(), "MSFT_texture_dds") ==
+        model.extensionsUsed.end())
+      model.extensionsUsed.push_back("MSFT_texture_dds");
+  }
   model.textures.push_back(t);
   return static_cast<int>(model.textures.size() - 1);
 }

@@ -68,13 +68,23 @@ int append_model(tinygltf::Model& whole, const tinygltf::Model& part) {
   std::vector<int> texture_index;
   for (tinygltf::Texture texture : part.textures) {
     texture.source = image_index[texture.source];
+    const auto dds = texture.extensions.find("MSFT_texture_dds");
+    if (dds != texture.extensions.end()) {
+      tinygltf::Value::Object extension;
+      extension["source"] = tinygltf::Value(image_index[dds->second.Get("source").GetNumberAsInt()]);
+      dds->second = tinygltf::Value(extension);
+    }
     if (texture.sampler >= 0) texture.sampler = sampler_index[texture.sampler];
     const auto found = std::find_if(whole.textures.begin(), whole.textures.end(), [&](const tinygltf::Texture& other) {
-      return other.source == texture.source && other.sampler == texture.sampler;
+      return other.source == texture.source && other.sampler == texture.sampler &&
+             other.extensions == texture.extensions;
     });
     texture_index.push_back(static_cast<int>(found - whole.textures.begin()));
     if (found == whole.textures.end()) whole.textures.push_back(texture);
   }
+  for (const std::string& extension : part.extensionsUsed)
+    if (std::find(whole.extensionsUsed.begin(), whole.extensionsUsed.end(), extension) == whole.extensionsUsed.end())
+      whole.extensionsUsed.push_back(extension);
   std::vector<int> material_index;  // equal materials are shared too
   for (tinygltf::Material material : part.materials) {
     for (tinygltf::TextureInfo* info : {&material.pbrMetallicRoughness.baseColorTexture,

@@ -282,9 +282,14 @@ int run(int argc, char** argv) {
          sub.add_option("--jobs", build.jobs, "Assets built at the same time (default 1)")->check(CLI::Range(1, 1024));
          sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")->check(CLI::Range(0, 1024));
          sub.add_flag("--quiet", build.quiet, "No progress and no table");
-         sub.add_option("--bake", build_bake_maps, "Maps to bake onto every level below LOD0: normal, color")
-             ->delimiter(',')
-             ->check(CLI::IsMember({"normal", "color"}));
+         CLI::Option* bake_option =
+             sub.add_option("--bake", build_bake_maps, "Maps to bake onto every level below LOD0: normal, color")
+                 ->delimiter(',')
+                 ->check(CLI::IsMember({"normal", "color"}));
+         sub.add_flag("--compress", build.options.compress,
+                      "Also embed each baked map block-compressed with its mip chain (DDS: BC5 normals, BC1/BC3 "
+                      "colour) through MSFT_texture_dds, the PNG kept as the fallback")
+             ->needs(bake_option);
          sub.add_option("--texture-size", build.options.bake.size, "Baked map width and height, 16..8192 (default 1024)")
              ->check(CLI::Range(16, 8192));
          sub.add_option("--atlas", build_atlas, "UVs to bake into: auto (default), keep, charts or triangles, as for bake")

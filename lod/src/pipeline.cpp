@@ -58,8 +58,13 @@ void bake_level(const Mesh& original, BuiltLevel& level, const BuildOptions& opt
   const BakeResult baked = bake(original, lod, bake_options, "original", name);
   Material material;
   material.name = name;
+  level.mip_cleanliness = measure_mip_cleanliness(baked.texel_charts);
   for (const BakedMap& map : baked.maps) {
-    Texture texture{"", encode_png(map), "image/png"};
+    Texture texture{"", encode_png(map), "image/png", {}};
+    if (options.compress) {
+      level.textures.push_back(make_engine_texture(map, baked.texel_charts));
+      texture.dds = level.textures.back().compressed.dds;
+    }
     if (map.name == "color") material.base_color_texture = std::move(texture);
     if (map.name == "normal") material.normal_texture = std::move(texture);
   }
@@ -220,7 +225,9 @@ nlohmann::ordered_json build_report(const BuiltAsset& asset, const BuildOptions&
                      {"ray_hit_rate", level.bake_stats.ray_hits / samples},
                      {"fallback_rate", level.bake_stats.fallbacks / samples},
                      {"miss_rate", level.bake_stats.misses / samples},
-                     {"max_distance", level.bake_stats.max_distance}};
+                     {"max_distance", level.bake_stats.max_distance},
+                     {"mips", mip_cleanliness_json(level.mip_cleanliness, options.bake.size)}};
+      if (!level.textures.empty()) out["bake"]["compressed"] = engine_textures_json(level.textures);
     }
     if (options.timings) {
       out["seconds"] = {{"simplify", level.simplify_seconds}, {"measure", level.measure_seconds}};

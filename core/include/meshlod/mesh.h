@@ -28,6 +28,9 @@ struct Texture {
   std::string path;              // resolved path on disk; empty when embedded
   std::vector<uint8_t> encoded;  // encoded file contents; empty when only `path` is known
   std::string mime_type;         // "image/png", "image/jpeg", ... when known
+  // The same image block-compressed with its mip chain, as a DDS file; GLB output references it
+  // through MSFT_texture_dds, the image above staying the fallback. Empty: none.
+  std::vector<uint8_t> dds;
 
   bool empty() const { return path.empty() && encoded.empty(); }
 };

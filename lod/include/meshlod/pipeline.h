@@ -9,6 +9,7 @@
 #pragma once
 
 #include "meshlod/bake_files.h"
+#include "meshlod/compress.h"
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
 #include "meshlod/repair.h"
@@ -33,6 +34,9 @@ struct BuildOptions {
   bool bake_normal = false, bake_color = false;
   BakeOptions bake;
   AtlasChoice atlas = AtlasChoice::automatic;
+  // --compress: each baked map also as a block-compressed DDS with its mip chain (BC5 normals,
+  // BC1/BC3 colour), referenced through MSFT_texture_dds with the PNG as the fallback.
+  bool compress = false;
 };
 
 struct BuiltLevel {
@@ -42,6 +46,8 @@ struct BuiltLevel {
   bool baked = false;            // result.mesh then carries the baked maps as its material
   std::string atlas;
   BakeStats bake_stats;
+  MipCleanliness mip_cleanliness;      // of the baked maps' mip chains
+  std::vector<EngineTexture> textures;  // with `compress`: the DDS of each map and its errors
   double simplify_seconds = 0, measure_seconds = 0;
 };
 
