@@ -41,3 +41,9 @@ target_compile_definitions(bench_scale PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJEC
 add_executable(bench_bake bench_bake.cpp)
 target_link_libraries(bench_bake PRIVATE meshlod::transfer meshlod::simplify meshlod::core fmt::fmt TBB::tbb)
 target_compile_definitions(bench_bake PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+# Mip chains and block compression of baked maps, and the appearance at a distance:
+# benchmarks/results/textures.md.
+add_executable(bench_textures bench_textures.cpp)
+target_link_libraries(bench_textures PRIVATE meshlod::transfer meshlod::simplify meshlod::core fmt::fmt TBB::tbb)
+target_compile_definitions(bench_textures PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

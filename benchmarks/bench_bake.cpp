@@ -14,6 +14,7 @@
 // The speed row bakes the largest scan onto its 1% LOD at 2048^2 with 2x2 samples.
 //
 // Usage: bench_bake REPORT.md [--quick]   (skips with exit 0 when ../shared/data is absent)
+#include "angle_stats.h"
 #include "machine_info.h"
 #include "meshlod/closest_point.h"
 #include "meshlod/io.h"
@@ -43,34 +44,10 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-struct AngleStats {
-  double mean = 0, p95 = 0;
-  size_t pixels = 0;
-};
-
-AngleStats summarize(std::vector<float> angles) {
-  AngleStats s;
-  s.pixels = angles.size();
-  if (angles.empty()) return s;
-  double sum = 0;
-  for (float a : angles) sum += a;
-  s.mean = sum / angles.size();
-  const size_t k = std::min(angles.size() - 1, static_cast<size_t>(0.95 * angles.size()));
-  std::nth_element(angles.begin(), angles.begin() + k, angles.end());
-  s.p95 = angles[k];
-  return s;
-}
-
-float angle_degrees(const Vec3f& a, const Vec3f& b) {
-  return static_cast<float>(std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0f, 1.0f)) * 180.0 / M_PI);
-}
-
-template <typename Vector>
-Vector interpolate(const Mesh& mesh, const std::vector<Vector>& values, const SurfacePoint& s) {
-  const Triangle& t = mesh.triangles[s.triangle];
-  const float u = s.barycentric.x(), v = s.barycentric.y();
-  return (1 - u - v) * values[t[0]] + u * values[t[1]] + v * values[t[2]];
-}
+using bench::angle_degrees;
+using bench::AngleStats;
+using bench::interpolate;
+using bench::summarize;
 
 // How an LOD variant shades a surface point.
 struct Shaded {

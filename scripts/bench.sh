@@ -13,6 +13,7 @@ benchmarks=(
   "bench_simplify benchmarks/results/simplify.md"
   "bench_scale benchmarks/results/scale.md"
   "bench_bake benchmarks/results/bake.md"
+  "bench_textures benchmarks/results/textures.md"
 )
 
 # bench_simplify draws its chart with VTK, which renders offscreen only through X: without a

@@ -11,6 +11,7 @@
 //     found by bisection. Charts keep 8 texels of gutter on every side (16 between two
 //     charts): beyond the baker's reach of sqrt(2) texels, and wide enough that the mip levels
 //     down to a quarter of the size average no other chart into a chart (mips.h measures it).
+//     Many small charts may not fit with that much: then 4 texels, then 2.
 #include "meshlod/transfer.h"
 
 #include <CGAL/Polygon_mesh_processing/measure.h>
@@ -22,6 +23,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -36,7 +38,8 @@ using Kernel = CGAL::Simple_cartesian<double>;
 using ChartMesh = CGAL::Surface_mesh<Kernel::Point_3>;
 using VertexIndex = ChartMesh::Vertex_index;
 
-constexpr float chart_padding = 8.0f;  // texels on every side of a chart's box
+// Texels on every side of a chart's box, the widest that lets the charts fit first.
+constexpr std::array<float, 3> chart_paddings = {8.0f, 4.0f, 2.0f};
 
 struct Chart {
   std::vector<uint32_t> triangles;
@@ -193,11 +196,11 @@ void orient_and_box(Chart& chart) {
 // of every texel column; each box goes where its top ends lowest (leftmost among equals). Fills
 // the chart origins in texels; false when the charts do not fit into size x size.
 bool skyline_pack(const std::vector<Chart>& charts, const std::vector<uint32_t>& tallest_first, float scale, int size,
-                  std::vector<Vec2f>* origins) {
+                  float padding, std::vector<Vec2f>* origins) {
   std::vector<int> skyline(size, 0);
   if (origins) origins->assign(charts.size(), Vec2f::Zero());
   for (uint32_t c : tallest_first) {
-    const Vec2f extent = (charts[c].max - charts[c].min) * scale + Vec2f::Constant(2 * chart_padding);
+    const Vec2f extent = (charts[c].max - charts[c].min) * scale + Vec2f::Constant(2 * padding);
     const int width = static_cast<int>(std::ceil(extent.x())), height = static_cast<int>(std::ceil(extent.y()));
     if (width > size || height > size) return false;
     // The lowest base over every window of `width` columns: a sliding-window maximum.
@@ -216,7 +219,7 @@ bool skyline_pack(const std::vector<Chart>& charts, const std::vector<uint32_t>&
     }
     if (best_x < 0 || best_base + height > size) return false;
     std::fill(skyline.begin() + best_x, skyline.begin() + best_x + width, best_base + height);
-    if (origins) (*origins)[c] = Vec2f(best_x + chart_padding, best_base + chart_padding);
+    if (origins) (*origins)[c] = Vec2f(best_x + padding, best_base + padding);
   }
   return true;
 }
@@ -252,13 +255,19 @@ size_t pack_charts(Mesh& mesh, int size, double cone_degrees) {
   // Bisection on the texel density: the upper bound fills the square with the total area.
   double area = 0;
   for (const Chart& chart : charts) area += double(chart.max.x() - chart.min.x()) * (chart.max.y() - chart.min.y());
-  double lo = 0, hi = size / std::sqrt(std::max(area, 1e-30));
-  for (int i = 0; i < 40; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    (skyline_pack(charts, tallest_first, float(mid), size, nullptr) ? lo : hi) = mid;
-  }
+  double lo = 0;
   std::vector<Vec2f> origins;
-  if (lo <= 0 || !skyline_pack(charts, tallest_first, float(lo), size, &origins))
+  for (float padding : chart_paddings) {
+    lo = 0;
+    double hi = size / std::sqrt(std::max(area, 1e-30));
+    for (int i = 0; i < 40; ++i) {
+      const double mid = 0.5 * (lo + hi);
+      (skyline_pack(charts, tallest_first, float(mid), size, padding, nullptr) ? lo : hi) = mid;
+    }
+    if (lo > 0 && skyline_pack(charts, tallest_first, float(lo), size, padding, &origins)) break;
+    lo = 0;
+  }
+  if (lo <= 0)
     throw UsageError("", fmt::format("{} charts do not fit into a {}x{} texture", charts.size(), size, size));
   const float scale = static_cast<float>(lo);
 
