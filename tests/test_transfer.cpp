@@ -366,7 +366,8 @@ TEST(Bake, TextureResampledThroughOriginalUVsWithWrap) {
   // The same texture as embedded bytes (as a GLB carries it) gives the same map.
   Mesh embedded = original;
   const std::string bytes = slurp(dir + "/texture.png");
-  embedded.materials[0].base_color_texture = Texture{"", std::vector<uint8_t>(bytes.begin(), bytes.end()), "image/png", {}};
+  embedded.materials[0].base_color_texture =
+      Texture{"", std::vector<uint8_t>(bytes.begin(), bytes.end()), "image/png", {}};
   EXPECT_EQ(bake(embedded, lod, options).maps[0].texels, from_path.maps[0].texels);
 
   std::mt19937 random(3);

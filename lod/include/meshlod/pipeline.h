@@ -46,7 +46,7 @@ struct BuiltLevel {
   bool baked = false;            // result.mesh then carries the baked maps as its material
   std::string atlas;
   BakeStats bake_stats;
-  MipCleanliness mip_cleanliness;      // of the baked maps' mip chains
+  MipCleanliness mip_cleanliness;       // of the baked maps' mip chains
   std::vector<EngineTexture> textures;  // with `compress`: the DDS of each map and its errors
   double simplify_seconds = 0, measure_seconds = 0;
 };
