@@ -315,9 +315,14 @@ int run(int argc, char** argv) {
          sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")
              ->check(CLI::Range(0, 1024));
          sub.add_flag("--quiet", build.quiet, "No progress and no table");
-         sub.add_option("--bake", build_bake_maps, "Maps to bake onto every level below LOD0: normal, color")
-             ->delimiter(',')
-             ->check(CLI::IsMember({"normal", "color"}));
+         CLI::Option* bake_option =
+             sub.add_option("--bake", build_bake_maps, "Maps to bake onto every level below LOD0: normal, color")
+                 ->delimiter(',')
+                 ->check(CLI::IsMember({"normal", "color"}));
+         sub.add_flag("--compress", build.options.compress,
+                      "Also embed each baked map block-compressed with its mip chain (DDS: BC5 normals, BC1/BC3 "
+                      "colour) through MSFT_texture_dds, the PNG kept as the fallback")
+             ->needs(bake_option);
          sub.add_option("--texture-size", build.options.bake.size,
                         "Baked map width and height, 16..8192 (default 1024)")
              ->check(CLI::Range(16, 8192));
