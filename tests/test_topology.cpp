@@ -58,11 +58,29 @@ TEST(Topology, DetectsNonManifoldEdgesAndVertices) {
   EXPECT_EQ(info.non_manifold_edges, 0u);
 }
 
+// The output-integrity check every command runs before writing a level: more non-manifold
+// elements than the input had is an error naming the file; as many (a dirty LOD0) is not.
+TEST(Topology, IntegrityCheckRejectsNewNonManifoldElements) {
+  const Mesh clean = test::make_cube();
+  Mesh book;
+  book.positions = {{0, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {-1, 0, 0}};
+  for (uint32_t p = 0; p < 5; ++p) book.wedge_position.push_back(p);
+  book.triangles = {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}};
+  EXPECT_NO_THROW(check_no_new_non_manifold(analyze_topology(clean), clean, "lod1.glb"));
+  EXPECT_NO_THROW(check_no_new_non_manifold(analyze_topology(book), book, "lod1.glb"));
+  try {
+    check_no_new_non_manifold(analyze_topology(clean), book, "out/lod1.glb");
+    ADD_FAILURE() << "a level with a new non-manifold edge passed";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("out/lod1.glb has 1 non-manifold edges"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Topology, DetectsDegenerateDuplicateAndFlippedFaces) {
   Mesh grid = test::make_grid(2);
-  grid.triangles.push_back(grid.triangles[3]);                                    // duplicate
+  grid.triangles.push_back(grid.triangles[3]);                                                   // duplicate
   grid.triangles.push_back({grid.triangles[0][0], grid.triangles[0][0], grid.triangles[0][1]});  // degenerate
-  std::swap(grid.triangles[1][1], grid.triangles[1][2]);                            // flipped
+  std::swap(grid.triangles[1][1], grid.triangles[1][2]);                                         // flipped
   const TopologyInfo info = analyze_topology(grid);
   EXPECT_EQ(info.duplicate_faces, 1u);
   EXPECT_EQ(info.degenerate_faces, 1u);
@@ -88,7 +106,7 @@ TEST(Topology, SharedScansMatchTheDataReadme) {
   const Mesh h = load_mesh(head);
   const TopologyInfo hi = analyze_topology(h);
   EXPECT_EQ(h.positions.size(), 8844u);  // welded: unique positions
-  EXPECT_TRUE(hi.is_closed_manifold());   // the 858 seam borders close once welded
+  EXPECT_TRUE(hi.is_closed_manifold());  // the 858 seam borders close once welded
   EXPECT_EQ(hi.genus, 0);
 
   MESHLOD_REQUIRE_SHARED(coral, "smithsonian_usnm1145291/usnm_1145291.glb");
@@ -96,7 +114,6 @@ TEST(Topology, SharedScansMatchTheDataReadme) {
   EXPECT_EQ(ci.boundary_edges, 0u);
   EXPECT_EQ(ci.non_manifold_edges, 31u);
 }
-
 
 // Repair: what it drops and splits, on small cases whose answer is known.
 TEST(Repair, DropsDuplicateAndDegenerateFacesAndSplitsNonManifoldSpots) {

@@ -2,6 +2,8 @@
 // edge valences and orientation, union-find gives components, fans and boundary loops.
 #include "meshlod/topology.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <numeric>
 
@@ -32,7 +34,9 @@ struct HalfEdge {
   bool forward;     // runs from the lower to the higher position
 };
 
-bool index_degenerate(const Triangle& p) { return p[0] == p[1] || p[1] == p[2] || p[0] == p[2]; }
+bool index_degenerate(const Triangle& p) {
+  return p[0] == p[1] || p[1] == p[2] || p[0] == p[2];
+}
 
 // Half-edges of all faces without a repeated position, sorted by undirected edge.
 std::vector<HalfEdge> sorted_half_edges(const Mesh& mesh) {
@@ -47,9 +51,8 @@ std::vector<HalfEdge> sorted_half_edges(const Mesh& mesh) {
       half_edges.push_back({key, static_cast<uint32_t>(3 * f + k), a < b});
     }
   }
-  std::sort(half_edges.begin(), half_edges.end(), [](const HalfEdge& x, const HalfEdge& y) {
-    return x.key != y.key ? x.key < y.key : x.corner < y.corner;
-  });
+  std::sort(half_edges.begin(), half_edges.end(),
+            [](const HalfEdge& x, const HalfEdge& y) { return x.key != y.key ? x.key < y.key : x.corner < y.corner; });
   return half_edges;
 }
 
@@ -66,6 +69,14 @@ std::vector<EdgeUse> count_edge_uses(const Mesh& mesh) {
     i = j;
   }
   return edges;
+}
+
+void check_no_new_non_manifold(const TopologyInfo& input, const Mesh& level, const std::string& what) {
+  const TopologyInfo t = analyze_topology(level);
+  if (t.non_manifold_edges > input.non_manifold_edges || t.non_manifold_vertices > input.non_manifold_vertices)
+    throw std::runtime_error(fmt::format("{} has {} non-manifold edges and {} vertices, its input {} and {}", what,
+                                         t.non_manifold_edges, t.non_manifold_vertices, input.non_manifold_edges,
+                                         input.non_manifold_vertices));
 }
 
 TopologyInfo analyze_topology(const Mesh& mesh) {
@@ -148,7 +159,8 @@ TopologyInfo analyze_topology(const Mesh& mesh) {
     for (int k = 0; k < 3; ++k) {
       const uint32_t fan = fans.find(static_cast<uint32_t>(3 * f + k));
       uint32_t& first = first_fan[p[k]];
-      if (first == UINT32_MAX) first = fan;
+      if (first == UINT32_MAX)
+        first = fan;
       else if (first != fan && !counted[p[k]]) {
         counted[p[k]] = 1;
         ++info.non_manifold_vertices;
@@ -158,10 +170,10 @@ TopologyInfo analyze_topology(const Mesh& mesh) {
 
   if (info.non_manifold_edges == 0 && info.non_manifold_vertices == 0 && info.degenerate_faces == 0 &&
       info.inconsistently_oriented_edges == 0) {
-    const long euler = static_cast<long>(info.referenced_positions) - static_cast<long>(info.edges) +
-                       static_cast<long>(face_count);
-    const long twice_genus = 2 * static_cast<long>(info.connected_components) -
-                             static_cast<long>(info.boundary_loops) - euler;
+    const long euler =
+        static_cast<long>(info.referenced_positions) - static_cast<long>(info.edges) + static_cast<long>(face_count);
+    const long twice_genus =
+        2 * static_cast<long>(info.connected_components) - static_cast<long>(info.boundary_loops) - euler;
     if (twice_genus >= 0 && twice_genus % 2 == 0) info.genus = twice_genus / 2;
   }
   return info;

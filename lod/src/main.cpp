@@ -4,6 +4,7 @@
 #include "meshlod/bake_files.h"
 #include "meshlod/repair.h"
 #include "meshlod/reports.h"
+#include "meshlod/topology.h"
 
 #include <fmt/format.h>
 #include <tbb/global_control.h>
@@ -235,6 +236,7 @@ int run(int argc, char** argv) {
          const auto start = std::chrono::steady_clock::now();
          const SimplifyResult result = simplify(mesh, options);
          const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+         check_no_new_non_manifold(analyze_topology(mesh), result.mesh, simplify_out);
          save_mesh(result.mesh, simplify_out);
          if (!report_path.empty()) {
            nlohmann::ordered_json report;
@@ -273,8 +275,13 @@ int run(int argc, char** argv) {
          Mesh mesh = load_mesh(chain_in);
          const RepairReport repair = repair_and_tell(chain_in, mesh);
          const std::vector<ChainLevel> chain = simplify_chain(mesh, targets, simplify_options);
-         std::filesystem::create_directories(chain_out);
          const std::string ext = chain_format.empty() ? "glb" : chain_format;
+         // Every level is checked before any is written (save_mesh checks indices and values).
+         const TopologyInfo input_topology = analyze_topology(mesh);
+         for (size_t i = 0; i < chain.size(); ++i)
+           check_no_new_non_manifold(input_topology, chain[i].result.mesh,
+                                     fmt::format("{}/lod{}.{}", chain_out, i + 1, ext));
+         std::filesystem::create_directories(chain_out);
          nlohmann::ordered_json report;
          report["input"] = {{"file", chain_in},
                             {"triangles", mesh.triangles.size()},

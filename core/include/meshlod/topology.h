@@ -4,19 +4,20 @@
 #include "meshlod/mesh.h"
 
 #include <optional>
+#include <string>
 
 namespace meshlod {
 
 struct TopologyInfo {
   size_t referenced_positions = 0;
   size_t edges = 0;
-  size_t boundary_edges = 0;      // edges with one face
-  size_t non_manifold_edges = 0;  // edges with three or more faces
+  size_t boundary_edges = 0;         // edges with one face
+  size_t non_manifold_edges = 0;     // edges with three or more faces
   size_t non_manifold_vertices = 0;  // vertices whose faces form more than one fan
   size_t boundary_loops = 0;
-  size_t connected_components = 0;   // faces connected through shared positions
-  size_t degenerate_faces = 0;        // a repeated position or zero area
-  size_t duplicate_faces = 0;         // same three positions as an earlier face, any order
+  size_t connected_components = 0;           // faces connected through shared positions
+  size_t degenerate_faces = 0;               // a repeated position or zero area
+  size_t duplicate_faces = 0;                // same three positions as an earlier face, any order
   size_t inconsistently_oriented_edges = 0;  // manifold edges whose faces traverse it the same way
   // Genus from Euler's formula, V - E + F = 2(C - g) - B, only for an oriented 2-manifold
   // (with or without boundary) free of degenerate faces.
@@ -28,6 +29,10 @@ struct TopologyInfo {
 };
 
 TopologyInfo analyze_topology(const Mesh& mesh);
+
+// Output integrity: throws std::runtime_error (an internal error: exit code 3) naming `what`
+// when `level` has more non-manifold edges or vertices than its input had.
+void check_no_new_non_manifold(const TopologyInfo& input, const Mesh& level, const std::string& what);
 
 // Unique undirected edges between positions, each with the number of faces using it.
 // Sorted by (lower index, higher index); the order later stages can rely on.
