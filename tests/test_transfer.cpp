@@ -270,6 +270,33 @@ TEST(Bake, SphereLodMapIsFlatAndGuttersFilled) {
   EXPECT_LT(result.stats.covered_texels, size_t(256 * 256)) << "the per-triangle atlas leaves gutters to fill";
 }
 
+// The baker traces its rays in packets of 16; each must answer as the single-ray query does.
+TEST(Bake, PacketRaysMatchSingleRays) {
+  const Mesh sphere = make_sphere(4);
+  const SurfaceQuery query(sphere);
+  std::vector<Ray> rays;
+  for (int i = 0; i < 37; ++i) {  // not a multiple of 16: the last packet is partial
+    const float a = 0.3f * i, b = 0.17f * i;
+    const Vec3f origin = 0.8f * Vec3f(std::cos(a) * std::cos(b), std::sin(a) * std::cos(b), std::sin(b));
+    // Every third one crosses the sphere (and is not unit length), every fifth is too short to reach it.
+    const Vec3f direction = i % 3 == 0 ? Vec3f(-origin) : Vec3f(origin.normalized());
+    rays.push_back({origin, direction, 0, i % 5 == 0 ? 0.05f : 3.0f});
+  }
+  std::vector<SurfacePoint> hits(rays.size());
+  query.raycast(rays.data(), rays.size(), hits.data());
+  size_t hit_count = 0;
+  for (size_t i = 0; i < rays.size(); ++i) {
+    const SurfacePoint single = query.raycast(rays[i].origin, rays[i].direction, rays[i].t_min, rays[i].t_max);
+    ASSERT_EQ(hits[i].valid(), single.valid()) << "ray " << i;
+    if (!single.valid()) continue;
+    ++hit_count;
+    EXPECT_EQ(hits[i].triangle, single.triangle) << "ray " << i;
+    EXPECT_NEAR(hits[i].distance, single.distance, 1e-5f) << "ray " << i;
+    EXPECT_LT((hits[i].point - single.point).norm(), 1e-5f) << "ray " << i;
+  }
+  EXPECT_EQ(hit_count, rays.size() - 8) << "the 8 short rays miss, all others hit the sphere";
+}
+
 // Vertex colours of a fine sphere, baked onto a coarse one, read back at the LOD's vertices.
 TEST(Bake, VertexColorsReadBackAtLodVertices) {
   auto color_of = [](const Vec3f& p) {

@@ -7,6 +7,7 @@
 #include <embree3/rtcore.h>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <mutex>
 
@@ -194,6 +195,47 @@ SurfacePoint SurfaceQuery::raycast(const Vec3f& origin, const Vec3f& direction, 
   result.distance = hit.ray.tfar * direction.norm();
   result.point = origin + hit.ray.tfar * direction;
   return result;
+}
+
+void SurfaceQuery::raycast(const Ray* rays, size_t count, SurfacePoint* hits) const {
+  constexpr size_t width = 16;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  for (size_t first = 0; first < count; first += width) {
+    const size_t n = std::min(width, count - first);
+    alignas(64) int valid[width];
+    alignas(64) RTCRayHit16 packet;
+    for (size_t i = 0; i < width; ++i) {
+      valid[i] = i < n ? -1 : 0;
+      const Ray& r = rays[first + std::min(i, n - 1)];
+      packet.ray.org_x[i] = r.origin.x();
+      packet.ray.org_y[i] = r.origin.y();
+      packet.ray.org_z[i] = r.origin.z();
+      packet.ray.dir_x[i] = r.direction.x();
+      packet.ray.dir_y[i] = r.direction.y();
+      packet.ray.dir_z[i] = r.direction.z();
+      packet.ray.tnear[i] = r.t_min;
+      packet.ray.tfar[i] = r.t_max;
+      packet.ray.time[i] = 0;
+      packet.ray.mask[i] = ~0u;
+      packet.ray.id[i] = 0;
+      packet.ray.flags[i] = 0;
+      packet.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+      packet.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
+    }
+    rtcIntersect16(valid, impl_->scene, &context, &packet);
+    for (size_t i = 0; i < n; ++i) {
+      SurfacePoint& result = hits[first + i];
+      result = SurfacePoint();
+      if (packet.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID) continue;
+      const Ray& r = rays[first + i];
+      result.triangle = packet.hit.primID[i];
+      result.barycentric = Vec2f(packet.hit.u[i], packet.hit.v[i]);
+      result.distance = packet.ray.tfar[i] * r.direction.norm();
+      result.point = r.origin + packet.ray.tfar[i] * r.direction;
+    }
+  }
 }
 
 }  // namespace meshlod

@@ -10,21 +10,19 @@
 //     +-normal, else the exact closest point), the original's attributes there; box filter;
 //  5. push-pull fill of the texels no triangle owns.
 // Every texel is computed on its own from the same inputs, so the maps do not depend on the
-// thread count; ownership is an order-independent minimum.
+// thread count.
 #include "images.h"
 
 #include "meshlod/closest_point.h"
 
 #include <fmt/format.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
-#include <Eigen/LU>
-
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <cstring>
 #include <optional>
+#include <vector>
 
 namespace meshlod {
 
@@ -33,7 +31,7 @@ namespace {
 // Texel centres this close to a triangle (in texels) are baked for it: a bilinear lookup at
 // any point of the triangle then reads only texels baked for that triangle.
 constexpr float texel_reach = 1.41422f;
-constexpr uint64_t no_owner = UINT64_MAX;
+constexpr uint32_t no_owner = UINT32_MAX;
 
 void check_options(const BakeOptions& options) {
   if (options.size < 16 || options.size > 8192)
@@ -81,33 +79,50 @@ std::array<Vec2f, 3> texel_corners(const Mesh& lod, size_t t, int size) {
   return c;
 }
 
-// Step 3. Each texel keeps the smallest (distance, triangle) key; a minimum does not depend on
-// the order in which the threads offer their candidates.
-std::vector<uint64_t> assign_texel_owners(const Mesh& lod, int size) {
-  std::vector<std::atomic<uint64_t>> owner(size_t(size) * size);
-  for (auto& o : owner) o.store(no_owner, std::memory_order_relaxed);
-  tbb::parallel_for(size_t(0), lod.triangles.size(), [&](size_t t) {
-    const std::array<Vec2f, 3> c = texel_corners(lod, t, size);
-    const Vec2f lo = c[0].cwiseMin(c[1]).cwiseMin(c[2]).array() - texel_reach;
-    const Vec2f hi = c[0].cwiseMax(c[1]).cwiseMax(c[2]).array() + texel_reach;
-    const int x0 = std::max(0, static_cast<int>(std::floor(lo.x()))), x1 = std::min(size - 1, static_cast<int>(hi.x()));
-    const int y0 = std::max(0, static_cast<int>(std::floor(lo.y()))), y1 = std::min(size - 1, static_cast<int>(hi.y()));
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) {
-        const float distance = closest_on_triangle(Vec2f(x + 0.5f, y + 0.5f), c).distance;
-        if (distance > texel_reach) continue;
-        uint32_t bits;
-        std::memcpy(&bits, &distance, sizeof bits);  // non-negative floats order like their bits
-        const uint64_t key = (uint64_t(bits) << 32) | t;
-        std::atomic<uint64_t>& slot = owner[size_t(y) * size + x];
-        uint64_t current = slot.load(std::memory_order_relaxed);
-        while (key < current && !slot.compare_exchange_weak(current, key, std::memory_order_relaxed)) {
+// The texel rectangle a triangle can own: its UV bounding box grown by the reach, clipped.
+struct TexelBox {
+  int x0, x1, y0, y1;
+};
+
+TexelBox reachable_texels(const std::array<Vec2f, 3>& c, int size) {
+  const Vec2f lo = c[0].cwiseMin(c[1]).cwiseMin(c[2]).array() - texel_reach;
+  const Vec2f hi = c[0].cwiseMax(c[1]).cwiseMax(c[2]).array() + texel_reach;
+  return {std::max(0, static_cast<int>(std::floor(lo.x()))), std::min(size - 1, static_cast<int>(hi.x())),
+          std::max(0, static_cast<int>(std::floor(lo.y()))), std::min(size - 1, static_cast<int>(hi.y()))};
+}
+
+// Step 3. The texture is cut into bands of rows, each band owned by one thread; every
+// triangle reaching into a band offers its texels there in index order, and a texel keeps the
+// nearest offer (the first one on a tie). So the owners do not depend on the thread count.
+std::vector<uint32_t> assign_texel_owners(const Mesh& lod, int size) {
+  constexpr int band_rows = 16;
+  const int bands = (size + band_rows - 1) / band_rows;
+  std::vector<std::vector<uint32_t>> band_triangles(bands);
+  for (size_t t = 0; t < lod.triangles.size(); ++t) {
+    const TexelBox box = reachable_texels(texel_corners(lod, t, size), size);
+    if (box.x0 > box.x1 || box.y0 > box.y1) continue;
+    for (int b = box.y0 / band_rows; b <= box.y1 / band_rows; ++b) band_triangles[b].push_back(uint32_t(t));
+  }
+  std::vector<uint32_t> owner(size_t(size) * size, no_owner);
+  tbb::parallel_for(0, bands, [&](int b) {
+    const int band_y0 = b * band_rows, band_y1 = std::min(size, band_y0 + band_rows) - 1;
+    std::vector<float> nearest(size_t(band_rows) * size, texel_reach);
+    for (uint32_t t : band_triangles[b]) {
+      const std::array<Vec2f, 3> c = texel_corners(lod, t, size);
+      const TexelBox box = reachable_texels(c, size);
+      for (int y = std::max(box.y0, band_y0); y <= std::min(box.y1, band_y1); ++y)
+        for (int x = box.x0; x <= box.x1; ++x) {
+          const float distance = closest_on_triangle(Vec2f(x + 0.5f, y + 0.5f), c).distance;
+          float& best = nearest[size_t(y - band_y0) * size + x];
+          uint32_t& slot = owner[size_t(y) * size + x];
+          if (distance < best || (distance == best && slot == no_owner)) {
+            best = distance;
+            slot = t;
+          }
         }
-      }
+    }
   });
-  std::vector<uint64_t> result(owner.size());
-  for (size_t i = 0; i < owner.size(); ++i) result[i] = owner[i].load(std::memory_order_relaxed);
-  return result;
+  return owner;
 }
 
 // Step 2: the Hausdorff distance estimated from the LOD's vertices and 4 interior points per
@@ -184,31 +199,6 @@ class OriginalSurface {
 
 enum class Answer { ray_hit, fallback, miss };
 
-struct Correspondence {
-  SurfacePoint point;
-  Answer answer;
-};
-
-// Step 4's search: the nearer of the two rays along +-normal whose hit faces the same way as
-// the LOD, else the exact closest point (a miss when even that is beyond twice the reach).
-Correspondence find_correspondence(const OriginalSurface& original, const Vec3f& p, const Vec3f& n, float reach,
-                                   float min_hit_cos) {
-  // Each direction's first hit is a candidate, the nearer one first. The inward ray is cast
-  // only as far as the outward hit, and again beyond it only if the outward hit is rejected.
-  auto trusted = [&](const SurfacePoint& hit) { return hit.valid() && original.normal(hit).dot(n) >= min_hit_cos; };
-  const SurfacePoint outward = original.query().raycast(p, n, 0, reach);
-  const float inward_limit = outward.valid() ? outward.distance : reach;
-  const SurfacePoint inward = original.query().raycast(p, -n, 0, inward_limit);
-  if (trusted(inward)) return {inward, Answer::ray_hit};
-  if (trusted(outward)) return {outward, Answer::ray_hit};
-  if (!inward.valid() && outward.valid()) {
-    const SurfacePoint far_inward = original.query().raycast(p, -n, inward_limit, reach);
-    if (trusted(far_inward)) return {far_inward, Answer::ray_hit};
-  }
-  const SurfacePoint closest = original.query().closest_point(p);
-  return {closest, closest.valid() && closest.distance <= 2 * reach ? Answer::fallback : Answer::miss};
-}
-
 // The LOD's values at one sample.
 struct LodPoint {
   Vec3f point, normal;
@@ -216,31 +206,92 @@ struct LodPoint {
   float sign;
 };
 
-LodPoint lod_point(const Mesh& lod, size_t t, const Vec3f& w, bool with_tangent) {
-  LodPoint s{Vec3f::Zero(), Vec3f::Zero(), Vec3f::Zero(), 0};
-  for (int k = 0; k < 3; ++k) {
-    const uint32_t wedge = lod.triangles[t][k];
-    s.point += w[k] * lod.positions[lod.wedge_position[wedge]];
-    s.normal += w[k] * lod.normals[wedge];
-    if (with_tangent) {
-      s.tangent += w[k] * lod.tangents[wedge].head<3>();
-      s.sign += w[k] * lod.tangents[wedge].w();
+// An LOD triangle's corners, gathered once for all the samples of a run of texels it owns.
+class LodTriangle {
+ public:
+  LodTriangle(const Mesh& lod, size_t t, int size, bool with_tangent) : uv_(texel_corners(lod, t, size)) {
+    const Vec2f e1 = uv_[1] - uv_[0], e2 = uv_[2] - uv_[0];
+    const float area = e1.x() * e2.y() - e1.y() * e2.x();
+    inverse_area_ = std::fabs(area) > 1e-12f ? 1 / area : 0;
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t wedge = lod.triangles[t][k];
+      position_[k] = lod.positions[lod.wedge_position[wedge]];
+      normal_[k] = lod.normals[wedge];
+      tangent_[k] = with_tangent ? lod.tangents[wedge] : Vec4f::Zero();
     }
   }
-  s.normal.normalize();
-  return s;
+
+  // The LOD's values at a texel-space point, clamped onto the triangle.
+  LodPoint at(const Vec2f& p) const {
+    const Vec2f d = p - uv_[0], e1 = uv_[1] - uv_[0], e2 = uv_[2] - uv_[0];
+    Vec3f w;
+    w[1] = (d.x() * e2.y() - d.y() * e2.x()) * inverse_area_;
+    w[2] = (e1.x() * d.y() - e1.y() * d.x()) * inverse_area_;
+    w[0] = 1 - w[1] - w[2];
+    if (inverse_area_ == 0 || w.minCoeff() < 0) w = closest_on_triangle(p, uv_).weights;
+    LodPoint s;
+    s.point = w[0] * position_[0] + w[1] * position_[1] + w[2] * position_[2];
+    s.normal = (w[0] * normal_[0] + w[1] * normal_[1] + w[2] * normal_[2]).normalized();
+    const Vec4f tangent = w[0] * tangent_[0] + w[1] * tangent_[1] + w[2] * tangent_[2];
+    s.tangent = tangent.head<3>();
+    s.sign = tangent.w();
+    return s;
+  }
+
+ private:
+  std::array<Vec2f, 3> uv_;
+  float inverse_area_;
+  std::array<Vec3f, 3> position_, normal_;
+  std::array<Vec4f, 3> tangent_;
+};
+
+struct Correspondence {
+  SurfacePoint point;
+  Vec3f normal;  // the original's there; the LOD's own for a miss
+  Answer answer;
+};
+
+// Step 4's choice for one sample, given the first hits of its rays along +-normal (traced in
+// packets beforehand, each as far as the reach): the nearer hit whose original normal faces the
+// same way as the LOD's, else the exact closest point (a miss when even that is beyond twice
+// the reach). The inward hit wins a tie.
+Correspondence choose_correspondence(const OriginalSurface& original, const LodPoint& s, const SurfacePoint& outward,
+                                     const SurfacePoint& inward, float reach, float min_hit_cos) {
+  const bool outward_first = outward.distance < inward.distance;
+  for (const SurfacePoint* hit : {outward_first ? &outward : &inward, outward_first ? &inward : &outward}) {
+    if (!hit->valid()) break;  // invalid hits are infinitely far: nothing beyond
+    const Vec3f normal = original.normal(*hit);
+    if (normal.dot(s.normal) >= min_hit_cos) return {*hit, normal, Answer::ray_hit};
+  }
+  // Most fallbacks lie far nearer than twice the reach, and a small radius culls most of the
+  // tree: search near first, then the whole radius.
+  for (const float radius : {0.125f * reach, 2 * reach}) {
+    const SurfacePoint closest = original.query().closest_point(s.point, radius);
+    if (closest.valid()) return {closest, original.normal(closest), Answer::fallback};
+  }
+  // A miss looks again without a radius, for the colour.
+  return {original.query().closest_point(s.point), s.normal, Answer::miss};
 }
 
 // A world normal in the LOD's per-sample tangent frame (t, b = sign * cross(n, t), n), as a
-// glTF renderer decodes it: world = normalize(x t + y b + z n); x is solved exactly.
+// glTF renderer decodes it: world = normalize(x t + y b + z n); x is solved exactly (Cramer).
 Vec3f to_tangent_space(const LodPoint& s, const Vec3f& world) {
   const Vec3f t = s.tangent.normalized();
   const Vec3f b = (s.sign < 0 ? -1.0f : 1.0f) * s.normal.cross(t);
-  Eigen::Matrix3f frame;
-  frame << t, b, s.normal;
-  if (!t.allFinite() || std::fabs(frame.determinant()) < 1e-6f) return Vec3f(0, 0, 1);
-  return (frame.inverse() * world).normalized();
+  const Vec3f bn = b.cross(s.normal), nt = s.normal.cross(t), tb = t.cross(b);
+  const float determinant = t.dot(bn);
+  if (!t.allFinite() || std::fabs(determinant) < 1e-6f) return Vec3f(0, 0, 1);
+  return (Vec3f(world.dot(bn), world.dot(nt), world.dot(tb)) / determinant).normalized();
 }
+
+// One texel row's samples in step 4, reused by each thread from row to row: the rays of all
+// samples go to Embree together, outward ones first, then inward ones.
+struct RowSamples {
+  std::vector<int> texel_x;  // per texel with samples
+  std::vector<LodPoint> points;
+  std::vector<Ray> rays;
+  std::vector<SurfacePoint> hits;
+};
 
 struct TexelCounts {
   size_t samples = 0, ray_hits = 0, fallbacks = 0, misses = 0, covered = 0;
@@ -276,7 +327,7 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
 
   // Step 3.
   const int size = options.size;
-  const std::vector<uint64_t> owner = assign_texel_owners(lod, size);
+  const std::vector<uint32_t> owner = assign_texel_owners(lod, size);
 
   // Step 4.
   const size_t texels = size_t(size) * size;
@@ -290,34 +341,53 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
   const int n = options.supersample;
   const float min_hit_cos = static_cast<float>(std::cos(options.max_hit_angle_degrees * M_PI / 180.0));
   const float reach_f = static_cast<float>(reach);
+  tbb::enumerable_thread_specific<RowSamples> row_samples;
   tbb::parallel_for(0, size, [&](int y) {
     TexelCounts& counts = row_counts[y];
+    RowSamples& row = row_samples.local();
+    row.texel_x.clear();
+    row.points.clear();
+    std::optional<LodTriangle> triangle;
+    uint32_t triangle_index = no_owner;
     for (int x = 0; x < size; ++x) {
-      const size_t i = size_t(y) * size + x;
-      if (owner[i] == no_owner) continue;
-      const size_t t = owner[i] & 0xffffffffu;
-      const std::array<Vec2f, 3> corners = texel_corners(lod, t, size);
+      const uint32_t t = owner[size_t(y) * size + x];
+      if (t == no_owner) continue;
+      if (t != triangle_index) triangle.emplace(lod, triangle_index = t, size, tangent_space);
+      row.texel_x.push_back(x);
+      for (int sy = 0; sy < n; ++sy)
+        for (int sx = 0; sx < n; ++sx)
+          row.points.push_back(triangle->at(Vec2f(x + (sx + 0.5f) / n, y + (sy + 0.5f) / n)));
+    }
+    const size_t count = row.points.size();
+    row.rays.resize(2 * count);
+    row.hits.resize(2 * count);
+    for (size_t k = 0; k < count; ++k) {
+      const LodPoint& s = row.points[k];
+      row.rays[k] = {s.point, s.normal, 0, reach_f};
+      row.rays[count + k] = {s.point, -s.normal, 0, reach_f};
+    }
+    surface.query().raycast(row.rays.data(), row.rays.size(), row.hits.data());
+
+    const int per_texel = n * n;
+    for (size_t j = 0; j < row.texel_x.size(); ++j) {
+      const size_t i = size_t(y) * size + row.texel_x[j];
       Vec3f normal_sum = Vec3f::Zero();
       Vec4f color_sum = Vec4f::Zero();
       float displacement_sum = 0;
-      for (int sy = 0; sy < n; ++sy)
-        for (int sx = 0; sx < n; ++sx) {
-          const Vec2f at(x + (sx + 0.5f) / n, y + (sy + 0.5f) / n);
-          const LodPoint s = lod_point(lod, t, closest_on_triangle(at, corners).weights, tangent_space);
-          const Correspondence match = find_correspondence(surface, s.point, s.normal, reach_f, min_hit_cos);
-          const bool trusted = match.answer != Answer::miss;
-          counts.ray_hits += match.answer == Answer::ray_hit;
-          counts.fallbacks += match.answer == Answer::fallback;
-          counts.misses += match.answer == Answer::miss;
-          if (options.bake_normal) {
-            const Vec3f world = trusted ? surface.normal(match.point) : s.normal;
-            normal_sum += tangent_space ? to_tangent_space(s, world) : world;
-          }
-          if (options.bake_color && match.point.valid()) color_sum += surface.color(match.point);
-          if (options.bake_displacement && trusted) displacement_sum += (match.point.point - s.point).dot(s.normal);
-        }
-      const float samples = static_cast<float>(n * n);
-      counts.samples += n * n;
+      for (size_t k = j * per_texel; k < (j + 1) * per_texel; ++k) {
+        const LodPoint& s = row.points[k];
+        const Correspondence match =
+            choose_correspondence(surface, s, row.hits[k], row.hits[count + k], reach_f, min_hit_cos);
+        counts.ray_hits += match.answer == Answer::ray_hit;
+        counts.fallbacks += match.answer == Answer::fallback;
+        counts.misses += match.answer == Answer::miss;
+        if (options.bake_normal) normal_sum += tangent_space ? to_tangent_space(s, match.normal) : match.normal;
+        if (options.bake_color && match.point.valid()) color_sum += surface.color(match.point);
+        if (options.bake_displacement && match.answer != Answer::miss)
+          displacement_sum += (match.point.point - s.point).dot(s.normal);
+      }
+      const float samples = static_cast<float>(per_texel);
+      counts.samples += per_texel;
       counts.covered += 1;
       covered[i] = 1;
       if (options.bake_normal) {

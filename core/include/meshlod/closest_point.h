@@ -20,6 +20,11 @@ struct SurfacePoint {
   bool valid() const { return triangle != std::numeric_limits<uint32_t>::max(); }
 };
 
+struct Ray {
+  Vec3f origin{0, 0, 0}, direction{0, 0, 1};
+  float t_min = 0, t_max = 0;
+};
+
 class SurfaceQuery {
  public:
   // Keeps a copy of the mesh's positions and position triangles (padded as Embree requires).
@@ -34,6 +39,11 @@ class SurfaceQuery {
 
   // The first hit along origin + t * direction for t in [t_min, t_max], or invalid.
   SurfacePoint raycast(const Vec3f& origin, const Vec3f& direction, float t_min, float t_max) const;
+
+  // hits[i] = the first hit of rays[i], as raycast gives it, for i < count. The rays go to
+  // Embree 16 at a time, as packets: neighbouring rays (a texel's samples, say) then share one
+  // traversal of the tree, several times cheaper than tracing them one by one.
+  void raycast(const Ray* rays, size_t count, SurfacePoint* hits) const;
 
  private:
   struct Impl;
