@@ -33,6 +33,12 @@ namespace {
 constexpr float texel_reach = 1.41422f;
 constexpr uint32_t no_owner = UINT32_MAX;
 
+// v / |v| with one division (Eigen's normalized() divides every component); zero stays zero.
+Vec3f unit(const Vec3f& v) {
+  const float length = v.norm();
+  return length > 0 ? Vec3f(v * (1 / length)) : v;
+}
+
 void check_options(const BakeOptions& options) {
   if (options.size < 16 || options.size > 8192)
     throw UsageError("", fmt::format("--size {} is outside 16..8192", options.size));
@@ -155,8 +161,19 @@ double estimate_hausdorff(const Mesh& original, const SurfaceQuery& original_que
 // What the original offers at a surface point.
 class OriginalSurface {
  public:
-  OriginalSurface(const Mesh& original, const std::string& name, bool need_color) : mesh_(original), query_(mesh_) {
-    if (!mesh_.has_normals()) compute_smooth_normals(mesh_);
+  OriginalSurface(const Mesh& original, const std::string& name, bool need_color)
+      : mesh_(original), query_(original), corner_normals_(original.triangles.size()) {
+    // A hit then reads its three normals from one place instead of through the wedge indices.
+    std::vector<Vec3f> smooth_normals;
+    if (!original.has_normals()) {
+      Mesh copy = original;
+      compute_smooth_normals(copy);
+      smooth_normals = std::move(copy.normals);
+    }
+    const std::vector<Vec3f>& normals = original.has_normals() ? original.normals : smooth_normals;
+    tbb::parallel_for(size_t(0), original.triangles.size(), [&](size_t t) {
+      for (int k = 0; k < 3; ++k) corner_normals_[t][k] = normals[original.triangles[t][k]];
+    });
     for (const Material& material : mesh_.materials)
       textures_.push_back(material.base_color_texture.empty() || !mesh_.has_uvs(0)
                               ? std::nullopt
@@ -169,7 +186,11 @@ class OriginalSurface {
 
   const SurfaceQuery& query() const { return query_; }
 
-  Vec3f normal(const SurfacePoint& s) const { return interpolate(mesh_.normals, s).normalized(); }
+  Vec3f normal(const SurfacePoint& s) const {
+    const std::array<Vec3f, 3>& n = corner_normals_[s.triangle];
+    const float u = s.barycentric.x(), v = s.barycentric.y();
+    return unit((1 - u - v) * n[0] + u * n[1] + v * n[2]);
+  }
 
   Vec4f color(const SurfacePoint& s) const {
     const uint32_t m = mesh_.triangle_material.empty() ? 0 : mesh_.triangle_material[s.triangle];
@@ -192,8 +213,9 @@ class OriginalSurface {
     return (1 - u - v) * values[t[0]] + u * values[t[1]] + v * values[t[2]];
   }
 
-  Mesh mesh_;
+  const Mesh& mesh_;
   SurfaceQuery query_;
+  std::vector<std::array<Vec3f, 3>> corner_normals_;
   std::vector<std::optional<BakedMap>> textures_;  // decoded base colour per material
 };
 
@@ -231,7 +253,7 @@ class LodTriangle {
     if (inverse_area_ == 0 || w.minCoeff() < 0) w = closest_on_triangle(p, uv_).weights;
     LodPoint s;
     s.point = w[0] * position_[0] + w[1] * position_[1] + w[2] * position_[2];
-    s.normal = (w[0] * normal_[0] + w[1] * normal_[1] + w[2] * normal_[2]).normalized();
+    s.normal = unit(w[0] * normal_[0] + w[1] * normal_[1] + w[2] * normal_[2]);
     const Vec4f tangent = w[0] * tangent_[0] + w[1] * tangent_[1] + w[2] * tangent_[2];
     s.tangent = tangent.head<3>();
     s.sign = tangent.w();
@@ -276,12 +298,12 @@ Correspondence choose_correspondence(const OriginalSurface& original, const LodP
 // A world normal in the LOD's per-sample tangent frame (t, b = sign * cross(n, t), n), as a
 // glTF renderer decodes it: world = normalize(x t + y b + z n); x is solved exactly (Cramer).
 Vec3f to_tangent_space(const LodPoint& s, const Vec3f& world) {
-  const Vec3f t = s.tangent.normalized();
+  const Vec3f t = unit(s.tangent);
   const Vec3f b = (s.sign < 0 ? -1.0f : 1.0f) * s.normal.cross(t);
   const Vec3f bn = b.cross(s.normal), nt = s.normal.cross(t), tb = t.cross(b);
   const float determinant = t.dot(bn);
   if (!t.allFinite() || std::fabs(determinant) < 1e-6f) return Vec3f(0, 0, 1);
-  return (Vec3f(world.dot(bn), world.dot(nt), world.dot(tb)) / determinant).normalized();
+  return unit(Vec3f(world.dot(bn), world.dot(nt), world.dot(tb)) / determinant);
 }
 
 // One texel row's samples in step 4, reused by each thread from row to row: the rays of all
@@ -391,7 +413,7 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
       counts.covered += 1;
       covered[i] = 1;
       if (options.bake_normal) {
-        const Vec3f encoded = 0.5f * normal_sum.normalized().array() + 0.5f;
+        const Vec3f encoded = 0.5f * unit(normal_sum).array() + 0.5f;
         std::copy(encoded.data(), encoded.data() + 3, &normal_map.texels[i * 3]);
       }
       if (options.bake_color) {
