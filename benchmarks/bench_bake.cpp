@@ -11,7 +11,8 @@
 //   meshlod tangent  meshlod's tangent-space map (8-bit PNG), decoded in the LOD's MikkTSpace
 //                    frame as a glTF renderer does (b = w cross(n, t) per pixel).
 // Both sides use area-weighted vertex normals of the original, as MeshLab computes them.
-// The speed row bakes the largest scan onto its 1% LOD at 2048^2 with 2x2 samples.
+// Two diagnostics evaluate each pixel's correspondence directly (no map), by MeshLab's rule and
+// by meshlod's. The speed row bakes the largest scan onto its 1% LOD at 2048^2 with 2x2 samples.
 //
 // Usage: bench_bake REPORT.md [--quick]   (skips with exit 0 when ../shared/data is absent)
 #include "machine_info.h"
@@ -24,9 +25,11 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
+#include <sys/resource.h>
 #include <unistd.h>
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -41,6 +44,20 @@ namespace fs = std::filesystem;
 
 double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// CPU seconds of this process (all its threads) and of its finished children (meshlabserver):
+// unlike wall seconds, these do not grow when other jobs share the machine's cores.
+double process_cpu_seconds() {
+  timespec t;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
+double children_cpu_seconds() {
+  rusage usage;
+  getrusage(RUSAGE_CHILDREN, &usage);
+  return usage.ru_utime.tv_sec + usage.ru_stime.tv_sec + 1e-6 * (usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
 }
 
 struct AngleStats {
@@ -142,7 +159,7 @@ RenderStats render_compare(const Mesh& original, const std::vector<Shaded>& vari
 struct MeshlabBake {
   Mesh lod;
   BakedMap normal_map;
-  double seconds = 0;
+  double seconds = 0, cpu_seconds = 0;
 };
 
 std::optional<MeshlabBake> run_meshlab(const std::string& original_path, const std::string& lod_path,
@@ -185,9 +202,11 @@ std::optional<MeshlabBake> run_meshlab(const std::string& original_path, const s
       fmt::format("cd {} && xvfb-run -a meshlabserver -i {} {} -o {} -m wt -s {} > {}/meshlab.log 2>&1", dir,
                   original_path, lod_path, out, script, dir);
   const auto start = std::chrono::steady_clock::now();
+  const double cpu_start = children_cpu_seconds();
   const int status = std::system(command.c_str());
   MeshlabBake result;
   result.seconds = seconds_since(start);
+  result.cpu_seconds = children_cpu_seconds() - cpu_start;
   if (status != 0 || !fs::exists(out)) return std::nullopt;
   if (!transfer) return result;
   if (!fs::exists(dir + "/meshlab_normal.png")) return std::nullopt;
@@ -206,7 +225,7 @@ struct Row {
   int size;
   // Per variant: unbaked, MeshLab, meshlod triangles object / tangent, charts object / tangent.
   RenderStats stats;
-  double meshlab_seconds = 0;
+  double meshlab_seconds = 0, meshlab_cpu_seconds = 0;
   BakeStats bake_stats;
 };
 
@@ -250,7 +269,7 @@ std::unique_ptr<MeshlodBake> bake_meshlod(const Mesh& original, const Mesh& lod,
 
 Row compare_on(const std::string& model, const Mesh& original, const std::string& original_path, double ratio, int size,
                int resolution, const std::string& dir) {
-  Row row{model, ratio, 0, size, {}, 0, 0, {}};
+  Row row{model, ratio, 0, size, {}, 0, 0, 0, {}};
   SimplifyOptions simplify_options;
   simplify_options.target_triangles = static_cast<size_t>(std::llround(ratio * original.triangles.size()));
   Mesh lod = simplify(original, simplify_options).mesh;
@@ -276,7 +295,10 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
                meshlab->lod.triangles.size(), lod.triangles.size());
     meshlab.reset();
   }
-  if (meshlab) row.meshlab_seconds = meshlab->seconds;
+  if (meshlab) {
+    row.meshlab_seconds = meshlab->seconds;
+    row.meshlab_cpu_seconds = meshlab->cpu_seconds;
+  }
 
   std::vector<Shaded> variants;
   variants.push_back({"unbaked", &lod, [&](const SurfacePoint& s) { return interpolate(lod, lod.normals, s); }});
@@ -299,6 +321,29 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
                           return Vec3f(x.x() * t + x.y() * b + x.z() * n);
                         }});
   }
+  // Diagnostics, not bakes: the original's normal at each pixel's own corresponding point, what
+  // an infinitely fine map, perfectly filtered, would show. Against the maps above they tell
+  // how much of the error is the map (texels, filtering) and how much the correspondence.
+  const SurfaceQuery original_query(original);
+  variants.push_back({"closest point per pixel", &lod, [&](const SurfacePoint& s) {
+                        return interpolate(original, original.normals, original_query.closest_point(s.point));
+                      }});
+  const float reach = static_cast<float>(row.bake_stats.max_distance);
+  const float min_hit_cos = static_cast<float>(std::cos(BakeOptions().max_hit_angle_degrees * M_PI / 180.0));
+  variants.push_back({"normal ray per pixel", &lod, [&, reach, min_hit_cos](const SurfacePoint& s) {
+                        // The baker's rule (transfer/src/bake.cpp): the nearer first hit along
+                        // +-normal within the reach that faces the LOD's way, else the closest point.
+                        const Vec3f n = interpolate(lod, lod.normals, s).normalized();
+                        SurfacePoint hits[2] = {original_query.raycast(s.point, -n, 0, reach),
+                                                original_query.raycast(s.point, n, 0, reach)};
+                        if (hits[1].distance < hits[0].distance) std::swap(hits[0], hits[1]);
+                        for (const SurfacePoint& hit : hits) {
+                          if (!hit.valid()) break;
+                          const Vec3f normal = interpolate(original, original.normals, hit).normalized();
+                          if (normal.dot(n) >= min_hit_cos) return normal;
+                        }
+                        return interpolate(original, original.normals, original_query.closest_point(s.point));
+                      }});
   // Half the bake's reach is the Hausdorff distance: two hits of one pixel farther apart than
   // that show different places.
   RenderStats stats = render_compare(original, variants, resolution, 0.5f * float(row.bake_stats.max_distance));
@@ -317,7 +362,7 @@ std::string verdict(bool ok) {
 // Seconds of meshlod's whole preparation and bake of the LOD in `lod_path` (smooth normals,
 // per-triangle atlas, tangents, reach estimate, tangent-space normal map) with `threads`.
 struct Timing {
-  double seconds = 0;
+  double seconds = 0, cpu_seconds = 0;
   size_t samples = 0;
 };
 
@@ -325,6 +370,7 @@ Timing time_meshlod(const Mesh& original, const std::string& lod_path, int size,
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
   Mesh lod = load_mesh(lod_path);
   const auto start = std::chrono::steady_clock::now();
+  const double cpu_start = process_cpu_seconds();
   compute_smooth_normals(lod);
   pack_triangles(lod, size);
   compute_tangents(lod);
@@ -333,7 +379,7 @@ Timing time_meshlod(const Mesh& original, const std::string& lod_path, int size,
   options.supersample = supersample;
   options.bake_color = false;
   const BakeResult result = bake(original, lod, options);
-  return {seconds_since(start), result.stats.samples};
+  return {seconds_since(start), process_cpu_seconds() - cpu_start, result.stats.samples};
 }
 
 }  // namespace
@@ -388,6 +434,7 @@ int main(int argc, char** argv) {
   const Row dragon_row = compare_on("dragon", dragon, dir + "/dragon.ply", 0.01, 2048, resolution, dir);
   const auto meshlab_param_only = run_meshlab(dir + "/dragon.ply", dir + "/lod.ply", dir, 2048, 0.01, false);
   const double meshlab_overhead = meshlab_param_only ? meshlab_param_only->seconds : 0;
+  const double meshlab_cpu_overhead = meshlab_param_only ? meshlab_param_only->cpu_seconds : 0;
   const int cores = static_cast<int>(std::thread::hardware_concurrency());
   const Timing all_cores = time_meshlod(dragon, dir + "/lod.ply", 2048, 2, cores);
   const Timing one_sample = time_meshlod(dragon, dir + "/lod.ply", 2048, 1, cores);
@@ -440,6 +487,25 @@ int main(int argc, char** argv) {
   add_table("Every pixel where both surfaces are hit", false);
   add_table("Matched pixels: the LOD's hit within the Hausdorff distance of the original's", true);
   md +=
+      "## Where the error comes from\n\nThe maps against the original's normal taken at each pixel's own "
+      "corresponding point, with no map in between (what an infinitely fine, perfectly filtered map would "
+      "show): by MeshLab's rule (the closest point) and by meshlod's (the nearer trusted hit along the LOD "
+      "normal, else the closest point). Where a map is close to its rule's per-pixel value, neither texture "
+      "resolution nor filtering limits it, the correspondence does: the LOD's surface lies up to the Hausdorff "
+      "distance off the original, so one map cannot show every view the original's normal at the point that "
+      "view sees. Mean / p95 degrees, every pixel where both surfaces are hit, then matched pixels.\n\n"
+      "| model | ratio | MeshLab map | meshlod map (triangles, tangent) | closest point per pixel | normal ray per "
+      "pixel | matched: MeshLab map | meshlod map | closest point | normal ray |\n"
+      "|---|---:|---|---|---|---|---|---|---|---|\n";
+  for (const Row& r : all) {
+    auto pair = [](const AngleStats& a) { return fmt::format("{:.2f} / {:.2f}", a.mean, a.p95); };
+    const auto& a = r.stats.all;
+    const auto& m = r.stats.matched;
+    md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", r.model, r.ratio, pair(a[1]), pair(a[3]),
+                      pair(a[6]), pair(a[7]), pair(m[1]), pair(m[3]), pair(m[6]), pair(m[7]));
+  }
+  md += "\n";
+  md +=
       "## Correspondence\n\n| model | ratio | samples | ray hits | closest-point fallbacks | misses | reach (model "
       "units) |\n"
       "|---|---:|---:|---:|---:|---:|---:|\n";
@@ -450,24 +516,34 @@ int main(int argc, char** argv) {
                       100 * r.bake_stats.misses / n, r.bake_stats.max_distance);
   }
   const double meshlab_net = dragon_row.meshlab_seconds - meshlab_overhead;
+  const double meshlab_cpu_net = dragon_row.meshlab_cpu_seconds - meshlab_cpu_overhead;
   const double speedup = meshlab_net / all_cores.seconds;
+  auto timing_row = [](const std::string& run, double seconds, double cpu_seconds, size_t samples) {
+    return fmt::format("| {} | {:.2f} | {:.2f} | {} | {:.3g} |\n", run, seconds, cpu_seconds, samples,
+                       samples / std::max(1e-9, seconds));
+  };
   md += fmt::format(
       "\n## Speed\n\nThe dragon ({} triangles) onto its 1% LOD ({} triangles), 2048², tangent-space normal map "
       "(the dragon has no colour to bake). meshlod's times cover smooth normals, the per-triangle atlas, tangents, "
       "the reach estimate and the bake, in process; MeshLab's transfer time is its whole meshlabserver run minus "
-      "the same run with the parametrization alone (load, parametrize, save: {:.2f} s). MeshLab takes one "
-      "closest-point sample per texel, single-threaded.\n\n"
-      "| run | seconds | samples | samples/s |\n|---|---:|---:|---:|\n"
-      "| MeshLab transfer filter (net; whole run {:.2f} s) | {:.2f} | {} | {:.3g} |\n"
-      "| meshlod 2×2, {} threads | {:.2f} | {} | {:.3g} |\n"
-      "| meshlod 2×2, 1 thread | {:.2f} | {} | {:.3g} |\n"
-      "| meshlod 1×1, {} threads | {:.2f} | {} | {:.3g} |\n\n"
-      "Speed-up at 2×2 on every core: {:.1f}× (target ≥ 5×): {}. At MeshLab's one sample per texel: {:.1f}×.\n",
-      dragon.triangles.size(), dragon_row.lod_triangles, meshlab_overhead, dragon_row.meshlab_seconds, meshlab_net,
-      size_t(2048) * 2048, size_t(2048) * 2048 / std::max(1e-9, meshlab_net), cores, all_cores.seconds,
-      all_cores.samples, all_cores.samples / all_cores.seconds, one_thread.seconds, one_thread.samples,
-      one_thread.samples / one_thread.seconds, cores, one_sample.seconds, one_sample.samples,
-      one_sample.samples / one_sample.seconds, speedup, verdict(speedup >= 5), meshlab_net / one_sample.seconds);
+      "the same run with the parametrization alone (load, parametrize, save: {:.2f} s, {:.2f} CPU s). MeshLab "
+      "takes one closest-point sample per texel, single-threaded. CPU seconds are summed over all threads (for "
+      "MeshLab: its process and xvfb-run's); unlike wall seconds they barely grow when other jobs share the "
+      "cores.\n\n"
+      "| run | seconds | CPU seconds | samples | samples/s |\n|---|---:|---:|---:|---:|\n",
+      dragon.triangles.size(), dragon_row.lod_triangles, meshlab_overhead, meshlab_cpu_overhead);
+  md += timing_row(fmt::format("MeshLab transfer filter (net; whole run {:.2f} s)", dragon_row.meshlab_seconds),
+                   meshlab_net, meshlab_cpu_net, size_t(2048) * 2048);
+  md += timing_row(fmt::format("meshlod 2×2, {} threads", cores), all_cores.seconds, all_cores.cpu_seconds,
+                   all_cores.samples);
+  md += timing_row("meshlod 2×2, 1 thread", one_thread.seconds, one_thread.cpu_seconds, one_thread.samples);
+  md += timing_row(fmt::format("meshlod 1×1, {} threads", cores), one_sample.seconds, one_sample.cpu_seconds,
+                   one_sample.samples);
+  md += fmt::format(
+      "\nSpeed-up at 2×2 on every core: {:.1f}× (target ≥ 5×): {}. At MeshLab's one sample per texel: {:.1f}×. "
+      "In CPU seconds, 2×2 against MeshLab's one sample: {:.1f}× less; per sample: {:.1f}× less.\n",
+      speedup, verdict(speedup >= 5), meshlab_net / one_sample.seconds, meshlab_cpu_net / all_cores.cpu_seconds,
+      (meshlab_cpu_net / (size_t(2048) * 2048)) / (all_cores.cpu_seconds / all_cores.samples));
   std::ofstream(report_path) << md;
   fmt::print("{}", md);
   fs::remove_all(dir);
