@@ -34,7 +34,7 @@ constexpr float texel_reach = 1.41422f;
 constexpr uint32_t no_owner = UINT32_MAX;
 
 // v / |v| with one division (Eigen's normalized() divides every component); zero stays zero.
-Vec3f unit(const Vec3f& v) {
+inline Vec3f unit(const Vec3f& v) {
   const float length = v.norm();
   return length > 0 ? Vec3f(v * (1 / length)) : v;
 }
@@ -185,6 +185,12 @@ class OriginalSurface {
   }
 
   const SurfaceQuery& query() const { return query_; }
+
+  // Starts loading the normals a later normal(s) call reads: the hits of a row jump between
+  // distant parts of the original, and waiting for memory is what the choice would spend most on.
+  void prefetch_normals(const SurfacePoint& s) const {
+    if (s.valid()) __builtin_prefetch(&corner_normals_[s.triangle]);
+  }
 
   Vec3f normal(const SurfacePoint& s) const {
     const std::array<Vec3f, 3>& n = corner_normals_[s.triangle];
@@ -397,6 +403,11 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
       Vec4f color_sum = Vec4f::Zero();
       float displacement_sum = 0;
       for (size_t k = j * per_texel; k < (j + 1) * per_texel; ++k) {
+        constexpr size_t lookahead = 8;  // samples
+        if (k + lookahead < count) {
+          surface.prefetch_normals(row.hits[k + lookahead]);
+          surface.prefetch_normals(row.hits[count + k + lookahead]);
+        }
         const LodPoint& s = row.points[k];
         const Correspondence match =
             choose_correspondence(surface, s, row.hits[k], row.hits[count + k], reach_f, min_hit_cos);

@@ -103,7 +103,8 @@ void fill_gutters(BakedMap& map, const std::vector<uint8_t>& covered) {
   };
   const int channels = map.channels;
   std::vector<Level> levels;
-  levels.push_back({map.width, map.height, map.texels, std::vector<float>(covered.begin(), covered.end())});
+  // Level 0 takes the map's texels for the time of the fill (the pull writes them back).
+  levels.push_back({map.width, map.height, std::move(map.texels), std::vector<float>(covered.begin(), covered.end())});
   while (levels.back().width > 1 || levels.back().height > 1) {
     const Level& fine = levels.back();
     Level coarse{(fine.width + 1) / 2, (fine.height + 1) / 2, {}, {}};
