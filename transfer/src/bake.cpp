@@ -249,14 +249,19 @@ class LodTriangle {
     }
   }
 
-  // The LOD's values at a texel-space point, clamped onto the triangle.
-  LodPoint at(const Vec2f& p) const {
+  // The barycentric weights of a texel-space point, clamped onto the triangle.
+  Vec3f weights(const Vec2f& p) const {
     const Vec2f d = p - uv_[0], e1 = uv_[1] - uv_[0], e2 = uv_[2] - uv_[0];
     Vec3f w;
     w[1] = (d.x() * e2.y() - d.y() * e2.x()) * inverse_area_;
     w[2] = (e1.x() * d.y() - e1.y() * d.x()) * inverse_area_;
     w[0] = 1 - w[1] - w[2];
     if (inverse_area_ == 0 || w.minCoeff() < 0) w = closest_on_triangle(p, uv_).weights;
+    return w;
+  }
+
+  // The LOD's values at barycentric weights w.
+  LodPoint at(const Vec3f& w) const {
     LodPoint s;
     s.point = w[0] * position_[0] + w[1] * position_[1] + w[2] * position_[2];
     s.normal = unit(w[0] * normal_[0] + w[1] * normal_[1] + w[2] * normal_[2]);
@@ -315,10 +320,12 @@ Vec3f to_tangent_space(const LodPoint& s, const Vec3f& world) {
 // One texel row's samples in step 4, reused by each thread from row to row: the rays of all
 // samples go to Embree together, outward ones first, then inward ones.
 struct RowSamples {
-  std::vector<int> texel_x;  // per texel with samples
-  std::vector<LodPoint> points;
+  std::vector<int> texel_x;             // per texel with samples
+  std::vector<uint32_t> sample_points;  // per sample: its entry in points
+  std::vector<LodPoint> points;         // distinct sample points
   std::vector<Ray> rays;
   std::vector<SurfacePoint> hits;
+  std::vector<Correspondence> matches;  // per point
 };
 
 struct TexelCounts {
@@ -374,17 +381,33 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
     TexelCounts& counts = row_counts[y];
     RowSamples& row = row_samples.local();
     row.texel_x.clear();
+    row.sample_points.clear();
     row.points.clear();
     std::optional<LodTriangle> triangle;
     uint32_t triangle_index = no_owner;
+    std::array<Vec3f, 64> weights;  // of the texel's samples
     for (int x = 0; x < size; ++x) {
       const uint32_t t = owner[size_t(y) * size + x];
       if (t == no_owner) continue;
       if (t != triangle_index) triangle.emplace(lod, triangle_index = t, size, tangent_space);
       row.texel_x.push_back(x);
+      const size_t first_sample = row.sample_points.size();
       for (int sy = 0; sy < n; ++sy)
-        for (int sx = 0; sx < n; ++sx)
-          row.points.push_back(triangle->at(Vec2f(x + (sx + 0.5f) / n, y + (sy + 0.5f) / n)));
+        for (int sx = 0; sx < n; ++sx) {
+          // Samples beyond an edge are clamped onto it; beyond an edge along a texel axis (the
+          // legs of the per-triangle atlas), two neighbours land on one point: it is searched once.
+          const int k = sy * n + sx;
+          weights[k] = triangle->weights(Vec2f(x + (sx + 0.5f) / n, y + (sy + 0.5f) / n));
+          auto same = [&](int other) { return (weights[k] - weights[other]).cwiseAbs().maxCoeff() < 1e-6f; };
+          if (sx > 0 && same(k - 1)) {
+            row.sample_points.push_back(row.sample_points[first_sample + k - 1]);
+          } else if (sy > 0 && same(k - n)) {
+            row.sample_points.push_back(row.sample_points[first_sample + k - n]);
+          } else {
+            row.sample_points.push_back(static_cast<uint32_t>(row.points.size()));
+            row.points.push_back(triangle->at(weights[k]));
+          }
+        }
     }
     const size_t count = row.points.size();
     row.rays.resize(2 * count);
@@ -396,6 +419,17 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
     }
     surface.query().raycast(row.rays.data(), row.rays.size(), row.hits.data());
 
+    row.matches.resize(count);
+    for (size_t k = 0; k < count; ++k) {
+      constexpr size_t lookahead = 8;  // points
+      if (k + lookahead < count) {
+        surface.prefetch_normals(row.hits[k + lookahead]);
+        surface.prefetch_normals(row.hits[count + k + lookahead]);
+      }
+      row.matches[k] =
+          choose_correspondence(surface, row.points[k], row.hits[k], row.hits[count + k], reach_f, min_hit_cos);
+    }
+
     const int per_texel = n * n;
     for (size_t j = 0; j < row.texel_x.size(); ++j) {
       const size_t i = size_t(y) * size + row.texel_x[j];
@@ -403,14 +437,8 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
       Vec4f color_sum = Vec4f::Zero();
       float displacement_sum = 0;
       for (size_t k = j * per_texel; k < (j + 1) * per_texel; ++k) {
-        constexpr size_t lookahead = 8;  // samples
-        if (k + lookahead < count) {
-          surface.prefetch_normals(row.hits[k + lookahead]);
-          surface.prefetch_normals(row.hits[count + k + lookahead]);
-        }
-        const LodPoint& s = row.points[k];
-        const Correspondence match =
-            choose_correspondence(surface, s, row.hits[k], row.hits[count + k], reach_f, min_hit_cos);
+        const LodPoint& s = row.points[row.sample_points[k]];
+        const Correspondence& match = row.matches[row.sample_points[k]];
         counts.ray_hits += match.answer == Answer::ray_hit;
         counts.fallbacks += match.answer == Answer::fallback;
         counts.misses += match.answer == Answer::miss;
