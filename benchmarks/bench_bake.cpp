@@ -29,8 +29,8 @@
 #include <unistd.h>
 #include <algorithm>
 #include <chrono>
-#include <ctime>
 #include <cmath>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -223,9 +223,9 @@ struct Row {
   double ratio;
   size_t lod_triangles;
   int size;
-  // Per variant: unbaked, MeshLab, meshlod triangles object / tangent, charts object / tangent.
+  // Per variant: unbaked, MeshLab, meshlod triangles object / tangent, charts object / tangent,
+  // then the per-pixel correspondences: closest point, normal ray.
   RenderStats stats;
-  double meshlab_seconds = 0, meshlab_cpu_seconds = 0;
   BakeStats bake_stats;
 };
 
@@ -269,7 +269,7 @@ std::unique_ptr<MeshlodBake> bake_meshlod(const Mesh& original, const Mesh& lod,
 
 Row compare_on(const std::string& model, const Mesh& original, const std::string& original_path, double ratio, int size,
                int resolution, const std::string& dir) {
-  Row row{model, ratio, 0, size, {}, 0, 0, 0, {}};
+  Row row{model, ratio, 0, size, {}, {}};
   SimplifyOptions simplify_options;
   simplify_options.target_triangles = static_cast<size_t>(std::llround(ratio * original.triangles.size()));
   Mesh lod = simplify(original, simplify_options).mesh;
@@ -294,10 +294,6 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
     fmt::print("bench_bake: MeshLab's output has {} triangles, not the LOD's {}: ignored\n",
                meshlab->lod.triangles.size(), lod.triangles.size());
     meshlab.reset();
-  }
-  if (meshlab) {
-    row.meshlab_seconds = meshlab->seconds;
-    row.meshlab_cpu_seconds = meshlab->cpu_seconds;
   }
 
   std::vector<Shaded> variants;
@@ -432,11 +428,37 @@ int main(int argc, char** argv) {
   save_mesh(dragon_plain, dir + "/dragon.ply");
   fmt::print("bench_bake: dragon at 0.01, 2048^2\n");
   const Row dragon_row = compare_on("dragon", dragon, dir + "/dragon.ply", 0.01, 2048, resolution, dir);
-  const auto meshlab_param_only = run_meshlab(dir + "/dragon.ply", dir + "/lod.ply", dir, 2048, 0.01, false);
-  const double meshlab_overhead = meshlab_param_only ? meshlab_param_only->seconds : 0;
-  const double meshlab_cpu_overhead = meshlab_param_only ? meshlab_param_only->cpu_seconds : 0;
+  // Side by side: rounds of MeshLab's whole run, its run with the parametrization alone and
+  // meshlod's bake, one after the other, so that a change in the machine's load hits both; the
+  // medians count.
   const int cores = static_cast<int>(std::thread::hardware_concurrency());
-  const Timing all_cores = time_meshlod(dragon, dir + "/lod.ply", 2048, 2, cores);
+  const double dragon_meshlab_reach =
+      std::max(0.02 * bounding_box(dragon).diagonal(), dragon_row.bake_stats.max_distance);
+  std::vector<double> meshlab_whole, meshlab_overheads, meshlab_cpu_whole, meshlab_cpu_overheads;
+  std::vector<Timing> meshlod_rounds;
+  constexpr int speed_rounds = 3;
+  for (int round = 0; round < speed_rounds; ++round) {
+    fmt::print("bench_bake: speed, round {} of {}\n", round + 1, speed_rounds);
+    const auto whole = run_meshlab(dir + "/dragon.ply", dir + "/lod.ply", dir, 2048, dragon_meshlab_reach, true);
+    const auto param_only = run_meshlab(dir + "/dragon.ply", dir + "/lod.ply", dir, 2048, 0.01, false);
+    if (whole && param_only) {
+      meshlab_whole.push_back(whole->seconds);
+      meshlab_cpu_whole.push_back(whole->cpu_seconds);
+      meshlab_overheads.push_back(param_only->seconds);
+      meshlab_cpu_overheads.push_back(param_only->cpu_seconds);
+    }
+    meshlod_rounds.push_back(time_meshlod(dragon, dir + "/lod.ply", 2048, 2, cores));
+  }
+  auto median = [](std::vector<double> values) {
+    if (values.empty()) return 0.0;
+    std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+    return values[values.size() / 2];
+  };
+  std::sort(meshlod_rounds.begin(), meshlod_rounds.end(),
+            [](const Timing& a, const Timing& b) { return a.seconds < b.seconds; });
+  const Timing all_cores = meshlod_rounds[meshlod_rounds.size() / 2];
+  const double meshlab_overhead = median(meshlab_overheads), meshlab_cpu_overhead = median(meshlab_cpu_overheads);
+  const double meshlab_whole_seconds = median(meshlab_whole), meshlab_cpu_whole_seconds = median(meshlab_cpu_whole);
   const Timing one_sample = time_meshlod(dragon, dir + "/lod.ply", 2048, 1, cores);
   const Timing one_thread = time_meshlod(dragon, dir + "/lod.ply", 2048, 2, 1);
 
@@ -515,8 +537,8 @@ int main(int argc, char** argv) {
                       r.bake_stats.samples, 100 * r.bake_stats.ray_hits / n, 100 * r.bake_stats.fallbacks / n,
                       100 * r.bake_stats.misses / n, r.bake_stats.max_distance);
   }
-  const double meshlab_net = dragon_row.meshlab_seconds - meshlab_overhead;
-  const double meshlab_cpu_net = dragon_row.meshlab_cpu_seconds - meshlab_cpu_overhead;
+  const double meshlab_net = meshlab_whole_seconds - meshlab_overhead;
+  const double meshlab_cpu_net = meshlab_cpu_whole_seconds - meshlab_cpu_overhead;
   const double speedup = meshlab_net / all_cores.seconds;
   auto timing_row = [](const std::string& run, double seconds, double cpu_seconds, size_t samples) {
     return fmt::format("| {} | {:.2f} | {:.2f} | {} | {:.3g} |\n", run, seconds, cpu_seconds, samples,
@@ -527,13 +549,14 @@ int main(int argc, char** argv) {
       "(the dragon has no colour to bake). meshlod's times cover smooth normals, the per-triangle atlas, tangents, "
       "the reach estimate and the bake, in process; MeshLab's transfer time is its whole meshlabserver run minus "
       "the same run with the parametrization alone (load, parametrize, save: {:.2f} s, {:.2f} CPU s). MeshLab "
-      "takes one closest-point sample per texel, single-threaded. CPU seconds are summed over all threads (for "
+      "takes one closest-point sample per texel, single-threaded. MeshLab's runs and meshlod's 2×2 bake on every "
+      "core alternate for {} rounds; the medians are shown. CPU seconds are summed over all threads (for "
       "MeshLab: its process and xvfb-run's); unlike wall seconds they barely grow when other jobs share the "
-      "cores.\n\n"
+      "cores, and CPU over wall seconds is how many cores a run got.\n\n"
       "| run | seconds | CPU seconds | samples | samples/s |\n|---|---:|---:|---:|---:|\n",
-      dragon.triangles.size(), dragon_row.lod_triangles, meshlab_overhead, meshlab_cpu_overhead);
-  md += timing_row(fmt::format("MeshLab transfer filter (net; whole run {:.2f} s)", dragon_row.meshlab_seconds),
-                   meshlab_net, meshlab_cpu_net, size_t(2048) * 2048);
+      dragon.triangles.size(), dragon_row.lod_triangles, meshlab_overhead, meshlab_cpu_overhead, speed_rounds);
+  md += timing_row(fmt::format("MeshLab transfer filter (net; whole run {:.2f} s)", meshlab_whole_seconds), meshlab_net,
+                   meshlab_cpu_net, size_t(2048) * 2048);
   md += timing_row(fmt::format("meshlod 2×2, {} threads", cores), all_cores.seconds, all_cores.cpu_seconds,
                    all_cores.samples);
   md += timing_row("meshlod 2×2, 1 thread", one_thread.seconds, one_thread.cpu_seconds, one_thread.samples);
