@@ -25,6 +25,8 @@ packages=(
   xvfb xauth libgl1-mesa-dri
   # JavaScript test oracles: the npm packages below, and the MikkTSpace oracle of test_transfer
   nodejs
+  # a real browser for the engine test of `meshlod build` (Babylon.js on WebGL via SwiftShader)
+  chromium
 )
 # Debian's nodejs needs its npm package; NodeSource's bundles npm.
 command -v npm >/dev/null 2>&1 || packages+=(npm)
@@ -51,7 +53,8 @@ fi
 
 # npm packages the tests use as oracles, pinned, in .npm-tools/ of the repository (ignored by
 # git). Installed once; the tests skip with a message naming this script when they are absent.
-npm_packages=(gltf-validator@2.0.0-dev.3.10 @babylonjs/core@9.33.1 @babylonjs/loaders@9.33.1)
+npm_packages=(gltf-validator@2.0.0-dev.3.10 @babylonjs/core@9.33.1 @babylonjs/loaders@9.33.1
+  puppeteer-core@24.43.1)  # drives Debian's chromium; 24.x still runs on bookworm's node 18
 npm_root="$(cd "$(dirname "$0")/.." && pwd)/.npm-tools"
 npm_missing=()
 for p in "${npm_packages[@]}"; do

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 
 namespace meshlod {
 namespace {
@@ -232,6 +233,70 @@ TEST(Build, BabylonLoadsEveryLevel) {
   const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/head.report.json"));
   EXPECT_EQ(loaded["meshes"][0]["triangles"], report["levels"][0]["triangles"]);
   EXPECT_EQ(loaded["meshes"][0]["textures"], 2);
+  fs::remove_all(dir);
+}
+
+// Runs babylon_chromium.mjs on `glb`: headless Chromium, Babylon.js on WebGL, the GLB served on
+// localhost. Returns what the page saw; the screenshot goes to `screenshot`.
+nlohmann::json load_in_chromium(const std::string& glb, const std::string& screenshot) {
+  const std::string modules = std::string(MESHLOD_SOURCE_DIR) + "/.npm-tools/node_modules";
+  const auto r = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/babylon_chromium.mjs " +
+                                   modules + " /usr/bin/chromium " + glb + " " + screenshot);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  const size_t start = r.out.find('{');
+  if (r.exit_code != 0 || start == std::string::npos) return {};
+  return nlohmann::json::parse(r.out.substr(start));
+}
+
+bool chromium_available(std::string& why) {
+  const std::string modules = std::string(MESHLOD_SOURCE_DIR) + "/.npm-tools/node_modules";
+  if (!fs::exists("/usr/bin/chromium"))
+    why = "chromium missing (/usr/bin/chromium): run scripts/install-deps.sh";
+  else if (!fs::exists(modules + "/puppeteer-core") || !fs::exists(modules + "/@babylonjs/loaders"))
+    why = "puppeteer-core or Babylon.js missing in .npm-tools: run scripts/install-deps.sh";
+  return why.empty();
+}
+
+// A real engine in a real browser: Babylon.js streams the baked head's GLB from localhost with
+// range requests, one level at a time, coarsest first (each finer level is fetched once the
+// previous one is shown, so the levels cannot race). Every level must arrive with the report's
+// triangle count and its normal texture bound, and the final frame must show the head.
+TEST(Build, ChromiumBabylonStreamsEveryLevel) {
+  std::string why;
+  if (!chromium_available(why)) GTEST_SKIP() << why;
+  const std::string dir = test::make_temp_dir("build-chromium");
+  ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir +
+                              "/head.glb --levels 0.25,0.05 --bake normal,color --texture-size 256 --quiet")
+                .exit_code,
+            0);
+  const std::string screenshot = (fs::current_path() / "chromium_babylon_head.png").string();
+  fs::remove(screenshot);
+  const nlohmann::json seen = load_in_chromium(dir + "/head.glb", screenshot);
+  ASSERT_FALSE(seen.is_null());
+  ASSERT_FALSE(seen.contains("error")) << seen.dump();
+  std::cout << "WebGL: " << seen["renderer"].get<std::string>() << "\nscreenshot: " << screenshot << "\n";
+  EXPECT_EQ(seen["uses_msft_lod"], true);
+  EXPECT_EQ(seen["page_errors"], nlohmann::json::array()) << seen.dump();
+  const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/head.report.json"));
+  const size_t levels = report["levels"].size();
+  ASSERT_EQ(seen["loads"].size(), levels) << seen.dump();
+  for (size_t i = 0; i < levels; ++i) {
+    const auto& load = seen["loads"][i];
+    const size_t level = levels - 1 - i;  // Babylon loads the coarsest first
+    EXPECT_EQ(load["index"], i);
+    ASSERT_EQ(load["meshes"].size(), 1u) << load.dump();
+    EXPECT_EQ(load["meshes"][0]["name"], "LOD" + std::to_string(level));
+    EXPECT_EQ(load["meshes"][0]["triangles"], report["levels"][level]["triangles"]) << "LOD" << level;
+    EXPECT_EQ(load["meshes"][0]["normal_texture"], true) << "LOD" << level;
+    EXPECT_EQ(load["meshes"][0]["base_color_texture"], true) << "LOD" << level;
+  }
+  ASSERT_EQ(seen["final"].size(), 1u);
+  EXPECT_EQ(seen["final"][0]["triangles"], report["levels"][0]["triangles"]);
+  // The GLB's 12-byte header, its JSON chunk, then one range per level.
+  EXPECT_EQ(seen["glb_requests"].size(), 2 + levels) << seen.dump();
+  EXPECT_GT(seen["covered_fraction"].get<double>(), 0.02);  // the head is on screen, lit
+  const std::string png = read_bytes(screenshot);
+  EXPECT_EQ(png.substr(0, 8), "\x89PNG\r\n\x1a\n");
   fs::remove_all(dir);
 }
 
