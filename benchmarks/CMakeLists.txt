@@ -41,3 +41,10 @@ target_compile_definitions(bench_scale PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJEC
 add_executable(bench_bake bench_bake.cpp)
 target_link_libraries(bench_bake PRIVATE meshlod::transfer meshlod::simplify meshlod::core fmt::fmt TBB::tbb)
 target_compile_definitions(bench_bake PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+# `meshlod build` against the sum of its stages alone: benchmarks/results/build.md.
+add_executable(bench_build bench_build.cpp)
+target_link_libraries(bench_build PRIVATE meshlod::transfer meshlod::simplify meshlod::core fmt::fmt nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_build PRIVATE
+  MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data" MESHLOD_BINARY="$<TARGET_FILE:meshlod>")
+add_dependencies(bench_build meshlod)

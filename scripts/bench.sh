@@ -13,6 +13,7 @@ benchmarks=(
   "bench_simplify benchmarks/results/simplify.md"
   "bench_scale benchmarks/results/scale.md"
   "bench_bake benchmarks/results/bake.md"
+  "bench_build benchmarks/results/build.md"
 )
 
 # bench_simplify draws its chart with VTK, which renders offscreen only through X: without a
