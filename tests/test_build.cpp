@@ -6,10 +6,12 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 
 namespace meshlod {
 namespace {
@@ -236,6 +238,186 @@ TEST(Build, BabylonLoadsEveryLevel) {
   fs::remove_all(dir);
 }
 
+// A glTF scene written by hand (its JSON and a .bin beside it), not by meshlod:
+//
+//   root (translation +1 x) ── pair_node (rotated 90° about y, scale 2) : mesh "pair"
+//     │                                     a torus (material "red") + a UV sphere ("blue")
+//     └─ ring_node (translation +3 y) : mesh "ring", one torus (material "red")
+//   instance (translation -3 x) : mesh "pair" again
+const std::vector<int> scene_primitive_triangles = {48 * 24 * 2, 16 * 32 * 2 - 2 * 32, 32 * 16 * 2};
+void write_scene_gltf(const std::string& path) {
+  const std::vector<std::vector<Mesh>> meshes = {{test::make_torus(48, 24), test::make_uv_sphere(16, 32, 0.5f)},
+                                                 {test::make_torus(32, 16, 0.6f, 0.2f)}};
+  std::string bin;
+  nlohmann::json views = nlohmann::json::array(), accessors = nlohmann::json::array(),
+                 gltf_meshes = nlohmann::json::array();
+  auto add_view = [&](const void* data, size_t bytes, int target) {
+    views.push_back({{"buffer", 0}, {"byteOffset", bin.size()}, {"byteLength", bytes}, {"target", target}});
+    bin.append(static_cast<const char*>(data), bytes);
+    return views.size() - 1;
+  };
+  for (size_t m = 0; m < meshes.size(); ++m) {
+    nlohmann::json primitives = nlohmann::json::array();
+    for (size_t p = 0; p < meshes[m].size(); ++p) {
+      const Mesh& mesh = meshes[m][p];
+      std::vector<float> positions;  // one glTF vertex per wedge
+      Vec3f low = mesh.positions[0], high = mesh.positions[0];
+      for (uint32_t position : mesh.wedge_position) {
+        const Vec3f& v = mesh.positions[position];
+        positions.insert(positions.end(), {v.x(), v.y(), v.z()});
+        low = low.cwiseMin(v), high = high.cwiseMax(v);
+      }
+      std::vector<uint32_t> indices;
+      for (const Triangle& t : mesh.triangles) indices.insert(indices.end(), t.begin(), t.end());
+      const size_t position_view = add_view(positions.data(), positions.size() * 4, 34962);
+      const size_t index_view = add_view(indices.data(), indices.size() * 4, 34963);
+      accessors.push_back({{"bufferView", position_view},
+                           {"componentType", 5126},
+                           {"count", mesh.wedge_count()},
+                           {"type", "VEC3"},
+                           {"min", {low.x(), low.y(), low.z()}},
+                           {"max", {high.x(), high.y(), high.z()}}});
+      accessors.push_back(
+          {{"bufferView", index_view}, {"componentType", 5125}, {"count", indices.size()}, {"type", "SCALAR"}});
+      primitives.push_back({{"attributes", {{"POSITION", accessors.size() - 2}}},
+                            {"indices", accessors.size() - 1},
+                            {"material", m == 0 && p == 1 ? 1 : 0}});
+    }
+    gltf_meshes.push_back({{"name", m == 0 ? "pair" : "ring"}, {"primitives", primitives}});
+  }
+  const double half = std::sqrt(0.5);
+  const nlohmann::json gltf = {
+      {"asset", {{"version", "2.0"}}},
+      {"scene", 0},
+      {"scenes", {{{"nodes", {0, 3}}}}},
+      {"nodes",
+       {{{"name", "root"}, {"translation", {1, 0, 0}}, {"children", {1, 2}}},
+        {{"name", "pair_node"}, {"mesh", 0}, {"rotation", {0, half, 0, half}}, {"scale", {2, 2, 2}}},
+        {{"name", "ring_node"}, {"mesh", 1}, {"translation", {0, 3, 0}}},
+        {{"name", "instance"}, {"mesh", 0}, {"translation", {-3, 0, 0}}}}},
+      {"meshes", gltf_meshes},
+      {"materials",
+       {{{"name", "red"}, {"pbrMetallicRoughness", {{"baseColorFactor", {1, 0, 0, 1}}}}},
+        {{"name", "blue"}, {"pbrMetallicRoughness", {{"baseColorFactor", {0, 0, 1, 1}}}}}}},
+      {"buffers", {{{"uri", "scene.bin"}, {"byteLength", bin.size()}}}},
+      {"bufferViews", views},
+      {"accessors", accessors}};
+  std::ofstream(fs::path(path).parent_path() / "scene.bin", std::ios::binary) << bin;
+  std::ofstream(path) << gltf.dump(1);
+}
+
+// Triangles of each primitive of a GLB mesh, from its index accessors.
+std::vector<size_t> primitive_triangles(const nlohmann::json& gltf, int mesh) {
+  std::vector<size_t> triangles;
+  for (const auto& primitive : gltf["meshes"][mesh]["primitives"])
+    triangles.push_back(gltf["accessors"][primitive["indices"].get<int>()]["count"].get<size_t>() / 3);
+  return triangles;
+}
+
+// Every primitive of a glTF gets its own chain, and the output keeps the nodes (names,
+// transforms, hierarchy, a mesh shared by two nodes) with MSFT_lod on each node with a mesh.
+TEST(Build, GltfSceneGetsOneChainPerPrimitive) {
+  const std::string dir = test::make_temp_dir("build-scene");
+  write_scene_gltf(dir + "/scene.gltf");
+  const auto r = test::run_command(meshlod_binary + " build " + dir + "/scene.gltf -o " + dir +
+                                   "/scene.glb --levels 0.5,0.2 --no-timings");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json gltf = glb_json(dir + "/scene.glb");
+  const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/scene.report.json"));
+
+  EXPECT_EQ(gltf["scenes"][0]["nodes"], nlohmann::json::array({0, 3}));
+  const auto& nodes = gltf["nodes"];
+  ASSERT_GE(nodes.size(), 4u + 3 * 2);  // the 4 nodes, then 2 coarser levels for each node with a mesh
+  EXPECT_EQ(nodes[0]["name"], "root");
+  EXPECT_EQ(nodes[0]["children"], nlohmann::json::array({1, 2}));
+  EXPECT_FALSE(nodes[0].contains("mesh"));
+  EXPECT_FALSE(nodes[0].contains("extensions"));
+  EXPECT_EQ(nodes[1]["scale"], nlohmann::json::array({2, 2, 2}));
+  EXPECT_EQ(nodes[2]["translation"], nlohmann::json::array({0, 3, 0}));
+  EXPECT_EQ(nodes[1]["mesh"], nodes[3]["mesh"]);  // the instance shares the mesh
+
+  // Per mesh in the report: one chain per primitive, each at its own ratio of its own input.
+  ASSERT_EQ(report["input"]["primitives"], 3);
+  ASSERT_EQ(report["meshes"].size(), 2u);
+  std::vector<std::vector<std::vector<size_t>>> reported;  // [mesh][level][primitive]
+  size_t i = 0;
+  for (const auto& mesh : report["meshes"]) {
+    auto& levels = reported.emplace_back(3);
+    for (const auto& primitive : mesh["primitives"]) {
+      const double input = scene_primitive_triangles[i++];
+      EXPECT_EQ(primitive["input"]["triangles"], input);
+      ASSERT_EQ(primitive["levels"].size(), 3u);
+      for (int k = 0; k < 3; ++k) levels[k].push_back(primitive["levels"][k]["triangles"]);
+      EXPECT_NEAR(primitive["levels"][1]["triangles"].get<double>(), 0.5 * input, 0.01 * input);
+      EXPECT_NEAR(primitive["levels"][2]["triangles"].get<double>(), 0.2 * input, 0.01 * input);
+    }
+    ASSERT_EQ(mesh["screen_coverage"].size(), 3u);
+    EXPECT_EQ(mesh["screen_coverage"][2], 0.0);
+  }
+  EXPECT_EQ(report["meshes"][0]["name"], "pair");
+  EXPECT_EQ(report["meshes"][0]["primitives"].size(), 2u);
+
+  // Each node with a mesh: MSFT_lod naming two nodes placed as it is, without children, whose
+  // meshes hold that level of every primitive, with the report's triangle counts.
+  for (int n : {1, 2, 3}) {
+    const int mesh = n == 2 ? 1 : 0;
+    SCOPED_TRACE(nodes[n]["name"].get<std::string>());
+    const auto ids = nodes[n]["extensions"]["MSFT_lod"]["ids"];
+    ASSERT_EQ(ids.size(), 2u);
+    EXPECT_EQ(nodes[n]["extras"]["MSFT_screencoverage"], report["meshes"][mesh]["screen_coverage"]);
+    EXPECT_EQ(primitive_triangles(gltf, nodes[n]["mesh"]), reported[mesh][0]);
+    for (int k = 1; k <= 2; ++k) {
+      const auto& lod = nodes[ids[k - 1].get<int>()];
+      EXPECT_EQ(lod["name"], nodes[n]["name"].get<std::string>() + "_LOD" + std::to_string(k));
+      for (const char* field : {"translation", "rotation", "scale"})
+        EXPECT_EQ(lod.value(field, nlohmann::json()), nodes[n].value(field, nlohmann::json())) << field;
+      EXPECT_FALSE(lod.contains("children"));
+      EXPECT_EQ(primitive_triangles(gltf, lod["mesh"]), reported[mesh][k]);
+    }
+  }
+  // The red and blue materials stay with their primitives.
+  const auto& pair = gltf["meshes"][nodes[1]["mesh"].get<int>()]["primitives"];
+  EXPECT_EQ(gltf["materials"][pair[0]["material"].get<int>()]["name"], "red");
+  EXPECT_EQ(gltf["materials"][pair[1]["material"].get<int>()]["name"], "blue");
+
+  // A viewer that ignores MSFT_lod sees the input as it was: every instance in its place.
+  const Mesh input = load_mesh(dir + "/scene.gltf"), output = load_mesh(dir + "/scene.glb");
+  EXPECT_EQ(output.triangles.size(), input.triangles.size());
+  const BoundingBox a = bounding_box(input), b = bounding_box(output);
+  EXPECT_LT((a.min - b.min).norm() + (a.max - b.max).norm(), 1e-4f);
+
+  // The same bytes with one thread.
+  const std::string glb = read_bytes(dir + "/scene.glb"), report_bytes = read_bytes(dir + "/scene.report.json");
+  ASSERT_EQ(test::run_command(meshlod_binary + " build " + dir + "/scene.gltf -o " + dir +
+                              "/scene.glb --levels 0.5,0.2 --no-timings --quiet --threads 1")
+                .exit_code,
+            0);
+  EXPECT_TRUE(read_bytes(dir + "/scene.glb") == glb);
+  EXPECT_TRUE(read_bytes(dir + "/scene.report.json") == report_bytes);
+
+  // --split: one file per level, each with the whole scene.
+  ASSERT_EQ(test::run_command(meshlod_binary + " build " + dir + "/scene.gltf -o " + dir +
+                              "/split.glb --levels 0.5,0.2 --split --quiet")
+                .exit_code,
+            0);
+  const nlohmann::json lod2 = glb_json(dir + "/split_LOD2.glb");
+  EXPECT_EQ(lod2["nodes"].size(), 4u);
+  EXPECT_FALSE(lod2.contains("extensionsUsed"));
+  EXPECT_EQ(primitive_triangles(lod2, lod2["nodes"][2]["mesh"]), reported[1][2]);
+
+  const std::string modules = std::string(MESHLOD_SOURCE_DIR) + "/.npm-tools/node_modules";
+  if (fs::exists(modules + "/gltf-validator"))
+    for (const char* name : {"scene.glb", "split_LOD1.glb"}) {
+      const auto v = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/gltf_validate.mjs " +
+                                       modules + " " + dir + "/" + name);
+      ASSERT_EQ(v.exit_code, 0) << v.err;
+      const nlohmann::json result = nlohmann::json::parse(v.out);
+      EXPECT_EQ(result["errors"], 0) << name << ": " << v.out;
+      EXPECT_EQ(result["warnings"], 0) << name << ": " << v.out;
+    }
+  fs::remove_all(dir);
+}
+
 // Runs babylon_chromium.mjs on `glb`: headless Chromium, Babylon.js on WebGL, the GLB served on
 // localhost. Returns what the page saw; the screenshot goes to `screenshot`.
 nlohmann::json load_in_chromium(const std::string& glb, const std::string& screenshot) {
@@ -297,6 +479,41 @@ TEST(Build, ChromiumBabylonStreamsEveryLevel) {
   EXPECT_GT(seen["covered_fraction"].get<double>(), 0.02);  // the head is on screen, lit
   const std::string png = read_bytes(screenshot);
   EXPECT_EQ(png.substr(0, 8), "\x89PNG\r\n\x1a\n");
+  fs::remove_all(dir);
+}
+
+// The hand-written scene in the browser: at every level Babylon shows each node's own level,
+// every primitive with the report's triangle count (Babylon names a node's meshes NODE, or
+// NODE_primitiveI when its mesh has several primitives).
+TEST(Build, ChromiumBabylonStreamsEveryNodeOfAScene) {
+  std::string why;
+  if (!chromium_available(why)) GTEST_SKIP() << why;
+  const std::string dir = test::make_temp_dir("build-chromium-scene");
+  write_scene_gltf(dir + "/scene.gltf");
+  ASSERT_EQ(test::run_command(meshlod_binary + " build " + dir + "/scene.gltf -o " + dir +
+                              "/scene.glb --levels 0.5,0.2 --quiet")
+                .exit_code,
+            0);
+  const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/scene.report.json"));
+  const nlohmann::json seen =
+      load_in_chromium(dir + "/scene.glb", (fs::current_path() / "chromium_babylon_scene.png").string());
+  ASSERT_FALSE(seen.is_null());
+  ASSERT_FALSE(seen.contains("error")) << seen.dump();
+  EXPECT_EQ(seen["page_errors"], nlohmann::json::array()) << seen.dump();
+  ASSERT_EQ(seen["loads"].size(), 3u) << seen.dump();
+  for (size_t i = 0; i < 3; ++i) {
+    const size_t level = 2 - i;  // coarsest first
+    const std::string suffix = level == 0 ? "" : "_LOD" + std::to_string(level);
+    std::map<std::string, size_t> expected, shown;
+    for (const char* node : {"pair_node", "instance"})
+      for (int p = 0; p < 2; ++p)
+        expected[node + suffix + "_primitive" + std::to_string(p)] =
+            report["meshes"][0]["primitives"][p]["levels"][level]["triangles"];
+    expected["ring_node" + suffix] = report["meshes"][1]["primitives"][0]["levels"][level]["triangles"];
+    for (const auto& mesh : seen["loads"][i]["meshes"]) shown[mesh["name"]] = mesh["triangles"];
+    EXPECT_EQ(shown, expected) << "LOD" << level << ": " << seen["loads"][i].dump();
+  }
+  EXPECT_GT(seen["covered_fraction"].get<double>(), 0.01);
   fs::remove_all(dir);
 }
 

@@ -11,9 +11,16 @@
 #include <algorithm>
 #include <functional>
 
-namespace meshlod::detail {
+namespace meshlod {
+
+namespace detail {
 
 namespace {
+
+std::string directory_of(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  return slash == std::string::npos ? "" : path.substr(0, slash + 1);
+}
 
 // Keeps every image as its encoded bytes instead of decoding it.
 bool keep_encoded(tinygltf::Image* image, const int, std::string*, std::string*, int, int,
@@ -187,21 +194,19 @@ Texture texture_of(const tinygltf::Model& model, int texture_index, const std::s
   return texture;
 }
 
-}  // namespace
-
-void read_gltf(const std::string& path, Mesh& mesh, LoadReport& report) {
+// The model in `path`, images kept encoded.
+tinygltf::Model parse_gltf(const std::string& path, LoadReport& report) {
   const std::string bytes = read_file(path);
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(keep_encoded, nullptr);
   tinygltf::Model model;
   std::string error, warning;
-  const size_t slash = path.find_last_of('/');
-  const std::string directory = slash == std::string::npos ? "" : path.substr(0, slash + 1);
   const auto* data = reinterpret_cast<const unsigned char*>(bytes.data());
   const bool ok = file_extension(path) == "glb"
-                      ? loader.LoadBinaryFromMemory(&model, &error, &warning, data, static_cast<unsigned>(bytes.size()), directory)
+                      ? loader.LoadBinaryFromMemory(&model, &error, &warning, data, static_cast<unsigned>(bytes.size()),
+                                                    directory_of(path))
                       : loader.LoadASCIIFromString(&model, &error, &warning, bytes.data(),
-                                                   static_cast<unsigned>(bytes.size()), directory);
+                                                   static_cast<unsigned>(bytes.size()), directory_of(path));
   if (!ok) {
     std::replace(error.begin(), error.end(), '\n', ' ');
     while (!error.empty() && error.back() == ' ') error.pop_back();
@@ -211,27 +216,37 @@ void read_gltf(const std::string& path, Mesh& mesh, LoadReport& report) {
     std::replace(warning.begin(), warning.end(), '\n', ' ');
     report.warnings.push_back(warning);
   }
+  return model;
+}
 
-  // Materials as glTF has them, plus a default for primitives without one (added on use).
+// Materials as glTF has them.
+std::vector<Material> gltf_materials(const tinygltf::Model& model, const std::string& path) {
+  std::vector<Material> materials;
   for (const tinygltf::Material& m : model.materials) {
     Material material;
     material.name = m.name;
     const auto& f = m.pbrMetallicRoughness.baseColorFactor;
     if (f.size() == 4) material.base_color_factor = Vec4f(float(f[0]), float(f[1]), float(f[2]), float(f[3]));
-    material.base_color_texture = texture_of(model, m.pbrMetallicRoughness.baseColorTexture.index, directory, material, true);
-    material.normal_texture = texture_of(model, m.normalTexture.index, directory, material, false);
-    mesh.materials.push_back(material);
+    material.base_color_texture =
+        texture_of(model, m.pbrMetallicRoughness.baseColorTexture.index, directory_of(path), material, true);
+    material.normal_texture = texture_of(model, m.normalTexture.index, directory_of(path), material, false);
+    materials.push_back(material);
   }
-  int default_material = -1;
+  return materials;
+}
 
-  AccessorReader reader(model, path);
-  struct Attributes { bool normals = true, uv0 = true, uv1 = true, colors = true; } present;
-  std::vector<char> corner_has_normal, corner_has_uv0, corner_has_uv1, corner_has_color;
+// Appends triangle primitives to one mesh, each with its node's world transform. `mesh` starts
+// with the model's materials; a default one is added for primitives without a material. An
+// attribute survives only if every primitive has it (finish()).
+class PrimitiveAppender {
+ public:
+  PrimitiveAppender(const tinygltf::Model& model, const std::string& path, Mesh& mesh, LoadReport& report)
+      : model_(model), path_(path), mesh_(mesh), report_(report), reader_(model, path) {}
 
-  auto add_primitive = [&](const tinygltf::Primitive& primitive, const Eigen::Matrix4d& world) {
+  void add(const tinygltf::Primitive& primitive, const Eigen::Matrix4d& world) {
     if (primitive.mode != TINYGLTF_MODE_TRIANGLES && primitive.mode != TINYGLTF_MODE_TRIANGLE_STRIP &&
         primitive.mode != TINYGLTF_MODE_TRIANGLE_FAN) {
-      report.warnings.push_back(fmt::format("a primitive of mode {} (points or lines) was skipped", primitive.mode));
+      report_.warnings.push_back(fmt::format("a primitive of mode {} (points or lines) was skipped", primitive.mode));
       return;
     }
     auto attribute = [&](const char* name) {
@@ -239,18 +254,18 @@ void read_gltf(const std::string& path, Mesh& mesh, LoadReport& report) {
       return it == primitive.attributes.end() ? -1 : it->second;
     };
     const int position_accessor = attribute("POSITION");
-    if (position_accessor < 0) throw InputError(path, "a primitive has no POSITION attribute");
-    const std::vector<float> positions = reader.floats(position_accessor, 3, "POSITION");
+    if (position_accessor < 0) throw InputError(path_, "a primitive has no POSITION attribute");
+    const std::vector<float> positions = reader_.floats(position_accessor, 3, "POSITION");
     const size_t n = positions.size() / 3;
-    const uint32_t base = static_cast<uint32_t>(mesh.positions.size());
+    const uint32_t base = static_cast<uint32_t>(mesh_.positions.size());
 
     const Eigen::Matrix3d linear = world.topLeftCorner<3, 3>();
     const Eigen::Matrix3d normal_matrix = linear.inverse().transpose();
     const bool mirrored = linear.determinant() < 0;
     for (size_t v = 0; v < n; ++v) {
       Eigen::Vector4d p(positions[3 * v], positions[3 * v + 1], positions[3 * v + 2], 1.0);
-      mesh.positions.push_back((world * p).head<3>().cast<float>());
-      mesh.wedge_position.push_back(base + static_cast<uint32_t>(v));
+      mesh_.positions.push_back((world * p).head<3>().cast<float>());
+      mesh_.wedge_position.push_back(base + static_cast<uint32_t>(v));
     }
     auto read_optional = [&](const char* name, int components, bool& keep, auto&& append) {
       const int accessor = attribute(name);
@@ -258,66 +273,68 @@ void read_gltf(const std::string& path, Mesh& mesh, LoadReport& report) {
         keep = false;
         return;
       }
-      if (reader.count(accessor, name) != n) throw InputError(path, fmt::format("{} count differs from POSITION count", name));
+      if (reader_.count(accessor, name) != n)
+        throw InputError(path_, fmt::format("{} count differs from POSITION count", name));
       if (!keep) return;
-      append(reader.floats(accessor, components, name));
+      append(reader_.floats(accessor, components, name));
     };
-    read_optional("NORMAL", 3, present.normals, [&](const std::vector<float>& values) {
+    read_optional("NORMAL", 3, present_.normals, [&](const std::vector<float>& values) {
       for (size_t v = 0; v < n; ++v) {
         Eigen::Vector3d normal = normal_matrix * Eigen::Vector3d(values[3 * v], values[3 * v + 1], values[3 * v + 2]);
         const double length = normal.norm();
-        mesh.normals.push_back((length > 0 ? normal / length : normal).cast<float>());
+        mesh_.normals.push_back((length > 0 ? normal / length : normal).cast<float>());
       }
     });
-    read_optional("TEXCOORD_0", 2, present.uv0, [&](const std::vector<float>& values) {
-      for (size_t v = 0; v < n; ++v) mesh.uvs[0].emplace_back(values[2 * v], values[2 * v + 1]);
+    read_optional("TEXCOORD_0", 2, present_.uv0, [&](const std::vector<float>& values) {
+      for (size_t v = 0; v < n; ++v) mesh_.uvs[0].emplace_back(values[2 * v], values[2 * v + 1]);
     });
-    read_optional("TEXCOORD_1", 2, present.uv1, [&](const std::vector<float>& values) {
-      for (size_t v = 0; v < n; ++v) mesh.uvs[1].emplace_back(values[2 * v], values[2 * v + 1]);
+    read_optional("TEXCOORD_1", 2, present_.uv1, [&](const std::vector<float>& values) {
+      for (size_t v = 0; v < n; ++v) mesh_.uvs[1].emplace_back(values[2 * v], values[2 * v + 1]);
     });
     {
       const int accessor = attribute("COLOR_0");
       if (accessor < 0) {
-        present.colors = false;
-      } else if (present.colors) {
-        const int components = tinygltf::GetNumComponentsInType(model.accessors[accessor].type);
-        if (components != 3 && components != 4) throw InputError(path, "COLOR_0 must be VEC3 or VEC4");
-        if (reader.count(accessor, "COLOR_0") != n) throw InputError(path, "COLOR_0 count differs from POSITION count");
-        const std::vector<float> values = reader.floats(accessor, components, "COLOR_0");
+        present_.colors = false;
+      } else if (present_.colors) {
+        const int components = tinygltf::GetNumComponentsInType(model_.accessors[accessor].type);
+        if (components != 3 && components != 4) throw InputError(path_, "COLOR_0 must be VEC3 or VEC4");
+        if (reader_.count(accessor, "COLOR_0") != n)
+          throw InputError(path_, "COLOR_0 count differs from POSITION count");
+        const std::vector<float> values = reader_.floats(accessor, components, "COLOR_0");
         for (size_t v = 0; v < n; ++v)
-          mesh.colors.emplace_back(values[components * v], values[components * v + 1], values[components * v + 2],
-                                   components == 4 ? values[components * v + 3] : 1.0f);
+          mesh_.colors.emplace_back(values[components * v], values[components * v + 1], values[components * v + 2],
+                                    components == 4 ? values[components * v + 3] : 1.0f);
       }
     }
 
     std::vector<uint32_t> indices;
     if (primitive.indices >= 0) {
-      indices = reader.indices(primitive.indices);
+      indices = reader_.indices(primitive.indices);
     } else {
       indices.resize(n);
       for (size_t v = 0; v < n; ++v) indices[v] = static_cast<uint32_t>(v);
     }
     for (uint32_t index : indices)
-      if (index >= n) throw InputError(path, fmt::format("index {} is out of range for {} vertices", index, n));
+      if (index >= n) throw InputError(path_, fmt::format("index {} is out of range for {} vertices", index, n));
 
     uint32_t material = 0;
-    if (primitive.material >= 0 && static_cast<size_t>(primitive.material) < mesh.materials.size()) {
+    if (primitive.material >= 0 && static_cast<size_t>(primitive.material) < model_.materials.size()) {
       material = static_cast<uint32_t>(primitive.material);
     } else {
-      if (default_material < 0) {
-        default_material = static_cast<int>(mesh.materials.size());
-        mesh.materials.push_back(Material{"default", {1, 1, 1, 1}, {}, {}, {}, {}});
+      if (default_material_ < 0) {
+        default_material_ = static_cast<int>(mesh_.materials.size());
+        mesh_.materials.push_back(Material{"default", {1, 1, 1, 1}, {}, {}, {}, {}});
       }
-      material = static_cast<uint32_t>(default_material);
+      material = static_cast<uint32_t>(default_material_);
     }
     auto emit = [&](uint32_t a, uint32_t b, uint32_t c) {
       if (mirrored) std::swap(b, c);
-      mesh.triangles.push_back({base + a, base + b, base + c});
-      mesh.triangle_material.push_back(material);
+      mesh_.triangles.push_back({base + a, base + b, base + c});
+      mesh_.triangle_material.push_back(material);
     };
     size_t triangles = 0;
     if (primitive.mode == TINYGLTF_MODE_TRIANGLES) {
-      if (indices.size() % 3 != 0) throw InputError(path, "a triangle primitive's index count is not a multiple of 3");
+      if (indices.size() % 3 != 0) throw InputError(path_, "a triangle primitive's index count is not a multiple of 3");
       for (size_t i = 0; i + 2 < indices.size(); i += 3, ++triangles) emit(indices[i], indices[i + 1], indices[i + 2]);
     } else if (primitive.mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
       for (size_t i = 0; i + 2 < indices.size(); ++i, ++triangles)
@@ -325,11 +342,45 @@ void read_gltf(const std::string& path, Mesh& mesh, LoadReport& report) {
     } else {
       for (size_t i = 1; i + 1 < indices.size(); ++i, ++triangles) emit(indices[0], indices[i], indices[i + 1]);
     }
-    report.source_vertices += n;
-    report.source_faces += triangles;
-  };
+    report_.source_vertices += n;
+    report_.source_faces += triangles;
+  }
 
-  // Walk the default scene (or every root node when there is none), depth first.
+  // Drops the attributes some primitive lacked; a model without any material leaves the mesh
+  // without one (rather than one invented default).
+  void finish() {
+    const size_t wedges = mesh_.wedge_position.size();
+    auto settle = [&](bool keep, auto& values, const char* what) {
+      if (keep && values.size() == wedges) return;
+      if (!values.empty()) report_.warnings.push_back(fmt::format("{} on only some primitives: dropped", what));
+      values.clear();
+    };
+    settle(present_.normals, mesh_.normals, "normals");
+    settle(present_.uv0, mesh_.uvs[0], "TEXCOORD_0");
+    settle(present_.uv1, mesh_.uvs[1], "TEXCOORD_1");
+    settle(present_.colors, mesh_.colors, "COLOR_0");
+    if (model_.materials.empty()) {
+      mesh_.materials.clear();
+      mesh_.triangle_material.clear();
+    }
+  }
+
+ private:
+  const tinygltf::Model& model_;
+  const std::string& path_;
+  Mesh& mesh_;
+  LoadReport& report_;
+  AccessorReader reader_;
+  struct Attributes {
+    bool normals = true, uv0 = true, uv1 = true, colors = true;
+  } present_;
+  int default_material_ = -1;
+};
+
+// Walks the default scene (or every root node when there is none) depth first, calling
+// visit(node, parent node or -1, world transform) for each node before its children.
+void walk_scene(const tinygltf::Model& model, const std::string& path,
+                const std::function<void(int, int, const Eigen::Matrix4d&)>& visit) {
   std::vector<int> roots;
   const int scene = model.defaultScene >= 0 ? model.defaultScene : (model.scenes.empty() ? -1 : 0);
   if (scene >= 0 && static_cast<size_t>(scene) < model.scenes.size()) {
@@ -343,38 +394,107 @@ void read_gltf(const std::string& path, Mesh& mesh, LoadReport& report) {
       if (!is_child[i]) roots.push_back(static_cast<int>(i));
   }
   std::vector<char> visiting(model.nodes.size(), 0);
-  std::function<void(int, const Eigen::Matrix4d&)> visit = [&](int index, const Eigen::Matrix4d& parent) {
-    if (index < 0 || static_cast<size_t>(index) >= model.nodes.size()) throw InputError(path, fmt::format("node {} does not exist", index));
+  std::function<void(int, int, const Eigen::Matrix4d&)> walk = [&](int index, int parent,
+                                                                   const Eigen::Matrix4d& parent_world) {
+    if (index < 0 || static_cast<size_t>(index) >= model.nodes.size())
+      throw InputError(path, fmt::format("node {} does not exist", index));
     if (visiting[index]) throw InputError(path, "the node hierarchy has a cycle");
     visiting[index] = 1;
     const tinygltf::Node& node = model.nodes[index];
-    const Eigen::Matrix4d world = parent * node_matrix(node);
-    if (node.mesh >= 0) {
-      if (static_cast<size_t>(node.mesh) >= model.meshes.size()) throw InputError(path, fmt::format("mesh {} does not exist", node.mesh));
-      for (const tinygltf::Primitive& primitive : model.meshes[node.mesh].primitives) add_primitive(primitive, world);
-    }
-    for (int child : node.children) visit(child, world);
+    if (node.mesh >= 0 && static_cast<size_t>(node.mesh) >= model.meshes.size())
+      throw InputError(path, fmt::format("mesh {} does not exist", node.mesh));
+    const Eigen::Matrix4d world = parent_world * node_matrix(node);
+    visit(index, parent, world);
+    for (int child : node.children) walk(child, index, world);
     visiting[index] = 0;
   };
-  for (int root : roots) visit(root, Eigen::Matrix4d::Identity());
-
-  // An attribute survives only if every primitive has it.
-  const size_t wedges = mesh.wedge_position.size();
-  auto settle = [&](bool keep, auto& values, const char* what) {
-    if (keep && values.size() == wedges) return;
-    if (!values.empty()) report.warnings.push_back(fmt::format("{} on only some primitives: dropped", what));
-    values.clear();
-  };
-  settle(present.normals, mesh.normals, "normals");
-  settle(present.uv0, mesh.uvs[0], "TEXCOORD_0");
-  settle(present.uv1, mesh.uvs[1], "TEXCOORD_1");
-  settle(present.colors, mesh.colors, "COLOR_0");
-  if (mesh.triangles.empty()) throw InputError(path, "the scene has no triangle primitives");
-  // A file without any material stays without one (rather than one invented default).
-  if (model.materials.empty()) {
-    mesh.materials.clear();
-    mesh.triangle_material.clear();
-  }
+  for (int root : roots) walk(root, -1, Eigen::Matrix4d::Identity());
 }
 
-}  // namespace meshlod::detail
+}  // namespace
+
+void read_gltf(const std::string& path, Mesh& mesh, LoadReport& report) {
+  const tinygltf::Model model = parse_gltf(path, report);
+  mesh.materials = gltf_materials(model, path);
+  PrimitiveAppender appender(model, path, mesh, report);
+  walk_scene(model, path, [&](int index, int, const Eigen::Matrix4d& world) {
+    const tinygltf::Node& node = model.nodes[index];
+    if (node.mesh >= 0)
+      for (const tinygltf::Primitive& primitive : model.meshes[node.mesh].primitives) appender.add(primitive, world);
+  });
+  appender.finish();
+  if (mesh.triangles.empty()) throw InputError(path, "the scene has no triangle primitives");
+}
+
+}  // namespace detail
+
+size_t GltfScene::primitive_count() const {
+  size_t count = 0;
+  for (const SceneMesh& mesh : meshes) count += mesh.primitives.size();
+  return count;
+}
+
+GltfScene load_gltf_scene(const std::string& path, const LoadOptions& options, LoadReport* report) {
+  LoadReport local;
+  LoadReport& r = report ? *report : local;
+  r = LoadReport{};
+  r.format = file_extension(path);
+  if (r.format != "gltf" && r.format != "glb") throw InputError(path, "not a glTF file (expected .gltf or .glb)");
+  const tinygltf::Model model = detail::parse_gltf(path, r);
+  const std::vector<Material> materials = detail::gltf_materials(model, path);
+
+  GltfScene scene;
+  std::vector<int> mesh_index(model.meshes.size(), -2);  // -2: not loaded yet, -1: no triangles
+  // Each primitive alone, in the mesh's own space, then finished as load_mesh finishes a mesh.
+  auto load_mesh_of = [&](int source) {
+    if (mesh_index[source] != -2) return mesh_index[source];
+    const tinygltf::Mesh& source_mesh = model.meshes[source];
+    SceneMesh out;
+    out.name = source_mesh.name.empty() ? fmt::format("mesh{}", source) : source_mesh.name;
+    for (const tinygltf::Primitive& primitive : source_mesh.primitives) {
+      Mesh mesh;  // its one material is set below (copying them all first could copy megabytes)
+      LoadReport primitive_report;
+      detail::PrimitiveAppender appender(model, path, mesh, primitive_report);
+      appender.add(primitive, Eigen::Matrix4d::Identity());
+      appender.finish();
+      r.warnings.insert(r.warnings.end(), primitive_report.warnings.begin(), primitive_report.warnings.end());
+      if (mesh.triangles.empty()) continue;
+      if (!materials.empty()) {
+        const bool has_material = primitive.material >= 0 && static_cast<size_t>(primitive.material) < materials.size();
+        mesh.materials = {has_material ? materials[primitive.material] : mesh.materials.back()};  // else the default
+        mesh.triangle_material.clear();
+      }
+      detail::finish_load(mesh, path, options, primitive_report);
+      if (options.check_textures) detail::check_textures(mesh, path);
+      r.source_vertices += primitive_report.source_vertices;
+      r.source_faces += primitive_report.source_faces;
+      r.welded_positions += primitive_report.welded_positions;
+      r.welded_wedges += primitive_report.welded_wedges;
+      r.dropped_degenerate += primitive_report.dropped_degenerate;
+      r.unreferenced_positions += primitive_report.unreferenced_positions;
+      out.primitives.push_back(std::move(mesh));
+    }
+    if (out.primitives.empty()) {
+      r.warnings.push_back(fmt::format("mesh {} has no triangle primitives: left out", out.name));
+      return mesh_index[source] = -1;
+    }
+    scene.meshes.push_back(std::move(out));
+    return mesh_index[source] = static_cast<int>(scene.meshes.size() - 1);
+  };
+  std::vector<int> node_index(model.nodes.size(), -1);  // the source node's latest copy
+  detail::walk_scene(model, path, [&](int source, int parent, const Eigen::Matrix4d&) {
+    const tinygltf::Node& node = model.nodes[source];
+    SceneNode out{node.name, node.matrix, node.translation, node.rotation, node.scale, -1, {}};
+    if (node.mesh >= 0) out.mesh = load_mesh_of(node.mesh);
+    node_index[source] = static_cast<int>(scene.nodes.size());
+    if (parent < 0)
+      scene.roots.push_back(node_index[source]);
+    else
+      scene.nodes[node_index[parent]].children.push_back(node_index[source]);
+    scene.nodes.push_back(std::move(out));
+  });
+  if (scene.meshes.empty()) throw InputError(path, "the scene has no triangle primitives");
+  return scene;
+}
+
+}  // namespace meshlod

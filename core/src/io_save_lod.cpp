@@ -99,16 +99,23 @@ int append_model(tinygltf::Model& whole, const tinygltf::Model& part) {
   return first_mesh;
 }
 
+// Screen coverages per level: in [0, 1] and not increasing.
+void check_screen_coverages(const std::vector<double>& coverages, const std::string& path) {
+  for (size_t i = 0; i < coverages.size(); ++i)
+    if (!(coverages[i] >= 0 && coverages[i] <= 1) || (i > 0 && coverages[i] > coverages[i - 1]))
+      throw UsageError(path, "screen coverages must be in [0, 1] and decrease from level to level");
+}
+
 }  // namespace
 
 void save_lod_glb(const std::vector<LodAssetLevel>& levels, const std::string& path) {
   if (levels.empty()) throw UsageError(path, "an LOD asset needs at least one level");
-  for (size_t i = 0; i < levels.size(); ++i) {
-    const double c = levels[i].min_screen_coverage;
-    if (!(c >= 0 && c <= 1) || (i > 0 && c > levels[i - 1].min_screen_coverage))
-      throw UsageError(path, "screen coverages must be in [0, 1] and decrease from level to level");
-    validate(*levels[i].mesh, path);
+  std::vector<double> coverages;
+  for (const LodAssetLevel& level : levels) {
+    coverages.push_back(level.min_screen_coverage);
+    validate(*level.mesh, path);
   }
+  check_screen_coverages(coverages, path);
   tinygltf::Model model;
   model.asset.version = "2.0";
   model.asset.generator = "meshlod";
@@ -137,6 +144,84 @@ void save_lod_glb(const std::vector<LodAssetLevel>& levels, const std::string& p
   }
   tinygltf::Scene scene;
   scene.nodes = {0};
+  model.scenes.push_back(scene);
+  model.defaultScene = 0;
+  write_file_atomically(path, detail::encode_glb(model));
+}
+
+void save_lod_scene_glb(const std::vector<SceneNode>& nodes, const std::vector<int>& roots,
+                        const std::vector<LodSceneMesh>& meshes, const std::string& path) {
+  const size_t level_count = meshes.empty() ? 0 : meshes[0].levels.size();
+  if (level_count == 0) throw UsageError(path, "a scene needs at least one mesh with at least one level");
+  for (const LodSceneMesh& mesh : meshes) {
+    if (mesh.levels.size() != level_count || mesh.min_screen_coverage.size() != level_count)
+      throw UsageError(path, "every mesh needs the same number of levels, each with a screen coverage");
+    check_screen_coverages(mesh.min_screen_coverage, path);
+    for (const std::vector<const Mesh*>& level : mesh.levels) {
+      if (level.empty() || level.size() != mesh.levels[0].size())
+        throw UsageError(path, "every level of a mesh needs one mesh per primitive");
+      for (const Mesh* primitive : level) validate(*primitive, path);
+    }
+  }
+  for (const SceneNode& node : nodes)
+    if (node.mesh >= static_cast<int>(meshes.size())) throw UsageError(path, "a node refers to a missing mesh");
+
+  tinygltf::Model model;
+  model.asset.version = "2.0";
+  model.asset.generator = "meshlod";
+  model.buffers.emplace_back();
+  // Each level of each mesh: its primitives, each built as its own model and appended, gathered
+  // into one glTF mesh.
+  std::vector<std::vector<int>> level_mesh(meshes.size());  // [mesh][level] -> glTF mesh
+  for (size_t m = 0; m < meshes.size(); ++m)
+    for (size_t k = 0; k < level_count; ++k) {
+      tinygltf::Mesh merged;
+      merged.name = k == 0 ? meshes[m].name : meshes[m].name + "_LOD" + std::to_string(k);
+      for (const Mesh* primitive : meshes[m].levels[k]) {
+        const size_t first = static_cast<size_t>(append_model(model, detail::gltf_model(*primitive, path)));
+        for (size_t i = first; i < model.meshes.size(); ++i)
+          merged.primitives.insert(merged.primitives.end(), model.meshes[i].primitives.begin(),
+                                   model.meshes[i].primitives.end());
+        model.meshes.resize(first);
+      }
+      level_mesh[m].push_back(static_cast<int>(model.meshes.size()));
+      model.meshes.push_back(merged);
+    }
+  for (const SceneNode& node : nodes) {
+    tinygltf::Node out;
+    out.name = node.name;
+    out.matrix = node.matrix;
+    out.translation = node.translation;
+    out.rotation = node.rotation;
+    out.scale = node.scale;
+    out.children = node.children;
+    if (node.mesh >= 0) out.mesh = level_mesh[node.mesh][0];
+    model.nodes.push_back(out);
+  }
+  // The coarser levels of each node: nodes outside the scene, placed as the node is.
+  for (size_t n = 0; n < nodes.size() && level_count > 1; ++n) {
+    if (nodes[n].mesh < 0) continue;
+    tinygltf::Value::Array ids, coverage;
+    coverage.emplace_back(meshes[nodes[n].mesh].min_screen_coverage[0]);
+    for (size_t k = 1; k < level_count; ++k) {
+      tinygltf::Node lod = model.nodes[n];
+      lod.name = (nodes[n].name.empty() ? "node" + std::to_string(n) : nodes[n].name) + "_LOD" + std::to_string(k);
+      lod.children.clear();
+      lod.mesh = level_mesh[nodes[n].mesh][k];
+      ids.emplace_back(static_cast<int>(model.nodes.size()));
+      coverage.emplace_back(meshes[nodes[n].mesh].min_screen_coverage[k]);
+      model.nodes.push_back(lod);
+    }
+    tinygltf::Value::Object extension, extras;
+    extension["ids"] = tinygltf::Value(ids);
+    model.nodes[n].extensions["MSFT_lod"] = tinygltf::Value(extension);
+    extras["MSFT_screencoverage"] = tinygltf::Value(coverage);
+    model.nodes[n].extras = tinygltf::Value(extras);
+    if (std::find(model.extensionsUsed.begin(), model.extensionsUsed.end(), "MSFT_lod") == model.extensionsUsed.end())
+      model.extensionsUsed.push_back("MSFT_lod");
+  }
+  tinygltf::Scene scene;
+  scene.nodes = roots;
   model.scenes.push_back(scene);
   model.defaultScene = 0;
   write_file_atomically(path, detail::encode_glb(model));

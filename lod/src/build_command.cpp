@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <optional>
 
 namespace meshlod {
 
@@ -106,14 +107,28 @@ void run_build(const BuildArguments& arguments) {
             fmt::print(stderr, "\r{:>3.0f}% {:<20}", 100 * done, stage);
             if (done >= 1) fmt::print(stderr, "\r{:<26}\r", "");
           };
-        const BuiltAsset asset = build_asset(job.input, arguments.options, progress);
-        const std::vector<std::string> outputs = asset_outputs(asset, job.output, arguments.split);
-        const std::string report = build_report(asset, arguments.options, outputs).dump(2) + "\n";
+        // A glTF with several primitives keeps its structure, one chain per primitive; any other
+        // input is one mesh.
+        std::optional<BuiltScene> scene = build_scene(job.input, arguments.options, progress);
+        std::optional<BuiltAsset> asset;
+        if (!scene) asset = build_asset(job.input, arguments.options, progress);
+        const std::vector<std::string> outputs = scene ? scene_outputs(*scene, job.output, arguments.split)
+                                                       : asset_outputs(*asset, job.output, arguments.split);
+        const std::string report = (scene ? build_scene_report(*scene, arguments.options, outputs)
+                                          : build_report(*asset, arguments.options, outputs))
+                                       .dump(2) +
+                                   "\n";
         for (const std::string& output : outputs)
           if (!fs::path(output).parent_path().empty()) fs::create_directories(fs::path(output).parent_path());
-        write_asset(asset, outputs);
+        if (scene) {
+          write_scene(*scene, outputs);
+          for (const std::vector<BuiltAsset>& chains : scene->primitives)
+            for (const BuiltAsset& chain : chains) outcome.text += table(chain, outputs);
+        } else {
+          write_asset(*asset, outputs);
+          outcome.text = table(*asset, outputs);
+        }
         write_file_atomically(job.report, report);
-        outcome.text = table(asset, outputs);
       } catch (const Error& e) {  // bad input or options: the message names the file
         outcome.error = e.what(), outcome.bad_input = true, outcome.exception = std::current_exception();
       } catch (const std::exception& e) {

@@ -75,22 +75,32 @@ void bake_level(const Mesh& original, BuiltLevel& level, const BuildOptions& opt
   level.bake_stats = baked.stats;
 }
 
-}  // namespace
+// Per level, LOD0 first, the coverage at which it is shown, from the errors of the coarser
+// levels. Errors grow down the chain, so the coverages fall; above 1 means "fine even at full
+// screen", which engines read as 1.
+std::vector<double> screen_coverages(const std::vector<double>& level_errors, double diagonal, double viewport_height) {
+  std::vector<double> coverages;
+  double previous_coverage = 1;
+  for (size_t k = 0; k <= level_errors.size(); ++k) {
+    double coverage = 0;
+    if (k < level_errors.size())
+      coverage = switch_threshold(level_errors[k], diagonal, viewport_height).screen_coverage;
+    previous_coverage = std::min(previous_coverage, std::clamp(coverage, 0.0, 1.0));
+    coverages.push_back(previous_coverage);
+  }
+  return coverages;
+}
 
-BuiltAsset build_asset(const std::string& input, const BuildOptions& options, const Progress& progress) {
+// Every stage after loading and repairing asset.original: the chain, measuring, the integrity
+// check, tangents, baking and the screen coverages.
+void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress& progress) {
   auto report = [&](const std::string& stage, double done) {
     if (progress) progress(stage, done);
   };
+  const std::string& input = asset.input;
   std::vector<LevelTarget> targets = options.levels.empty() ? halving_levels(0.01) : options.levels;
-  check_levels(targets);
-  BuiltAsset asset;
-  asset.input = input;
-  report("load", 0.0);
-  auto start = std::chrono::steady_clock::now();
-  asset.original = load_mesh(input, {}, &asset.load);
-  asset.repair = repair_mesh(asset.original);
-  asset.load_seconds = seconds_since(start);
   if (asset.original.triangles.empty()) throw InputError(input, "the mesh has no faces left after repair");
+  std::chrono::steady_clock::time_point start;
 
   const double diagonal = bounding_box(asset.original).diagonal();
   const size_t input_triangles = asset.original.triangles.size();
@@ -148,18 +158,24 @@ BuiltAsset build_asset(const std::string& input, const BuildOptions& options, co
       report(fmt::format("bake LOD{}", i + 1), 0.9 + 0.1 * double(i) / asset.levels.size());
       bake_level(asset.original, asset.levels[i], options, fmt::format("{}#LOD{}", input, i + 1));
     }
-  // Errors grow down the chain, so the coverages fall; above 1 means "fine even at full
-  // screen", which engines read as 1.
-  double previous_coverage = 1;
-  for (size_t k = 0; k <= asset.levels.size(); ++k) {
-    double coverage = 0;
-    if (k < asset.levels.size())
-      coverage = switch_threshold(asset.levels[k].measured.symmetric.max, diagonal, options.viewport_height_pixels)
-                     .screen_coverage;
-    previous_coverage = std::min(previous_coverage, std::clamp(coverage, 0.0, 1.0));
-    asset.screen_coverage.push_back(previous_coverage);
-  }
+  std::vector<double> errors;
+  for (const BuiltLevel& level : asset.levels) errors.push_back(level.measured.symmetric.max);
+  asset.screen_coverage = screen_coverages(errors, diagonal, options.viewport_height_pixels);
   report("done", 1.0);
+}
+
+}  // namespace
+
+BuiltAsset build_asset(const std::string& input, const BuildOptions& options, const Progress& progress) {
+  check_levels(options.levels.empty() ? halving_levels(0.01) : options.levels);
+  BuiltAsset asset;
+  asset.input = input;
+  if (progress) progress("load", 0.0);
+  const auto start = std::chrono::steady_clock::now();
+  asset.original = load_mesh(input, {}, &asset.load);
+  asset.repair = repair_mesh(asset.original);
+  asset.load_seconds = seconds_since(start);
+  build_chain(asset, options, progress);
   return asset;
 }
 
@@ -230,6 +246,114 @@ nlohmann::ordered_json build_report(const BuiltAsset& asset, const BuildOptions&
   }
   doc["levels"] = levels;
   if (options.timings) doc["seconds"] = {{"load_and_repair", asset.load_seconds}};
+  return doc;
+}
+
+std::optional<BuiltScene> build_scene(const std::string& input, const BuildOptions& options, const Progress& progress) {
+  const std::string format = file_extension(input);
+  if (format != "gltf" && format != "glb") return std::nullopt;
+  check_levels(options.levels.empty() ? halving_levels(0.01) : options.levels);
+  BuiltScene built;
+  built.input = input;
+  if (progress) progress("load", 0.0);
+  const auto start = std::chrono::steady_clock::now();
+  built.scene = load_gltf_scene(input, {}, &built.load);
+  built.load_seconds = seconds_since(start);
+  const size_t primitive_count = built.scene.primitive_count();
+  if (primitive_count < 2) return std::nullopt;
+
+  size_t built_primitives = 0;
+  for (SceneMesh& mesh : built.scene.meshes) {
+    std::vector<BuiltAsset>& chains = built.primitives.emplace_back();
+    for (size_t p = 0; p < mesh.primitives.size(); ++p) {
+      BuiltAsset& chain = chains.emplace_back();
+      chain.input = fmt::format("{}#{}/{}", input, mesh.name, p);
+      const auto repair_start = std::chrono::steady_clock::now();
+      chain.original = std::move(mesh.primitives[p]);
+      chain.repair = repair_mesh(chain.original);
+      chain.load_seconds = seconds_since(repair_start);
+      Progress chain_progress;
+      if (progress)
+        chain_progress = [&](const std::string& stage, double done) {
+          progress(fmt::format("{}/{} {}", mesh.name, p, stage), (built_primitives + done) / primitive_count);
+        };
+      build_chain(chain, options, chain_progress);
+      ++built_primitives;
+    }
+    mesh.primitives.clear();
+    // The nodes switch levels for the whole mesh: its diagonal, its worst primitive per level.
+    BoundingBox box = bounding_box(chains[0].original);
+    for (const BuiltAsset& chain : chains) {
+      const BoundingBox b = bounding_box(chain.original);
+      box.min = box.min.cwiseMin(b.min);
+      box.max = box.max.cwiseMax(b.max);
+    }
+    std::vector<double> errors(chains[0].levels.size(), 0.0);
+    for (const BuiltAsset& chain : chains)
+      for (size_t k = 0; k < errors.size(); ++k)
+        errors[k] = std::max(errors[k], chain.levels[k].measured.symmetric.max);
+    built.screen_coverage.push_back(screen_coverages(errors, box.diagonal(), options.viewport_height_pixels));
+  }
+  if (progress) progress("done", 1.0);
+  return built;
+}
+
+std::vector<std::string> scene_outputs(const BuiltScene& scene, const std::string& output, bool split) {
+  return asset_outputs(scene.primitives[0][0], output, split);  // every chain has the same length
+}
+
+void write_scene(const BuiltScene& scene, const std::vector<std::string>& outputs) {
+  const size_t level_count = scene.primitives[0][0].levels.size() + 1;
+  auto level_mesh = [](const BuiltAsset& chain, size_t k) {
+    return k == 0 ? &chain.original : &chain.levels[k - 1].result.mesh;
+  };
+  // One file with every level, or one file per level.
+  for (size_t file = 0; file < outputs.size(); ++file) {
+    std::vector<LodSceneMesh> meshes;
+    for (size_t m = 0; m < scene.primitives.size(); ++m) {
+      LodSceneMesh& mesh = meshes.emplace_back();
+      mesh.name = scene.scene.meshes[m].name;
+      for (size_t k = 0; k < level_count; ++k) {
+        if (outputs.size() > 1 && k != file) continue;
+        std::vector<const Mesh*>& primitives = mesh.levels.emplace_back();
+        for (const BuiltAsset& chain : scene.primitives[m]) primitives.push_back(level_mesh(chain, k));
+        mesh.min_screen_coverage.push_back(outputs.size() > 1 ? 0.0 : scene.screen_coverage[m][k]);
+      }
+    }
+    save_lod_scene_glb(scene.scene.nodes, scene.scene.roots, meshes, outputs[file]);
+  }
+}
+
+nlohmann::ordered_json build_scene_report(const BuiltScene& scene, const BuildOptions& options,
+                                          const std::vector<std::string>& outputs) {
+  size_t primitive_count = 0, triangles = 0, vertices = 0;
+  nlohmann::ordered_json meshes = nlohmann::ordered_json::array();
+  for (size_t m = 0; m < scene.primitives.size(); ++m) {
+    nlohmann::ordered_json primitives = nlohmann::ordered_json::array();
+    for (const BuiltAsset& chain : scene.primitives[m]) {
+      ++primitive_count;
+      triangles += chain.original.triangles.size();
+      vertices += chain.original.positions.size();
+      nlohmann::ordered_json entry = build_report(chain, options, outputs);
+      entry.erase("outputs");
+      entry.erase("viewport_height_pixels");
+      entry["input"].erase("load_warnings");  // the scene's, below
+      primitives.push_back(entry);
+    }
+    meshes.push_back({{"name", scene.scene.meshes[m].name},
+                      {"screen_coverage", scene.screen_coverage[m]},
+                      {"primitives", primitives}});
+  }
+  nlohmann::ordered_json doc;
+  doc["input"] = {{"file", scene.input},
+                  {"primitives", primitive_count},
+                  {"triangles", triangles},
+                  {"vertices", vertices},
+                  {"load_warnings", scene.load.warnings}};
+  doc["outputs"] = outputs;
+  doc["viewport_height_pixels"] = options.viewport_height_pixels;
+  doc["meshes"] = meshes;
+  if (options.timings) doc["seconds"] = {{"load", scene.load_seconds}};
   return doc;
 }
 

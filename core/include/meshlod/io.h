@@ -54,6 +54,47 @@ struct LodAssetLevel {
 };
 void save_lod_glb(const std::vector<LodAssetLevel>& levels, const std::string& path);
 
+// A glTF scene with its structure kept, for tools that treat each primitive on its own
+// (`meshlod build` gives each its own LOD chain). `nodes` are those reachable from the default
+// scene (every root node when there is none), depth first, a parent before its children; each
+// keeps its name and local transform as authored. Each mesh a node uses is loaded once, each
+// triangle primitive as its own Mesh in the mesh's space (not transformed), with its one
+// material as materials[0], and welded, validated and texture-checked as load_mesh does.
+// Points and lines are skipped with a warning; a mesh left without triangles is dropped from
+// its nodes.
+struct SceneNode {
+  std::string name;
+  std::vector<double> matrix, translation, rotation, scale;  // as in glTF; empty when absent
+  int mesh = -1;                                             // index into GltfScene::meshes
+  std::vector<int> children;                                 // indices into GltfScene::nodes
+};
+struct SceneMesh {
+  std::string name;
+  std::vector<Mesh> primitives;
+};
+struct GltfScene {
+  std::vector<SceneNode> nodes;
+  std::vector<int> roots;
+  std::vector<SceneMesh> meshes;
+  size_t primitive_count() const;
+};
+// Throws InputError like load_mesh. `report` sums the primitives' counters.
+GltfScene load_gltf_scene(const std::string& path, const LoadOptions& options = {}, LoadReport* report = nullptr);
+
+// Writes a scene as GLB with its nodes and meshes, each node with a mesh carrying MSFT_lod:
+// node i of `nodes` is node i of the file (its transform and children kept) and shows level 0
+// of its mesh; each coarser level is one more node, with the same transform and no children,
+// whose mesh has that level's primitives (the nodes' extras.MSFT_screencoverage as in
+// save_lod_glb). Every mesh needs the same number of levels and, per level, one Mesh per
+// primitive; with one level, no MSFT_lod is written. Written atomically.
+struct LodSceneMesh {
+  std::string name;
+  std::vector<std::vector<const Mesh*>> levels;  // [level][primitive], level 0 first
+  std::vector<double> min_screen_coverage;       // per level, as in LodAssetLevel
+};
+void save_lod_scene_glb(const std::vector<SceneNode>& nodes, const std::vector<int>& roots,
+                        const std::vector<LodSceneMesh>& meshes, const std::string& path);
+
 // Writes `bytes` to `path` through a temporary file and a rename.
 void write_file_atomically(const std::string& path, const std::string& bytes);
 

@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -73,5 +74,36 @@ std::vector<std::string> asset_outputs(const BuiltAsset& asset, const std::strin
 
 // Writes the outputs (atomically, each).
 void write_asset(const BuiltAsset& asset, const std::vector<std::string>& outputs);
+
+// A glTF input with several triangle primitives keeps its structure: each primitive gets its
+// own chain (a BuiltAsset whose `original` is the primitive, repaired, in its mesh's space, and
+// whose `input` names it FILE#MESH/PRIMITIVE), and the output has the input's nodes and meshes,
+// MSFT_lod on every node with a mesh.
+struct BuiltScene {
+  std::string input;
+  LoadReport load;
+  GltfScene scene;                                  // the structure; its primitives moved below
+  std::vector<std::vector<BuiltAsset>> primitives;  // [mesh][primitive]
+  // [mesh][level], LOD0 first: the screen coverages of the nodes showing the mesh, as in
+  // BuiltAsset but from the whole mesh's diagonal and, per level, its primitives' largest
+  // measured error.
+  std::vector<std::vector<double>> screen_coverage;
+  double load_seconds = 0;
+};
+
+// Builds a glTF input that has more than one triangle primitive; returns nothing for any
+// other input, which build_asset builds as one mesh (nodes' transforms applied).
+std::optional<BuiltScene> build_scene(const std::string& input, const BuildOptions& options,
+                                      const Progress& progress = {});
+
+// The report of a scene: `input` (file, primitives, triangles, vertices, load_warnings),
+// `outputs`, `viewport_height_pixels`, `meshes` (name, screen_coverage, and `primitives`, each
+// a build_report of its chain without outputs and viewport) and `seconds.load`.
+nlohmann::ordered_json build_scene_report(const BuiltScene& scene, const BuildOptions& options,
+                                          const std::vector<std::string>& outputs);
+
+// As asset_outputs and write_asset; with `split` each file holds the whole scene at one level.
+std::vector<std::string> scene_outputs(const BuiltScene& scene, const std::string& output, bool split);
+void write_scene(const BuiltScene& scene, const std::vector<std::string>& outputs);
 
 }  // namespace meshlod
