@@ -67,6 +67,7 @@ const origin = `http://127.0.0.1:${server.address().port}`;
 const browser = await puppeteer.launch({
   executablePath: chromium,
   headless: true,
+  timeout: 90000,  // a busy 2-core machine can take a while to start it
   // Root has no user namespace sandbox here; WebGL runs on SwiftShader, Chromium's CPU renderer.
   args: ['--no-sandbox', '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--ignore-gpu-blocklist'],
 });
@@ -78,7 +79,7 @@ try {
   tab.on('console', (message) => { if (message.type() === 'error') pageErrors.push(message.text()); });
   tab.on('response', (response) => { if (response.status() >= 400) pageErrors.push(`${response.status()} ${response.url()}`); });
   await tab.setViewport({ width: 640, height: 480 });
-  await tab.goto(`${origin}/?glb=${encodeURIComponent('/asset.glb')}`);
+  await tab.goto(`${origin}/?glb=${encodeURIComponent('/asset.glb')}`, { timeout: 90000 });
   await tab.waitForFunction(() => window.meshlodResult !== undefined, { timeout: 120000, polling: 100 });
   const result = await tab.evaluate(() => window.meshlodResult);
   await tab.screenshot({ path: screenshotPath });
