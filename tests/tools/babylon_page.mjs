@@ -5,6 +5,7 @@
 // loaded (MSFT_lod's onNodeLODsLoadedObservable), from the meshes it has enabled at that moment:
 // the previous level is disposed before the new one is enabled, so they are that level's.
 // The outcome is left in `window.meshlodResult`.
+
 // Only the modules used (all of @babylonjs/core is 3,400 files, which take Chromium half a
 // minute to fetch); the glTF loader brings its materials and extensions, MSFT_lod among them.
 import { Engine } from '@babylonjs/core/Engines/engine.js';
