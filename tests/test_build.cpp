@@ -6,7 +6,6 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -285,7 +284,7 @@ void write_scene_gltf(const std::string& path) {
     }
     gltf_meshes.push_back({{"name", m == 0 ? "pair" : "ring"}, {"primitives", primitives}});
   }
-  const double half = std::sqrt(0.5);
+  const double half = 0.70710678118654752;  // cos 45°, sin 45°: a 90° turn about y
   const nlohmann::json gltf = {
       {"asset", {{"version", "2.0"}}},
       {"scene", 0},
