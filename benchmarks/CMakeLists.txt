@@ -48,3 +48,9 @@ target_link_libraries(bench_build PRIVATE meshlod::transfer meshlod::simplify me
 target_compile_definitions(bench_build PRIVATE
   MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data" MESHLOD_BINARY="$<TARGET_FILE:meshlod>")
 add_dependencies(bench_build meshlod)
+
+# Mip chains and block compression of baked maps, and the appearance at a distance:
+# benchmarks/results/textures.md.
+add_executable(bench_textures bench_textures.cpp)
+target_link_libraries(bench_textures PRIVATE meshlod::transfer meshlod::simplify meshlod::core fmt::fmt TBB::tbb)
+target_compile_definitions(bench_textures PRIVATE MESHLOD_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -14,6 +14,7 @@ benchmarks=(
   "bench_scale benchmarks/results/scale.md"
   "bench_bake benchmarks/results/bake.md"
   "bench_build benchmarks/results/build.md"
+  "bench_textures benchmarks/results/textures.md"
 )
 
 # bench_simplify draws its chart with VTK, which renders offscreen only through X: without a
