@@ -45,6 +45,13 @@ if(TARGET meshlod-view)
     MESHLOD_VIEW_BINARY="$<TARGET_FILE:meshlod-view>")
   add_dependencies(test_viewer meshlod meshlod-view)
   set_target_properties(test_viewer PROPERTIES CROSSCOMPILING_EMULATOR ${CMAKE_CURRENT_SOURCE_DIR}/with_display.sh)
-  gtest_discover_tests(test_viewer DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 RESOURCE_LOCK x_display)
+  # Under the sanitizers the viewer's leak check is off (address and UB checks stay on): Mesa's
+  # software GL driver, loaded with dlopen and unloaded at exit, leaks 112 bytes in 2 blocks
+  # that LeakSanitizer can only attribute to "<unknown module>", so no suppression can name it.
+  set(viewer_environment "")
+  if(MESHLOD_SANITIZE)
+    set(viewer_environment ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0")
+  endif()
+  gtest_discover_tests(test_viewer DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 RESOURCE_LOCK x_display ${viewer_environment})
 endif()
 meshlod_add_test(test_fuzz_corpus meshlod_fuzz_inputs)
