@@ -51,8 +51,9 @@ void bake_level(const Mesh& original, BuiltLevel& level, const BuildOptions& opt
   BakeOptions bake_options = options.bake;
   bake_options.bake_normal = options.bake_normal;
   bake_options.bake_color =
-      options.bake_color && (original.has_colors() || std::any_of(original.materials.begin(), original.materials.end(),
-                                                                  [](const Material& m) { return !m.base_color_texture.empty(); }));
+      options.bake_color &&
+      (original.has_colors() || std::any_of(original.materials.begin(), original.materials.end(),
+                                            [](const Material& m) { return !m.base_color_texture.empty(); }));
   bake_options.bake_displacement = false;
   bake_options.normal_space = NormalSpace::tangent;  // what glTF's normalTexture is
   const BakeResult baked = bake(original, lod, bake_options, "original", name);
@@ -140,14 +141,8 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
   // checks the rest: indices in range, finite values). A failure is an internal error, never a
   // silently broken file.
   const TopologyInfo input_topology = analyze_topology(asset.original);
-  for (size_t i = 0; i < asset.levels.size(); ++i) {
-    const TopologyInfo t = analyze_topology(asset.levels[i].result.mesh);
-    if (t.non_manifold_edges > input_topology.non_manifold_edges ||
-        t.non_manifold_vertices > input_topology.non_manifold_vertices)
-      throw std::runtime_error(fmt::format("LOD{} has {} non-manifold edges and {} vertices, the input {} and {}", i + 1,
-                                           t.non_manifold_edges, t.non_manifold_vertices,
-                                           input_topology.non_manifold_edges, input_topology.non_manifold_vertices));
-  }
+  for (size_t i = 0; i < asset.levels.size(); ++i)
+    check_no_new_non_manifold(input_topology, asset.levels[i].result.mesh, fmt::format("LOD{}", i + 1));
   // LOD0 with a normal map gets the MikkTSpace tangents its map was (most likely) baked in,
   // written as TANGENT so that no engine has to guess the basis.
   const bool lod0_normal_map = std::any_of(asset.original.materials.begin(), asset.original.materials.end(),
@@ -189,8 +184,8 @@ std::vector<std::string> asset_outputs(const BuiltAsset& asset, const std::strin
   const std::filesystem::path path(output);
   std::vector<std::string> outputs;
   for (size_t i = 0; i <= asset.levels.size(); ++i)
-    outputs.push_back((path.parent_path() / fmt::format("{}_LOD{}{}", path.stem().string(), i, path.extension().string()))
-                          .string());
+    outputs.push_back(
+        (path.parent_path() / fmt::format("{}_LOD{}{}", path.stem().string(), i, path.extension().string())).string());
   return outputs;
 }
 
@@ -220,12 +215,14 @@ nlohmann::ordered_json build_report(const BuiltAsset& asset, const BuildOptions&
   doc["outputs"] = outputs;
   doc["viewport_height_pixels"] = options.viewport_height_pixels;
   nlohmann::ordered_json levels = nlohmann::ordered_json::array();
-  levels.push_back({{"level", 0}, {"triangles", asset.original.triangles.size()},
+  levels.push_back({{"level", 0},
+                    {"triangles", asset.original.triangles.size()},
                     {"vertices", asset.original.positions.size()},
                     {"screen_coverage", asset.screen_coverage[0]}});
   for (size_t i = 0; i < asset.levels.size(); ++i) {
     const BuiltLevel& level = asset.levels[i];
-    nlohmann::ordered_json entry = level_json(level.result, level.accumulated_error, level.simplify_seconds, level.measured);
+    nlohmann::ordered_json entry =
+        level_json(level.result, level.accumulated_error, level.simplify_seconds, level.measured);
     entry.erase("simplify_seconds");
     entry.erase("switch");
     nlohmann::ordered_json out;
