@@ -535,6 +535,52 @@ TEST(BakeCli, WritesMapsLodAndSummary) {
   fs::remove_all(dir);
 }
 
+// --compress: normal.dds (BC5) and color.dds (BC1) beside the PNGs, with their whole mip chains,
+// readable by OpenImageIO, referenced from lod.glb through MSFT_texture_dds, and the summary's
+// per-level errors within the bounds; the same bytes on every run.
+TEST(BakeCli, CompressWritesDdsChainsAndReportsTheirError) {
+  const std::string dir = test::make_temp_dir("bake-cli-compress");
+  Mesh original = make_sphere(5);
+  for (uint32_t p : original.wedge_position) {
+    const Vec3f& x = original.positions[p];
+    original.colors.push_back(Vec4f(0.5f + 0.45f * x.x(), 0.5f + 0.45f * x.y(), 0.5f + 0.45f * x.z(), 1));
+  }
+  save_mesh(original, dir + "/original.ply");
+  save_mesh(test::make_icosphere(1), dir + "/lod.ply");
+  const std::string command = meshlod_binary + " bake " + dir + "/original.ply " + dir + "/lod.ply -o " + dir +
+                              "/out --size 256 --compress";
+  const auto r = test::run_command(command);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* name : {"normal", "color"}) {
+    const std::string path = dir + "/out/" + name + ".dds";
+    ASSERT_TRUE(fs::exists(path)) << path;
+    const auto info = test::run_command("oiiotool --info -v " + path);
+    EXPECT_EQ(info.exit_code, 0) << info.err;
+    EXPECT_NE(info.out.find("MIP-map levels: 256x256 128x128 64x64 32x32 16x16 8x8 4x4 2x2 1x1"), std::string::npos)
+        << info.out;
+  }
+  const auto summary = nlohmann::json::parse(slurp(dir + "/out/summary.json"));
+  const auto& normal = summary["compressed"]["normal"];
+  EXPECT_EQ(normal["format"], "BC5");
+  EXPECT_EQ(normal["levels"].size(), 9u);
+  EXPECT_LT(normal["levels"][0]["mean_angle_degrees"].get<double>(), 2.0);
+  EXPECT_LT(normal["levels"][0]["p99_angle_degrees"].get<double>(), 6.0);
+  EXPECT_EQ(summary["compressed"]["color"]["format"], "BC1");
+  EXPECT_GT(summary["compressed"]["color"]["levels"][0]["psnr_db"].get<double>(), 30.0);
+  EXPECT_GE(summary["mips"]["clean_down_to_level"].get<int>(), 1);
+  const std::string glb = slurp(dir + "/out/lod.glb");
+  EXPECT_NE(glb.find("MSFT_texture_dds"), std::string::npos);
+  EXPECT_NE(glb.find("image/vnd-ms.dds"), std::string::npos);
+  const std::string first = slurp(dir + "/out/normal.dds");
+  ASSERT_EQ(test::run_command(command + " --threads 1").exit_code, 0);
+  EXPECT_TRUE(slurp(dir + "/out/normal.dds") == first) << "byte-identical across runs and thread counts";
+  const auto exr = test::run_command(command + " --format exr");
+  EXPECT_EQ(exr.exit_code, 2) << "block compression takes 8-bit levels";
+  EXPECT_NE(exr.err.find("--compress needs PNG maps"), std::string::npos) << exr.err;
+  EXPECT_EQ(test::run_command(command + " --space object").exit_code, 2) << "BC5 cannot hold object-space normals";
+  fs::remove_all(dir);
+}
+
 TEST(BakeCli, BadInputNamesTheFileAndWritesNothing) {
   const std::string dir = test::make_temp_dir("bake-cli-bad");
   save_mesh(make_sphere(2), dir + "/lod.ply");

@@ -1,5 +1,5 @@
-add_library(meshlod_transfer src/tangents.cpp src/atlas.cpp src/images.cpp src/bake.cpp src/bake_files.cpp src/charts.cpp src/uv_transfer.cpp src/mips.cpp src/compress.cpp)
+add_library(meshlod_transfer src/tangents.cpp src/atlas.cpp src/images.cpp src/bake.cpp src/bake_files.cpp src/charts.cpp src/uv_transfer.cpp src/mips.cpp src/compress.cpp src/texture_report.cpp)
 find_package(CGAL REQUIRED)
 add_library(meshlod::transfer ALIAS meshlod_transfer)
 target_include_directories(meshlod_transfer PUBLIC include)
-target_link_libraries(meshlod_transfer PUBLIC meshlod::core PRIVATE fmt::fmt TBB::tbb meshlod::oiio nlohmann_json::nlohmann_json CGAL::CGAL meshlod::nvtt)
+target_link_libraries(meshlod_transfer PUBLIC meshlod::core nlohmann_json::nlohmann_json PRIVATE fmt::fmt TBB::tbb meshlod::oiio CGAL::CGAL meshlod::nvtt)

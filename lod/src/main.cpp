@@ -382,6 +382,9 @@ int run(int argc, char** argv) {
              ->check(CLI::IsMember({"png", "exr"}));
          sub.add_flag("--uv-transfer", bake_options.uv_transfer,
                       "Also write lod_uv_transfer.glb: the LOD with the original's UVs and textures");
+         sub.add_flag("--compress", bake_options.compress,
+                      "Also write normal.dds (BC5) and color.dds (BC1/BC3) with their mip chains, referenced from "
+                      "lod.glb through MSFT_texture_dds");
          sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")
              ->check(CLI::Range(0, 1024));
        },

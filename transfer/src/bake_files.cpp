@@ -2,6 +2,7 @@
 #include "meshlod/bake_files.h"
 
 #include "meshlod/io.h"
+#include "meshlod/texture_report.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -87,6 +88,10 @@ nlohmann::ordered_json stats_json(const BakeStats& s) {
 BakeFilesResult bake_files(const BakeFilesOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   BakeFilesResult result;
+  if (options.compress && options.bits == ImageBits::half_float)
+    throw UsageError("", "--compress needs PNG maps: block compression takes 8-bit levels");
+  if (options.compress && options.bake.normal_space != NormalSpace::tangent)
+    throw UsageError("", "--compress needs --space tangent: BC5 keeps a normal's X and Y and rebuilds Z >= 0");
   // Everything is read and checked before the first file is written.
   const Mesh original = load_mesh(options.original_path);
   Mesh lod = prepare_lod(options, result.atlas);
@@ -112,6 +117,7 @@ BakeFilesResult bake_files(const BakeFilesOptions& options) {
   Material material;
   material.name = "baked";
   nlohmann::ordered_json maps = nlohmann::ordered_json::object();
+  std::vector<EngineTexture> compressed;
   for (const BakedMap& map : baked.maps) {
     const std::string path = (fs::path(options.output_directory) / (map.name + "." + extension)).string();
     write_map(map, path, options.bits);
@@ -119,6 +125,14 @@ BakeFilesResult bake_files(const BakeFilesOptions& options) {
     maps[map.name] = path;
     if (extension != "png") continue;  // glTF textures are PNG or JPEG
     Texture texture{path, {}, "image/png", {}};
+    if (options.compress && map.name != "displacement") {
+      compressed.push_back(make_engine_texture(map, baked.texel_charts));
+      texture.dds = compressed.back().compressed.dds;
+      const std::string dds_path = (fs::path(options.output_directory) / (map.name + ".dds")).string();
+      write_file_atomically(dds_path, std::string(texture.dds.begin(), texture.dds.end()));
+      output.add(dds_path);
+      maps[map.name + "_dds"] = dds_path;
+    }
     if (map.name == "color") material.base_color_texture = texture;
     if (map.name == "normal" && options.bake.normal_space == NormalSpace::tangent) material.normal_texture = texture;
   }
@@ -150,6 +164,10 @@ BakeFilesResult bake_files(const BakeFilesOptions& options) {
   summary["maps"] = maps;
   summary["stats"] = stats_json(baked.stats);
   if (options.uv_transfer) summary["uv_transfer"] = {{"distortion", uv_distortion}};
+  if (options.compress) {
+    summary["mips"] = mip_cleanliness_json(measure_mip_cleanliness(baked.texel_charts), options.bake.size);
+    summary["compressed"] = engine_textures_json(compressed);
+  }
   summary["seconds"] = result.total_seconds;
   const std::string summary_path = (fs::path(options.output_directory) / "summary.json").string();
   write_file_atomically(summary_path, summary.dump(2) + "\n");

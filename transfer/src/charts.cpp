@@ -11,7 +11,10 @@
 //     found by bisection. Charts keep 8 texels of gutter on every side (16 between two
 //     charts): beyond the baker's reach of sqrt(2) texels, and wide enough that the mip levels
 //     down to a quarter of the size average no other chart into a chart (mips.h measures it).
-//     Many small charts may not fit with that much: then 4 texels, then 2.
+//     Many small charts may not fit with that much: then 4 texels, then 2. Boxes are placed on
+//     a grid of 4x4-texel cells, the block size of BC1-BC7, so that no compressed block holds
+//     texels of two charts (a block's few colours would be shared between unrelated
+//     normals, and the coral's many small charts lose most to that).
 #include "meshlod/transfer.h"
 
 #include <CGAL/Polygon_mesh_processing/measure.h>
@@ -40,6 +43,8 @@ using VertexIndex = ChartMesh::Vertex_index;
 
 // Texels on every side of a chart's box, the widest that lets the charts fit first.
 constexpr std::array<float, 3> chart_paddings = {8.0f, 4.0f, 2.0f};
+// The packing grid in texels: one compression block.
+constexpr int pack_cell = 4;
 
 struct Chart {
   std::vector<uint32_t> triangles;
@@ -192,21 +197,23 @@ void orient_and_box(Chart& chart) {
     }
 }
 
-// Step 3: skyline packing at `scale` texels per model unit. The skyline is the filled height
-// of every texel column; each box goes where its top ends lowest (leftmost among equals). Fills
-// the chart origins in texels; false when the charts do not fit into size x size.
+// Step 3: skyline packing at `scale` texels per model unit, on a grid of pack_cell texels. The
+// skyline is the filled height of every cell column; each box goes where its top ends lowest
+// (leftmost among equals). Fills the chart origins in texels; false when the charts do not fit
+// into size x size.
 bool skyline_pack(const std::vector<Chart>& charts, const std::vector<uint32_t>& tallest_first, float scale, int size,
                   float padding, std::vector<Vec2f>* origins) {
-  std::vector<int> skyline(size, 0);
+  const int cells = size / pack_cell;
+  std::vector<int> skyline(cells, 0);
   if (origins) origins->assign(charts.size(), Vec2f::Zero());
   for (uint32_t c : tallest_first) {
-    const Vec2f extent = (charts[c].max - charts[c].min) * scale + Vec2f::Constant(2 * padding);
+    const Vec2f extent = ((charts[c].max - charts[c].min) * scale + Vec2f::Constant(2 * padding)) / pack_cell;
     const int width = static_cast<int>(std::ceil(extent.x())), height = static_cast<int>(std::ceil(extent.y()));
-    if (width > size || height > size) return false;
+    if (width > cells || height > cells) return false;
     // The lowest base over every window of `width` columns: a sliding-window maximum.
-    int best_x = -1, best_base = size;
+    int best_x = -1, best_base = cells;
     std::deque<int> window;  // columns of the current window, their skyline heights decreasing
-    for (int x = 0; x < size; ++x) {
+    for (int x = 0; x < cells; ++x) {
       while (!window.empty() && skyline[window.back()] <= skyline[x]) window.pop_back();
       window.push_back(x);
       if (window.front() <= x - width) window.pop_front();
@@ -217,9 +224,9 @@ bool skyline_pack(const std::vector<Chart>& charts, const std::vector<uint32_t>&
         best_x = x + 1 - width;
       }
     }
-    if (best_x < 0 || best_base + height > size) return false;
+    if (best_x < 0 || best_base + height > cells) return false;
     std::fill(skyline.begin() + best_x, skyline.begin() + best_x + width, best_base + height);
-    if (origins) (*origins)[c] = Vec2f(best_x + padding, best_base + padding);
+    if (origins) (*origins)[c] = Vec2f(float(best_x * pack_cell) + padding, float(best_base * pack_cell) + padding);
   }
   return true;
 }

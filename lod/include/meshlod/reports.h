@@ -2,7 +2,7 @@
 // are the interface build scripts read.
 #pragma once
 
-#include "meshlod/compress.h"
+#include "meshlod/texture_report.h"
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
 #include "meshlod/simplify.h"
@@ -34,16 +34,6 @@ SwitchThreshold switch_threshold(double error, double diagonal, double viewport_
 // One LOD level for the reports of `simplify`, `chain` and `build`.
 nlohmann::ordered_json level_json(const SimplifyResult& level, double accumulated_error, double seconds,
                                   const SurfaceDistance& measured);
-
-// How far down the baked maps' mip chains stay clean: `clean_down_to_level` (-1: not even
-// level 0), its size in texels, and `clean_share` per level (share of covered texels whose
-// bilinear lookup reads only their own chart).
-nlohmann::ordered_json mip_cleanliness_json(const MipCleanliness& clean, int size);
-
-// Per compressed map: `format`, `bytes` (the DDS file), `rgba8_bytes`, `ratio`, and per mip
-// level its `size` and errors against the uncompressed chain over the covered texels:
-// `mean_angle_degrees` and `p99_angle_degrees` for normal maps, `psnr_db` for colour.
-nlohmann::ordered_json engine_textures_json(const std::vector<EngineTexture>& textures);
 
 // Exit codes of every meshlod command.
 enum ExitCode : int { exit_success = 0, exit_bad_input = 1, exit_bad_usage = 2, exit_internal_error = 3 };

@@ -29,6 +29,12 @@ struct BakeFilesOptions {
   // With bake.bake_color: leave the colour map out, instead of failing, when the original has
   // neither vertex colours nor a base-colour texture.
   bool color_only_if_available = false;
+  // Also write the tangent-space normal map and the colour map block-compressed with their
+  // mip chains (OUTDIR/normal.dds as BC5, color.dds as BC1 or BC3), referenced from lod.glb
+  // through MSFT_texture_dds with the PNG as the fallback; the summary gives each level's
+  // error and how far down the chains stay clean. Needs PNG maps and tangent space (BC5 keeps
+  // X and Y only); displacement maps stay uncompressed.
+  bool compress = false;
 };
 
 struct BakeFilesResult {
@@ -38,7 +44,8 @@ struct BakeFilesResult {
   double total_seconds = 0;
 };
 
-// Writes OUTDIR/normal.png (or .exr), color.png, displacement.png as requested, OUTDIR/lod.glb
+// Writes OUTDIR/normal.png (or .exr), color.png, displacement.png as requested (with compress,
+// normal.dds and color.dds too), OUTDIR/lod.glb
 // (new UVs, normals, tangents; a tangent-space normal map and the colour map attached as its
 // material when they are PNGs), OUTDIR/summary.json and, with uv_transfer,
 // OUTDIR/lod_uv_transfer.glb. Throws InputError naming the file at fault and UsageError for
