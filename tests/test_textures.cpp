@@ -34,8 +34,9 @@ BakedMap random_normal_map(int size, uint32_t seed) {
   return map;
 }
 
-// A bumpy sphere (the original) baked onto a coarse one packed into charts.
-BakeResult bumpy_sphere_bake(int size) {
+// A bumpy sphere (the original) baked onto a coarse one packed into charts; `jitter` moves the
+// LOD's vertices radially at random by up to that fraction, for many small charts.
+BakeResult bumpy_sphere_bake(int size, float jitter = 0) {
   Mesh original = test::make_icosphere(5);
   for (Vec3f& p : original.positions) {
     const Vec3f u = p.normalized();
@@ -43,7 +44,13 @@ BakeResult bumpy_sphere_bake(int size) {
   }
   original.normals.clear();
   compute_smooth_normals(original);
-  Mesh lod = test::make_icosphere(2);
+  Mesh lod = test::make_icosphere(jitter > 0 ? 3 : 2);
+  if (jitter > 0) {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> radial(1 - jitter, 1 + jitter);
+    for (Vec3f& p : lod.positions) p *= radial(rng);
+    lod.normals.clear();
+  }
   prepare_for_bake(lod, AtlasChoice::charts, size, "lod");
   BakeOptions options;
   options.size = size;
@@ -144,6 +151,29 @@ TEST(Mips, ChartAtlasBakeIsCleanDownToLevelTwo) {
     const float length =
         (2 * Vec3f(normal.texels[i], normal.texels[i + 1], normal.texels[i + 2]).array() - 1).matrix().norm();
     ASSERT_NEAR(length, 1.0f, 1e-4f) << "texel " << i / 3 << ", gutters included";
+  }
+}
+
+// The chart atlas places its boxes on 4x4-texel blocks: no compression block holds covered
+// texels of two charts, also when many charts leave only 2 texels of padding (the finer LOD).
+TEST(Mips, NoCompressionBlockHoldsTwoCharts) {
+  for (const auto& [size, jitter] : {std::pair{256, 0.0f}, std::pair{128, 0.15f}}) {
+    const BakeResult result = bumpy_sphere_bake(size, jitter);
+    const TexelCharts& charts = result.texel_charts;
+    size_t blocks_with_charts = 0;
+    for (int by = 0; by + 4 <= charts.height; by += 4)
+      for (int bx = 0; bx + 4 <= charts.width; bx += 4) {
+        int32_t block_chart = TexelCharts::mixed_chart;
+        for (int y = by; y < by + 4; ++y)
+          for (int x = bx; x < bx + 4; ++x) {
+            const size_t i = size_t(y) * charts.width + x;
+            if (!charts.covered[i]) continue;
+            if (block_chart == TexelCharts::mixed_chart) block_chart = charts.chart[i];
+            ASSERT_EQ(charts.chart[i], block_chart) << size << "²: block at " << bx << ", " << by;
+          }
+        blocks_with_charts += block_chart != TexelCharts::mixed_chart;
+      }
+    EXPECT_GT(blocks_with_charts, size_t(size * size / 16 / 8)) << "charts in more than an eighth of the blocks";
   }
 }
 
