@@ -12,9 +12,10 @@
 //     charts): beyond the baker's reach of sqrt(2) texels, and wide enough that the mip levels
 //     down to a quarter of the size average no other chart into a chart (mips.h measures it).
 //     Many small charts may not fit with that much: then 4 texels, then 2. Boxes are placed on
-//     a grid of 4x4-texel cells, the block size of BC1-BC7, so that no compressed block holds
-//     texels of two charts (a block's few colours would be shared between unrelated
-//     normals, and the coral's many small charts lose most to that).
+//     a grid of 4x4-texel cells, the block size of BC1-BC7: the gutter growths of two charts
+//     meet at their box border, a block border then, so no compressed block holds both a
+//     chart's texels and texels grown from another chart (its two endpoints per channel would
+//     have to serve unrelated normals: the coral's many small charts lost most to that).
 #include "meshlod/transfer.h"
 
 #include <CGAL/Polygon_mesh_processing/measure.h>
