@@ -355,10 +355,10 @@ void renormalize_normals(BakedMap& map) {
   });
 }
 
-// One texel row's samples in step 4, reused by each thread from row to row: the rays of all
-// samples go to Embree together, outward ones first, then inward ones.
-struct RowSamples {
-  std::vector<int> texel_x;             // per texel with samples
+// The samples of one band of texel rows in step 4, reused by each thread from band to band:
+// the rays of all samples go to Embree together, outward ones first, then inward ones.
+struct BandSamples {
+  std::vector<size_t> texels;           // per texel with samples: its index
   std::vector<uint32_t> sample_points;  // per sample: its entry in points
   std::vector<LodPoint> points;         // distinct sample points
   std::vector<Ray> rays;
@@ -410,73 +410,81 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
   if (options.bake_color) color_map.texels.assign(texels * 4, 0.0f);
   if (options.bake_displacement) displacement_map.texels.assign(texels, 0.5f);
   std::vector<uint8_t> covered(texels, 0);
-  std::vector<TexelCounts> row_counts(size);
   const int n = options.supersample;
+  // The texels go column by column through bands of rows, so that Embree's packets of 16 rays
+  // start from blocks of about 4 x 4 samples: a compact packet shares more of its traversal
+  // than a row of 16 samples (the band of two rows at 2 x 2 samples took 5% off the bake).
+  const int band_rows = std::max(1, 4 / n);
+  const int bands = (size + band_rows - 1) / band_rows;
+  std::vector<TexelCounts> band_counts(bands);
   const float min_hit_cos = static_cast<float>(std::cos(options.max_hit_angle_degrees * M_PI / 180.0));
   const float reach_f = static_cast<float>(reach);
-  tbb::enumerable_thread_specific<RowSamples> row_samples;
-  tbb::parallel_for(0, size, [&](int y) {
-    TexelCounts& counts = row_counts[y];
-    RowSamples& row = row_samples.local();
-    row.texel_x.clear();
-    row.sample_points.clear();
-    row.points.clear();
+  tbb::enumerable_thread_specific<BandSamples> band_samples;
+  tbb::parallel_for(0, bands, [&](int b) {
+    TexelCounts& counts = band_counts[b];
+    BandSamples& band = band_samples.local();
+    band.texels.clear();
+    band.sample_points.clear();
+    band.points.clear();
     std::optional<LodTriangle> triangle;
     uint32_t triangle_index = no_owner;
     std::array<Vec3f, 64> weights;  // of the texel's samples
-    for (int x = 0; x < size; ++x) {
-      const uint32_t t = owner[size_t(y) * size + x];
-      if (t == no_owner) continue;
-      if (t != triangle_index) triangle.emplace(lod, triangle_index = t, size, tangent_space);
-      row.texel_x.push_back(x);
-      const size_t first_sample = row.sample_points.size();
-      for (int sy = 0; sy < n; ++sy)
-        for (int sx = 0; sx < n; ++sx) {
-          // Samples beyond an edge are clamped onto it; beyond an edge along a texel axis (the
-          // legs of the per-triangle atlas), two neighbours land on one point: it is searched once.
-          const int k = sy * n + sx;
-          weights[k] = triangle->weights(Vec2f(x + (sx + 0.5f) / n, y + (sy + 0.5f) / n));
-          auto same = [&](int other) { return (weights[k] - weights[other]).cwiseAbs().maxCoeff() < 1e-6f; };
-          if (sx > 0 && same(k - 1)) {
-            row.sample_points.push_back(row.sample_points[first_sample + k - 1]);
-          } else if (sy > 0 && same(k - n)) {
-            row.sample_points.push_back(row.sample_points[first_sample + k - n]);
-          } else {
-            row.sample_points.push_back(static_cast<uint32_t>(row.points.size()));
-            row.points.push_back(triangle->at(weights[k]));
+    const int band_y0 = b * band_rows, band_y1 = std::min(size, band_y0 + band_rows);
+    for (int x = 0; x < size; ++x)
+      for (int y = band_y0; y < band_y1; ++y) {
+        const size_t i = size_t(y) * size + x;
+        const uint32_t t = owner[i];
+        if (t == no_owner) continue;
+        if (t != triangle_index) triangle.emplace(lod, triangle_index = t, size, tangent_space);
+        band.texels.push_back(i);
+        const size_t first_sample = band.sample_points.size();
+        for (int sy = 0; sy < n; ++sy)
+          for (int sx = 0; sx < n; ++sx) {
+            // Samples beyond an edge are clamped onto it; beyond an edge along a texel axis (the
+            // legs of the per-triangle atlas), two neighbours land on one point: it is searched once.
+            const int k = sy * n + sx;
+            weights[k] = triangle->weights(Vec2f(x + (sx + 0.5f) / n, y + (sy + 0.5f) / n));
+            auto same = [&](int other) { return (weights[k] - weights[other]).cwiseAbs().maxCoeff() < 1e-6f; };
+            if (sx > 0 && same(k - 1)) {
+              band.sample_points.push_back(band.sample_points[first_sample + k - 1]);
+            } else if (sy > 0 && same(k - n)) {
+              band.sample_points.push_back(band.sample_points[first_sample + k - n]);
+            } else {
+              band.sample_points.push_back(static_cast<uint32_t>(band.points.size()));
+              band.points.push_back(triangle->at(weights[k]));
+            }
           }
-        }
-    }
-    const size_t count = row.points.size();
-    row.rays.resize(2 * count);
-    row.hits.resize(2 * count);
+      }
+    const size_t count = band.points.size();
+    band.rays.resize(2 * count);
+    band.hits.resize(2 * count);
     for (size_t k = 0; k < count; ++k) {
-      const LodPoint& s = row.points[k];
-      row.rays[k] = {s.point, s.normal, 0, reach_f};
-      row.rays[count + k] = {s.point, -s.normal, 0, reach_f};
+      const LodPoint& s = band.points[k];
+      band.rays[k] = {s.point, s.normal, 0, reach_f};
+      band.rays[count + k] = {s.point, -s.normal, 0, reach_f};
     }
-    surface.query().raycast(row.rays.data(), row.rays.size(), row.hits.data());
+    surface.query().raycast(band.rays.data(), band.rays.size(), band.hits.data());
 
-    row.matches.resize(count);
+    band.matches.resize(count);
     for (size_t k = 0; k < count; ++k) {
       constexpr size_t lookahead = 8;  // points
       if (k + lookahead < count) {
-        surface.prefetch_normals(row.hits[k + lookahead]);
-        surface.prefetch_normals(row.hits[count + k + lookahead]);
+        surface.prefetch_normals(band.hits[k + lookahead]);
+        surface.prefetch_normals(band.hits[count + k + lookahead]);
       }
-      row.matches[k] =
-          choose_correspondence(surface, row.points[k], row.hits[k], row.hits[count + k], reach_f, min_hit_cos);
+      band.matches[k] =
+          choose_correspondence(surface, band.points[k], band.hits[k], band.hits[count + k], reach_f, min_hit_cos);
     }
 
     const int per_texel = n * n;
-    for (size_t j = 0; j < row.texel_x.size(); ++j) {
-      const size_t i = size_t(y) * size + row.texel_x[j];
+    for (size_t j = 0; j < band.texels.size(); ++j) {
+      const size_t i = band.texels[j];
       Vec3f normal_sum = Vec3f::Zero();
       Vec4f color_sum = Vec4f::Zero();
       float displacement_sum = 0;
       for (size_t k = j * per_texel; k < (j + 1) * per_texel; ++k) {
-        const LodPoint& s = row.points[row.sample_points[k]];
-        const Correspondence& match = row.matches[row.sample_points[k]];
+        const LodPoint& s = band.points[band.sample_points[k]];
+        const Correspondence& match = band.matches[band.sample_points[k]];
         counts.ray_hits += match.answer == Answer::ray_hit;
         counts.fallbacks += match.answer == Answer::fallback;
         counts.misses += match.answer == Answer::miss;
@@ -524,7 +532,7 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
     if (map == &normal_map) renormalize_normals(*map);
     result.maps.push_back(std::move(*map));
   }
-  for (const TexelCounts& c : row_counts) {
+  for (const TexelCounts& c : band_counts) {
     result.stats.samples += c.samples;
     result.stats.ray_hits += c.ray_hits;
     result.stats.fallbacks += c.fallbacks;
