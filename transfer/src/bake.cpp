@@ -169,16 +169,17 @@ class OriginalSurface {
   OriginalSurface(const Mesh& original, const std::string& name, bool need_color)
       : mesh_(original), query_(original), corner_normals_(original.triangles.size()) {
     // A hit then reads its three normals from one place instead of through the wedge indices.
-    std::vector<Vec3f> smooth_normals;
-    if (!original.has_normals()) {
-      Mesh copy = original;
-      compute_smooth_normals(copy);
-      smooth_normals = std::move(copy.normals);
+    if (original.has_normals()) {
+      tbb::parallel_for(size_t(0), original.triangles.size(), [&](size_t t) {
+        for (int k = 0; k < 3; ++k) corner_normals_[t][k] = original.normals[original.triangles[t][k]];
+      });
+    } else {
+      const std::vector<Vec3f> smooth_normals = smooth_position_normals(original);
+      tbb::parallel_for(size_t(0), original.triangles.size(), [&](size_t t) {
+        const Triangle positions = original.position_triangle(t);
+        for (int k = 0; k < 3; ++k) corner_normals_[t][k] = smooth_normals[positions[k]];
+      });
     }
-    const std::vector<Vec3f>& normals = original.has_normals() ? original.normals : smooth_normals;
-    tbb::parallel_for(size_t(0), original.triangles.size(), [&](size_t t) {
-      for (int k = 0; k < 3; ++k) corner_normals_[t][k] = normals[original.triangles[t][k]];
-    });
     for (const Material& material : mesh_.materials)
       textures_.push_back(material.base_color_texture.empty() || !mesh_.has_uvs(0)
                               ? std::nullopt

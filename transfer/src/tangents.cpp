@@ -218,15 +218,20 @@ Vec3f group_tangent(const Group& group, const std::vector<CornerInput>& corners,
 
 }  // namespace
 
-void compute_smooth_normals(Mesh& mesh) {
+std::vector<Vec3f> smooth_position_normals(const Mesh& mesh) {
   std::vector<Vec3f> sum(mesh.positions.size(), Vec3f::Zero());
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
     const Vec3f area = triangle_area_vector(mesh, t);
     for (uint32_t p : mesh.position_triangle(t)) sum[p] += area;
   }
   for (Vec3f& n : sum) n = n.squaredNorm() > 0 ? Vec3f(n.normalized()) : Vec3f(0, 0, 1);
+  return sum;
+}
+
+void compute_smooth_normals(Mesh& mesh) {
+  const std::vector<Vec3f> normals = smooth_position_normals(mesh);
   mesh.normals.resize(mesh.wedge_count());
-  for (size_t w = 0; w < mesh.wedge_count(); ++w) mesh.normals[w] = sum[mesh.wedge_position[w]];
+  for (size_t w = 0; w < mesh.wedge_count(); ++w) mesh.normals[w] = normals[mesh.wedge_position[w]];
 }
 
 void compute_tangents(Mesh& mesh, const std::string& name) {

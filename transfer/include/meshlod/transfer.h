@@ -28,6 +28,10 @@ void compute_tangents(Mesh& mesh, const std::string& name = "");
 // normals, such as most scans). Replaces mesh.normals.
 void compute_smooth_normals(Mesh& mesh);
 
+// The same normals per position (unit; (0, 0, 1) where the areas cancel), for a caller that
+// reads them through the position triangles and needs no copy of the mesh.
+std::vector<Vec3f> smooth_position_normals(const Mesh& mesh);
+
 // --- Texture atlas ----------------------------------------------------------------------------
 
 // Replaces UV set 0 with a per-triangle packing for a `size` x `size` texture: every triangle
