@@ -365,6 +365,7 @@ struct BandSamples {
   std::vector<Ray> rays;
   std::vector<SurfacePoint> hits;
   std::vector<Correspondence> matches;  // per point
+  std::vector<Vec3f> map_normals;       // per point: the normal as the normal map stores it
 };
 
 struct TexelCounts {
@@ -476,6 +477,14 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
       band.matches[k] =
           choose_correspondence(surface, band.points[k], band.hits[k], band.hits[count + k], reach_f, min_hit_cos);
     }
+    // Once per point rather than per sample: the tangent frame is the costliest step after the
+    // rays, and the samples clamped onto a leg share points.
+    if (options.bake_normal) {
+      band.map_normals.resize(count);
+      for (size_t k = 0; k < count; ++k)
+        band.map_normals[k] =
+            tangent_space ? to_tangent_space(band.points[k], band.matches[k].normal) : band.matches[k].normal;
+    }
 
     const int per_texel = n * n;
     for (size_t j = 0; j < band.texels.size(); ++j) {
@@ -489,7 +498,7 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
         counts.ray_hits += match.answer == Answer::ray_hit;
         counts.fallbacks += match.answer == Answer::fallback;
         counts.misses += match.answer == Answer::miss;
-        if (options.bake_normal) normal_sum += tangent_space ? to_tangent_space(s, match.normal) : match.normal;
+        if (options.bake_normal) normal_sum += band.map_normals[band.sample_points[k]];
         if (options.bake_color && match.point.valid()) color_sum += surface.color(match.point);
         if (options.bake_displacement && match.answer != Answer::miss)
           displacement_sum += (match.point.point - s.point).dot(s.normal);
