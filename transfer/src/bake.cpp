@@ -102,6 +102,38 @@ TexelBox reachable_texels(const std::array<Vec2f, 3>& c, int size) {
           std::max(0, static_cast<int>(std::floor(lo.y()))), std::min(size - 1, static_cast<int>(hi.y()))};
 }
 
+// A lower bound on the distance from a point to a triangle, in texel units: the largest distance
+// outside one of its edge lines. Far cheaper than closest_on_triangle, it lets step 3 skip the
+// texels of a triangle's box that lie clearly beyond the reach (about half of them).
+class EdgeLines {
+ public:
+  explicit EdgeLines(const std::array<Vec2f, 3>& c) : corners_(c) {
+    const float area = cross(c[1] - c[0], c[2] - c[0]);
+    for (int k = 0; k < 3; ++k) {
+      const float length = (c[(k + 1) % 3] - c[k]).norm();
+      // Zero for a degenerate triangle or edge: no bound, the exact test decides.
+      scale_[k] = std::fabs(area) > 1e-12f && length > 0 ? (area > 0 ? -1 : 1) / length : 0;
+    }
+  }
+
+  float outside_distance(const Vec2f& p) const {
+    float distance = 0;
+    for (int k = 0; k < 3; ++k)
+      distance = std::max(distance, scale_[k] * cross(corners_[(k + 1) % 3] - corners_[k], p - corners_[k]));
+    return distance;
+  }
+
+ private:
+  static float cross(const Vec2f& u, const Vec2f& v) { return u.x() * v.y() - u.y() * v.x(); }
+
+  std::array<Vec2f, 3> corners_;
+  std::array<float, 3> scale_;
+};
+
+// Beyond the reach by more than texel coordinates can round to (up to 8192 texels): such a texel
+// can take no owner, whatever the exact distance computes to.
+constexpr float surely_out_of_reach = texel_reach + 0.01f;
+
 // Step 3. The texture is cut into bands of rows, each band owned by one thread; every
 // triangle reaching into a band offers its texels there in index order, and a texel keeps the
 // nearest offer (the first one on a tie). So the owners do not depend on the thread count.
@@ -121,9 +153,12 @@ std::vector<uint32_t> assign_texel_owners(const Mesh& lod, int size) {
     for (uint32_t t : band_triangles[b]) {
       const std::array<Vec2f, 3> c = texel_corners(lod, t, size);
       const TexelBox box = reachable_texels(c, size);
+      const EdgeLines edges(c);
       for (int y = std::max(box.y0, band_y0); y <= std::min(box.y1, band_y1); ++y)
         for (int x = box.x0; x <= box.x1; ++x) {
-          const float distance = closest_on_triangle(Vec2f(x + 0.5f, y + 0.5f), c).distance;
+          const Vec2f centre(x + 0.5f, y + 0.5f);
+          if (edges.outside_distance(centre) > surely_out_of_reach) continue;
+          const float distance = closest_on_triangle(centre, c).distance;
           float& best = nearest[size_t(y - band_y0) * size + x];
           uint32_t& slot = owner[size_t(y) * size + x];
           if (distance < best || (distance == best && slot == no_owner)) {
