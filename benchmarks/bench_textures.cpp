@@ -154,6 +154,7 @@ Render render(const Mesh& original, const SurfaceQuery& original_query, const Me
             reference_lambert += weight * std::max(0.0f, n.dot(light));
             weights += weight;
           }
+        if (weights == 0) continue;  // the tent's rays all missed: no reference here
         reference_lambert /= weights;
         const Vec2f uv = interpolate(lod, lod.uvs[0], l);
         const Vec2f du = uv_on_plane(lod, l.triangle, origin + right * pixel, direction) - uv;
@@ -478,15 +479,20 @@ int main(int argc, char** argv) {
                       box_bias > renormalized_bias + 0.005 ? "renormalized removes the box chain's darkening"
                                                            : "no darkening to remove");
   }
-  md +=
+  double shortest_mean = 1;  // the box chain's smallest mean length at levels 2 and 3
+  for (const ModelRow& r : model_rows)
+    for (size_t l = 2; l < 4 && l < r.lengths.box_mean.size(); ++l)
+      shortest_mean = std::min(shortest_mean, r.lengths.box_mean[l]);
+  md += fmt::format(
       "\nWhy the two chains shade alike in direction: a shader that normalizes sees only where the filtered "
       "vector points, and the plain average of unit vectors points where their renormalized average does (they "
       "differ only in how bilinear and trilinear weights mix vectors of different lengths). BC5 is where a short "
       "vector could bend: Z rebuilt as sqrt(1 − x² − y²) from a vector of length L tilted by θ gives a tilt of "
-      "asin(L sin θ), and with the mean lengths of the table above (0.94 or more at levels 2 and 3) that stays "
+      "asin(L sin θ), and with the mean lengths of the table above ({:.2f} or more at levels 2 and 3) that stays "
       "far under a degree. What the plain chain does change is brightness in a shader that lights with the "
       "filtered vector as it comes: it darkens where normals vary (the signed column), while its mean "
-      "|difference| is no larger, so pixel by pixel neither chain is closer to the original.\n";
+      "|difference| is no larger, so pixel by pixel neither chain is closer to the original.\n",
+      shortest_mean);
   std::ofstream(report_path) << md;
   fmt::print("{}", md);
   return 0;

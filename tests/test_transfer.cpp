@@ -547,8 +547,8 @@ TEST(BakeCli, CompressWritesDdsChainsAndReportsTheirError) {
   }
   save_mesh(original, dir + "/original.ply");
   save_mesh(test::make_icosphere(1), dir + "/lod.ply");
-  const std::string command = meshlod_binary + " bake " + dir + "/original.ply " + dir + "/lod.ply -o " + dir +
-                              "/out --size 256 --compress";
+  const std::string command =
+      meshlod_binary + " bake " + dir + "/original.ply " + dir + "/lod.ply -o " + dir + "/out --size 256 --compress";
   const auto r = test::run_command(command);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (const char* name : {"normal", "color"}) {
@@ -571,13 +571,16 @@ TEST(BakeCli, CompressWritesDdsChainsAndReportsTheirError) {
   const std::string glb = slurp(dir + "/out/lod.glb");
   EXPECT_NE(glb.find("MSFT_texture_dds"), std::string::npos);
   EXPECT_NE(glb.find("image/vnd-ms.dds"), std::string::npos);
-  const std::string first = slurp(dir + "/out/normal.dds");
+  const std::string first_normal = slurp(dir + "/out/normal.dds"), first_color = slurp(dir + "/out/color.dds");
   ASSERT_EQ(test::run_command(command + " --threads 1").exit_code, 0);
-  EXPECT_TRUE(slurp(dir + "/out/normal.dds") == first) << "byte-identical across runs and thread counts";
+  EXPECT_TRUE(slurp(dir + "/out/normal.dds") == first_normal) << "byte-identical across runs and thread counts";
+  EXPECT_TRUE(slurp(dir + "/out/color.dds") == first_color) << "byte-identical across runs and thread counts";
   const auto exr = test::run_command(command + " --format exr");
   EXPECT_EQ(exr.exit_code, 2) << "block compression takes 8-bit levels";
   EXPECT_NE(exr.err.find("--compress needs PNG maps"), std::string::npos) << exr.err;
-  EXPECT_EQ(test::run_command(command + " --space object").exit_code, 2) << "BC5 cannot hold object-space normals";
+  const auto object = test::run_command(command + " --space object");
+  EXPECT_EQ(object.exit_code, 2) << "BC5 cannot hold object-space normals";
+  EXPECT_NE(object.err.find("--compress needs --space tangent"), std::string::npos) << object.err;
   fs::remove_all(dir);
 }
 

@@ -1,6 +1,7 @@
 #include "meshlod/pipeline.h"
 
 #include "meshlod/reports.h"
+#include "meshlod/texture_report.h"
 #include "meshlod/topology.h"
 
 #include <fmt/format.h>

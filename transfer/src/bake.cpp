@@ -109,10 +109,14 @@ class EdgeLines {
  public:
   explicit EdgeLines(const std::array<Vec2f, 3>& c) : corners_(c) {
     const float area = cross(c[1] - c[0], c[2] - c[0]);
+    float longest = 0;
+    for (int k = 0; k < 3; ++k) longest = std::max(longest, (c[(k + 1) % 3] - c[k]).norm());
+    // A sliver's orientation can be lost to rounding (its area below float precision of the
+    // products): then no bound at all, and the exact test decides every texel.
+    const bool oriented = std::fabs(area) > 1e-4f * longest * longest;
     for (int k = 0; k < 3; ++k) {
       const float length = (c[(k + 1) % 3] - c[k]).norm();
-      // Zero for a degenerate triangle or edge: no bound, the exact test decides.
-      scale_[k] = std::fabs(area) > 1e-12f && length > 0 ? (area > 0 ? -1 : 1) / length : 0;
+      scale_[k] = oriented && length > 0 ? (area > 0 ? -1 : 1) / length : 0;
     }
   }
 

@@ -27,7 +27,8 @@ bool uvs_inside_unit_square(const Mesh& mesh) {
 
 std::string prepare_for_bake(Mesh& lod, AtlasChoice choice, int size, const std::string& name) {
   const bool keep = choice == AtlasChoice::keep || (choice == AtlasChoice::automatic && uvs_inside_unit_square(lod));
-  if (keep && !uvs_inside_unit_square(lod)) throw InputError(name, "--atlas keep needs texture coordinates inside [0,1]");
+  if (keep && !uvs_inside_unit_square(lod))
+    throw InputError(name, "--atlas keep needs texture coordinates inside [0,1]");
   if (!lod.has_normals()) compute_smooth_normals(lod);
   std::string atlas;
   if (keep) {
@@ -89,8 +90,8 @@ BakeFilesResult bake_files(const BakeFilesOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   BakeFilesResult result;
   if (options.compress && options.bits == ImageBits::half_float)
-    throw UsageError("", "--compress needs PNG maps: block compression takes 8-bit levels");
-  if (options.compress && options.bake.normal_space != NormalSpace::tangent)
+    throw UsageError("", "--compress needs PNG maps: the DDS files stand beside their PNG fallback");
+  if (options.compress && options.bake.bake_normal && options.bake.normal_space != NormalSpace::tangent)
     throw UsageError("", "--compress needs --space tangent: BC5 keeps a normal's X and Y and rebuilds Z >= 0");
   // Everything is read and checked before the first file is written.
   const Mesh original = load_mesh(options.original_path);
@@ -117,7 +118,12 @@ BakeFilesResult bake_files(const BakeFilesOptions& options) {
   Material material;
   material.name = "baked";
   nlohmann::ordered_json maps = nlohmann::ordered_json::object();
+  // Compression can fail too: it runs before the first file is written.
   std::vector<EngineTexture> compressed;
+  if (options.compress)
+    for (const BakedMap& map : baked.maps)
+      if (map.name != "displacement") compressed.push_back(make_engine_texture(map, baked.texel_charts));
+  size_t next_compressed = 0;
   for (const BakedMap& map : baked.maps) {
     const std::string path = (fs::path(options.output_directory) / (map.name + "." + extension)).string();
     write_map(map, path, options.bits);
@@ -126,8 +132,7 @@ BakeFilesResult bake_files(const BakeFilesOptions& options) {
     if (extension != "png") continue;  // glTF textures are PNG or JPEG
     Texture texture{path, {}, "image/png", {}};
     if (options.compress && map.name != "displacement") {
-      compressed.push_back(make_engine_texture(map, baked.texel_charts));
-      texture.dds = compressed.back().compressed.dds;
+      texture.dds = compressed[next_compressed++].compressed.dds;
       const std::string dds_path = (fs::path(options.output_directory) / (map.name + ".dds")).string();
       write_file_atomically(dds_path, std::string(texture.dds.begin(), texture.dds.end()));
       output.add(dds_path);

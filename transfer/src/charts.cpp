@@ -12,10 +12,11 @@
 //     charts): beyond the baker's reach of sqrt(2) texels, and wide enough that the mip levels
 //     down to a quarter of the size average no other chart into a chart (mips.h measures it).
 //     Many small charts may not fit with that much: then 4 texels, then 2. Boxes are placed on
-//     a grid of 4x4-texel cells, the block size of BC1-BC7: the gutter growths of two charts
-//     meet at their box border, a block border then, so no compressed block holds both a
-//     chart's texels and texels grown from another chart (its two endpoints per channel would
-//     have to serve unrelated normals: the coral's many small charts lost most to that).
+//     a grid of 4x4-texel cells, the block size of BC1-BC7, so that no compressed block holds
+//     baked texels of two charts, and the gutter growths of two charts meet near a block
+//     border (within the slack of a box rounded up to whole cells). A block's two endpoints
+//     per channel then serve one chart's normals: the coral's many small charts gained most
+//     (BC5 p99 6.5° -> 5.1°). Charts that fit only without the grid are packed without it.
 #include "meshlod/transfer.h"
 
 #include <CGAL/Polygon_mesh_processing/measure.h>
@@ -42,10 +43,13 @@ using Kernel = CGAL::Simple_cartesian<double>;
 using ChartMesh = CGAL::Surface_mesh<Kernel::Point_3>;
 using VertexIndex = ChartMesh::Vertex_index;
 
-// Texels on every side of a chart's box, the widest that lets the charts fit first.
-constexpr std::array<float, 3> chart_paddings = {8.0f, 4.0f, 2.0f};
-// The packing grid in texels: one compression block.
-constexpr int pack_cell = 4;
+// Packing attempts, best first: texels of padding on every side of a chart's box, and the
+// grid the boxes are placed on (texels; 4 is one compression block).
+struct Packing {
+  float padding;
+  int cell;
+};
+constexpr std::array<Packing, 4> packings = {{{8, 4}, {4, 4}, {2, 4}, {2, 1}}};
 
 struct Chart {
   std::vector<uint32_t> triangles;
@@ -198,17 +202,18 @@ void orient_and_box(Chart& chart) {
     }
 }
 
-// Step 3: skyline packing at `scale` texels per model unit, on a grid of pack_cell texels. The
-// skyline is the filled height of every cell column; each box goes where its top ends lowest
+// Step 3: skyline packing at `scale` texels per model unit, on a grid of `packing.cell` texels.
+// The skyline is the filled height of every cell column; each box goes where its top ends lowest
 // (leftmost among equals). Fills the chart origins in texels; false when the charts do not fit
 // into size x size.
 bool skyline_pack(const std::vector<Chart>& charts, const std::vector<uint32_t>& tallest_first, float scale, int size,
-                  float padding, std::vector<Vec2f>* origins) {
-  const int cells = size / pack_cell;
+                  const Packing& packing, std::vector<Vec2f>* origins) {
+  const float padding = packing.padding;
+  const int cell = packing.cell, cells = size / cell;
   std::vector<int> skyline(cells, 0);
   if (origins) origins->assign(charts.size(), Vec2f::Zero());
   for (uint32_t c : tallest_first) {
-    const Vec2f extent = ((charts[c].max - charts[c].min) * scale + Vec2f::Constant(2 * padding)) / pack_cell;
+    const Vec2f extent = ((charts[c].max - charts[c].min) * scale + Vec2f::Constant(2 * padding)) / cell;
     const int width = static_cast<int>(std::ceil(extent.x())), height = static_cast<int>(std::ceil(extent.y()));
     if (width > cells || height > cells) return false;
     // The lowest base over every window of `width` columns: a sliding-window maximum.
@@ -227,7 +232,7 @@ bool skyline_pack(const std::vector<Chart>& charts, const std::vector<uint32_t>&
     }
     if (best_x < 0 || best_base + height > cells) return false;
     std::fill(skyline.begin() + best_x, skyline.begin() + best_x + width, best_base + height);
-    if (origins) (*origins)[c] = Vec2f(float(best_x * pack_cell) + padding, float(best_base * pack_cell) + padding);
+    if (origins) (*origins)[c] = Vec2f(float(best_x * cell) + padding, float(best_base * cell) + padding);
   }
   return true;
 }
@@ -265,18 +270,20 @@ size_t pack_charts(Mesh& mesh, int size, double cone_degrees) {
   for (const Chart& chart : charts) area += double(chart.max.x() - chart.min.x()) * (chart.max.y() - chart.min.y());
   double lo = 0;
   std::vector<Vec2f> origins;
-  for (float padding : chart_paddings) {
+  for (const Packing& packing : packings) {
     lo = 0;
     double hi = size / std::sqrt(std::max(area, 1e-30));
     for (int i = 0; i < 40; ++i) {
       const double mid = 0.5 * (lo + hi);
-      (skyline_pack(charts, tallest_first, float(mid), size, padding, nullptr) ? lo : hi) = mid;
+      (skyline_pack(charts, tallest_first, float(mid), size, packing, nullptr) ? lo : hi) = mid;
     }
-    if (lo > 0 && skyline_pack(charts, tallest_first, float(lo), size, padding, &origins)) break;
+    if (lo > 0 && skyline_pack(charts, tallest_first, float(lo), size, packing, &origins)) break;
     lo = 0;
   }
   if (lo <= 0)
-    throw UsageError("", fmt::format("{} charts do not fit into a {}x{} texture", charts.size(), size, size));
+    throw UsageError("", fmt::format("{} charts do not fit into a {}x{} texture (try a larger size or the "
+                                     "per-triangle atlas)",
+                                     charts.size(), size, size));
   const float scale = static_cast<float>(lo);
 
   // New wedges: one per (chart, old wedge), so seams appear exactly at chart borders.

@@ -2,7 +2,6 @@
 // are the interface build scripts read.
 #pragma once
 
-#include "meshlod/texture_report.h"
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
 #include "meshlod/simplify.h"
