@@ -338,7 +338,8 @@ int main(int argc, char** argv) {
       // that span less count as level 0, so the estimate is refined a few times.
       const Render probe = render(original, original_query, lod, lod_query, size, {variants[0]}, 256, match);
       int far = 256;
-      for (double level = probe.mean_level, step = 0; step < 4 && std::fabs(level - 2.5) > 0.1; ++step) {
+      double level = probe.mean_level;
+      for (int step = 0; step < 4 && std::fabs(level - 2.5) > 0.1; ++step) {
         far = std::clamp(static_cast<int>(std::lround(far * std::exp2(level - 2.5))), 16, 4096);
         level = render(original, original_query, lod, lod_query, size, {variants[0]}, far, match).mean_level;
       }

@@ -55,6 +55,11 @@ void check_options(const BakeOptions& options) {
   if (!options.bake_normal && !options.bake_color && !options.bake_displacement) throw UsageError("", "no map to bake");
 }
 
+// The z component of the 3D cross product of two plane vectors: twice the signed area they span.
+inline float cross(const Vec2f& u, const Vec2f& v) {
+  return u.x() * v.y() - u.y() * v.x();
+}
+
 // The closest point of triangle abc to p, all in texel units: distance and barycentric weights.
 struct PlanarClosest {
   float distance;
@@ -72,7 +77,6 @@ PlanarClosest closest_on_segment(const Vec2f& p, const Vec2f& a, const Vec2f& b,
 }
 
 PlanarClosest closest_on_triangle(const Vec2f& p, const std::array<Vec2f, 3>& c) {
-  auto cross = [](const Vec2f& u, const Vec2f& v) { return u.x() * v.y() - u.y() * v.x(); };
   const float area = cross(c[1] - c[0], c[2] - c[0]);
   if (std::fabs(area) > 1e-12f) {
     const Vec3f w(cross(c[1] - p, c[2] - p) / area, cross(c[2] - p, c[0] - p) / area, cross(c[0] - p, c[1] - p) / area);
@@ -128,8 +132,6 @@ class EdgeLines {
   }
 
  private:
-  static float cross(const Vec2f& u, const Vec2f& v) { return u.x() * v.y() - u.y() * v.x(); }
-
   std::array<Vec2f, 3> corners_;
   std::array<float, 3> scale_;
 };
