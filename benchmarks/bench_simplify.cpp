@@ -7,8 +7,10 @@
 // original with meshlod::measure_distance. The Markdown it writes is benchmarks/results/simplify.md
 // (`make bench`), with a PNG chart of error against triangle count beside it.
 //
-// Usage: bench_simplify [output.md] [--quick] [MODEL...]
+// Usage: bench_simplify [output.md] [--quick] [--fit N] [MODEL...]
 //   --quick  only bunny and dragon_vrip, at ratio 0.1 (MODEL names replace the models)
+//   --fit N  meshlod's rows fit their vertices to the input for N rounds (SimplifyOptions::
+//            fit_iterations, the CLI's --fit) inside the timed call
 // The report is also printed to stdout. The chart needs an X display (Debian's VTK renders
 // offscreen through X only): scripts/bench.sh runs this under xvfb-run when there is none.
 
@@ -209,12 +211,16 @@ class Simplification {
 // The input and the triangle count to ask for.
 using Factory = std::function<std::unique_ptr<Simplification>(const meshlod::Mesh& input, size_t request)>;
 
+// SimplifyOptions::fit_iterations of every meshlod row (--fit), set once before any row runs.
+int fit_iterations = 0;
+
 class MeshlodSimplification : public Simplification {
  public:
   // The copy is meshlod's "own structure", made before the clock like every peer's (the CLI
   // repairs the mesh it loaded in place).
   MeshlodSimplification(const meshlod::Mesh& input, size_t request, bool one_thread) : mesh_(input) {
     options_.target_triangles = request;
+    options_.fit_iterations = fit_iterations;
     if (one_thread) limit_.emplace(tbb::global_control::max_allowed_parallelism, 1);
   }
   // The repair the CLI runs first (dropping duplicate faces, splitting non-manifold spots)
@@ -1006,6 +1012,10 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
       << MESHOPTIMIZER_VERSION / 1000 << "." << MESHOPTIMIZER_VERSION % 1000 / 10 << ", CGAL "
       << CGAL_STRINGIZE(CGAL_VERSION) << ", OpenMesh " << OM_GET_VER << "." << OM_GET_MAJ << ", VTK "
       << vtkVersion::GetVTKVersion() << ", oneTBB " << TBB_VERSION_STRING << ".\n\n"
+      << (fit_iterations > 0 ? "**meshlod's rows fit their vertices to the input after the collapses** ("
+                               "`--fit " +
+                                   std::to_string(fit_iterations) + "`, inside the timed call).\n\n"
+                             : std::string())
       << "**What is measured.** Each scan in `../shared/data` with at least 30k triangles is loaded with "
       << "`meshlod::load_mesh` (degenerate faces dropped) and reduced to its positions and triangles, the input "
       << "of every tool; each tool converts it to its own structure before the clock starts. The target is ratio × "
@@ -1160,9 +1170,12 @@ Choice choose(const std::vector<std::string>& args) {
   Choice choice;
   std::vector<std::string> names;
   bool quick = false;
-  for (const std::string& arg : args) {
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
     if (arg == "--quick")
       quick = true;
+    else if (arg == "--fit" && i + 1 < args.size())
+      fit_iterations = std::stoi(args[++i]);
     else
       names.push_back(arg);
   }

@@ -6,7 +6,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <filesystem>
+#include <fstream>
 
 namespace meshlod {
 namespace {
@@ -57,6 +59,32 @@ TEST(Cli, ExitCodesAndOneLineErrors) {
   EXPECT_NE(r.err.find("samples-per-face"), std::string::npos) << r.err;
   r = test::run_command(meshlod_binary + " info");
   EXPECT_EQ(r.exit_code, 2);
+}
+
+// --fit N: the report's measured distance falls, the file keeps its triangles; a negative
+// count is a usage error.
+TEST(Cli, SimplifyFitLowersTheMeasuredError) {
+  const std::string dir = test::make_temp_dir("cli-fit");
+  Mesh sphere = test::make_icosphere(4);
+  for (Vec3f& p : sphere.positions) p *= 1 + 0.1f * std::sin(7 * p.x()) * std::sin(5 * p.y());
+  save_mesh(sphere, dir + "/in.ply");
+  double hausdorff[2] = {0, 0};
+  for (int fit : {0, 3}) {
+    const std::string report = dir + "/report" + std::to_string(fit) + ".json";
+    const auto r = test::run_command(meshlod_binary + " simplify " + dir + "/in.ply " + dir +
+                                     "/out.ply --ratio 0.05 --fit " + std::to_string(fit) + " --report " + report);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    std::ifstream in(report);
+    const auto json = nlohmann::json::parse(in);
+    EXPECT_EQ(json["level"]["triangles"], 256);
+    hausdorff[fit > 0] = json["level"]["hausdorff"]["hausdorff"].get<double>();
+  }
+  EXPECT_LT(hausdorff[1], 0.9 * hausdorff[0]);
+  const auto r =
+      test::run_command(meshlod_binary + " simplify " + dir + "/in.ply " + dir + "/bad.ply --ratio 0.05 --fit -1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/bad.ply"));
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

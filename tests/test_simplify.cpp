@@ -11,6 +11,9 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <map>
+#include <set>
+
 namespace meshlod {
 namespace {
 
@@ -130,7 +133,8 @@ TEST(Simplify, AttributesTakeTheQuadricOptimum) {
   double worst = 0;
   for (uint32_t w = 0; w < r.mesh.wedge_count(); ++w) {
     const float x = r.mesh.positions[r.mesh.wedge_position[w]].x();
-    worst = std::max({worst, double(std::abs(r.mesh.colors[w][0] - x)), double(std::abs(r.mesh.colors[w][1] - (1 - x)))});
+    worst =
+        std::max({worst, double(std::abs(r.mesh.colors[w][0] - x)), double(std::abs(r.mesh.colors[w][1] - (1 - x)))});
   }
   EXPECT_LT(worst, 1e-3);
   SimplifyOptions bad;
@@ -178,8 +182,8 @@ TEST(Simplify, StopsAtTheErrorBoundAndReportsHonestErrors) {
 }
 
 TEST(Simplify, ScansKeepTopologyAndReachTargets) {
-  for (const char* name : {"stanford_bunny/bun_zipper.ply", "cyberware_horse/horse.ply",
-                           "stanford_armadillo_libigl/armadillo.obj"}) {
+  for (const char* name :
+       {"stanford_bunny/bun_zipper.ply", "cyberware_horse/horse.ply", "stanford_armadillo_libigl/armadillo.obj"}) {
     MESHLOD_REQUIRE_SHARED(path, name);
     const Mesh mesh = load_mesh(path);
     const TopologyInfo before = analyze_topology(mesh);
@@ -265,6 +269,104 @@ TEST(Simplify, ProvenanceMapsEveryInputPosition) {
   for (uint32_t p : r.position_map) EXPECT_LT(p, r.mesh.positions.size());
   ASSERT_EQ(r.triangle_origin.size(), r.mesh.triangles.size());
   for (uint32_t t : r.triangle_origin) EXPECT_LT(t, torus.triangles.size());
+}
+
+// A bumpy sphere: detail at several scales, which a coarse level can only approximate.
+Mesh bumpy_sphere() {
+  Mesh m = test::make_icosphere(5);
+  for (Vec3f& p : m.positions)
+    p *= 1 + 0.08f * std::sin(5 * p.x()) * std::sin(5 * p.y()) * std::sin(5 * p.z()) + 0.03f * std::sin(13 * p.x());
+  return m;
+}
+
+TEST(Simplify, FitLowersTheDistanceAndKeepsTheSurface) {
+  const Mesh sphere = bumpy_sphere();
+  SimplifyOptions fit;
+  fit.fit_iterations = 3;
+  const SimplifyResult plain = simplify_to(sphere, 0.03), fitted = simplify_to(sphere, 0.03, fit);
+  // Only positions move: the same triangles, a closed manifold facing the same way.
+  EXPECT_EQ(fitted.mesh.triangles, plain.mesh.triangles);
+  EXPECT_NE(fitted.mesh.positions, plain.mesh.positions);
+  const TopologyInfo info = analyze_topology(fitted.mesh);
+  EXPECT_TRUE(info.is_closed_manifold());
+  EXPECT_EQ(info.genus, 0);
+  EXPECT_EQ(flipped_fraction(sphere, fitted.mesh), 0.0);
+  for (size_t t = 0; t < plain.mesh.triangles.size(); ++t)  // never past 60 degrees
+    EXPECT_GE(triangle_area_vector(fitted.mesh, t).normalized().dot(triangle_area_vector(plain.mesh, t).normalized()),
+              0.5f - 1e-4f);
+  const SurfaceDistance before = measure_distance(sphere, plain.mesh), after = measure_distance(sphere, fitted.mesh);
+  // Measured: RMS 2% lower (the smooth bumps leave the collapses little to correct), the
+  // maximum 32% lower.
+  EXPECT_LT(after.symmetric.rms, 0.99 * before.symmetric.rms);
+  EXPECT_LT(after.symmetric.max, 0.8 * before.symmetric.max);
+}
+
+TEST(Simplify, FitKeepsLockedBordersAndIsDeterministic) {
+  Mesh grid = test::make_grid(40);
+  for (Vec3f& p : grid.positions) p.z() = 0.05f * std::sin(9 * p.x()) * std::sin(7 * p.y());
+  SimplifyOptions locked;
+  locked.lock_border = true;
+  const SimplifyResult plain = simplify_to(grid, 0.1, locked);
+  locked.fit_iterations = 3;
+  SimplifyResult one, two;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = simplify_to(grid, 0.1, locked);
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    two = simplify_to(grid, 0.1, locked);
+  }
+  EXPECT_EQ(one.mesh.positions, two.mesh.positions);
+  // Border positions (on edges with one face) stay exactly where the collapses left them.
+  std::map<std::pair<uint32_t, uint32_t>, int> edge_faces;
+  for (size_t t = 0; t < plain.mesh.triangles.size(); ++t) {
+    const Triangle c = plain.mesh.position_triangle(t);
+    for (int k = 0; k < 3; ++k) ++edge_faces[std::minmax(c[k], c[(k + 1) % 3])];
+  }
+  std::set<uint32_t> border;
+  for (const auto& [edge, faces] : edge_faces)
+    if (faces == 1) border.insert({edge.first, edge.second});
+  EXPECT_EQ(border.size(), 160u);
+  size_t moved = 0;
+  for (size_t p = 0; p < plain.mesh.positions.size(); ++p) {
+    if (border.count(uint32_t(p))) {
+      EXPECT_EQ(one.mesh.positions[p], plain.mesh.positions[p]);
+    }
+    moved += one.mesh.positions[p] != plain.mesh.positions[p];
+  }
+  EXPECT_GT(moved, 0u);
+  EXPECT_LT(measure_distance(grid, one.mesh).symmetric.rms, measure_distance(grid, plain.mesh).symmetric.rms);
+  SimplifyOptions absurd;
+  absurd.fit_iterations = -1;
+  EXPECT_THROW(simplify(grid, absurd), UsageError);
+  EXPECT_THROW(simplify_chain(grid, halving_levels(0.1), absurd), UsageError);
+}
+
+TEST(Simplify, ChainLevelsFitToTheOriginal) {
+  const Mesh sphere = bumpy_sphere();
+  SimplifyOptions fit;
+  fit.fit_iterations = 2;
+  const std::vector<ChainLevel> plain = simplify_chain(sphere, {{0.1, 0}, {0.02, 0}}, {}),
+                                fitted = simplify_chain(sphere, {{0.1, 0}, {0.02, 0}}, fit);
+  ASSERT_EQ(fitted.size(), 2u);
+  for (size_t i = 0; i < fitted.size(); ++i)
+    EXPECT_LT(measure_distance(sphere, fitted[i].result.mesh).symmetric.rms,
+              0.99 * measure_distance(sphere, plain[i].result.mesh).symmetric.rms)
+        << "level " << i;
+}
+
+// On a real scan at 1%: the error the issue compares (symmetric Hausdorff maximum and RMS),
+// lowered by much more than sampling noise (measured: max 2.14% -> 0.89%, RMS 0.171% -> 0.157%).
+TEST(Simplify, FitLowersScanErrors) {
+  MESHLOD_REQUIRE_SHARED(path, "stanford_armadillo_libigl/armadillo.obj");
+  const Mesh armadillo = load_mesh(path);
+  SimplifyOptions fit;
+  fit.fit_iterations = 3;
+  const SurfaceDistance plain = measure_distance(armadillo, simplify_to(armadillo, 0.01).mesh),
+                        fitted = measure_distance(armadillo, simplify_to(armadillo, 0.01, fit).mesh);
+  EXPECT_LT(fitted.symmetric.max, 0.7 * plain.symmetric.max);
+  EXPECT_LT(fitted.symmetric.rms, 0.97 * plain.symmetric.rms);
 }
 
 }  // namespace

@@ -211,6 +211,9 @@ int run(int argc, char** argv) {
              ->check(number(0, kUnbounded, false, "above 0"));
          stop->require_option(1);
          sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
+         sub.add_option("--fit", simplify_options.fit_iterations,
+                        "Rounds of fitting the vertices to the input surface after simplifying (default 0)")
+             ->check(CLI::Range(0, 100));
          sub.add_option("--weights", attribute_weights,
                         "Attribute weights, e.g. normal=0.001,uv=0.01,color=0.001 (cost of one unit of change "
                         "relative to one bounding-box diagonal of geometric error)")
@@ -260,6 +263,9 @@ int run(int argc, char** argv) {
          sub.add_option("--format", chain_format, "Level file format: glb, ply or obj (default glb)")
              ->check(CLI::IsMember({"glb", "ply", "obj"}));
          sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
+         sub.add_option("--fit", simplify_options.fit_iterations,
+                        "Rounds of fitting the vertices to the input surface after simplifying (default 0)")
+             ->check(CLI::Range(0, 100));
          sub.add_option("--weights", attribute_weights, "Attribute weights, as for simplify")->delimiter(',');
          sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")
              ->check(CLI::Range(0, 1024));
@@ -313,6 +319,9 @@ int run(int argc, char** argv) {
          sub.add_option("--report", build.report, "Report path (one input; default OUT.report.json)");
          sub.add_flag("--split", build.split, "One GLB per level: OUT_LOD0.glb, OUT_LOD1.glb, ...");
          sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
+         sub.add_option("--fit", simplify_options.fit_iterations,
+                        "Rounds of fitting the vertices to the input surface after simplifying (default 0)")
+             ->check(CLI::Range(0, 100));
          sub.add_option("--weights", attribute_weights, "Attribute weights, as for simplify")->delimiter(',');
          sub.add_option("--viewport-height", build.options.viewport_height_pixels,
                         "Viewport height in pixels the screen coverages are computed for (default 1080)")

@@ -2,8 +2,11 @@
 // them (cheap, and every level is a coarsening of the one above).
 #include "meshlod/simplify.h"
 
+#include "fit.h"
+
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 namespace meshlod {
 
@@ -33,14 +36,20 @@ void check_levels(const std::vector<LevelTarget>& levels) {
 std::vector<ChainLevel> simplify_chain(const Mesh& mesh, const std::vector<LevelTarget>& levels,
                                        const SimplifyOptions& options) {
   check_levels(levels);
+  if (!(options.fit_iterations >= 0 && options.fit_iterations <= 100))
+    throw UsageError("", "the fit iterations must be in [0, 100]");
   const bool by_ratio = levels[0].ratio > 0;
   const double diagonal = bounding_box(mesh).diagonal();
   std::vector<ChainLevel> chain;
   chain.reserve(levels.size());  // levels point at their predecessor
   const Mesh* previous = &mesh;
   double accumulated = 0;
+  // Every level fits to the original, not to the level above: its errors do not add up.
+  std::optional<detail::SurfaceFitter> fitter;
+  if (options.fit_iterations > 0) fitter.emplace(mesh);
   for (const LevelTarget& level : levels) {
     SimplifyOptions o = options;
+    o.fit_iterations = 0;
     if (by_ratio) {
       o.target_triangles = std::max<size_t>(1, static_cast<size_t>(std::llround(level.ratio * mesh.triangles.size())));
     } else {
@@ -51,6 +60,7 @@ std::vector<ChainLevel> simplify_chain(const Mesh& mesh, const std::vector<Level
     const auto start = std::chrono::steady_clock::now();
     ChainLevel out;
     out.result = simplify(*previous, o);
+    if (fitter) fitter->fit(out.result.mesh, options.lock_border, options.fit_iterations);
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     accumulated += out.result.error;
     out.accumulated_error = accumulated;

@@ -14,6 +14,8 @@
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
+#include "fit.h"
+
 #include <fmt/format.h>
 #include <tbb/parallel_for.h>
 
@@ -1026,7 +1028,12 @@ SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options) {
     if (!(w >= 0) || !std::isfinite(w)) throw UsageError("", "attribute weights must be finite and non-negative");
   if (!(options.min_triangle_quality >= 0 && options.min_triangle_quality < 1))
     throw UsageError("", "the triangle-quality limit must be in [0, 1)");
-  return Simplifier(mesh, options).run();
+  if (!(options.fit_iterations >= 0 && options.fit_iterations <= 100))
+    throw UsageError("", "the fit iterations must be in [0, 100]");
+  SimplifyResult result = Simplifier(mesh, options).run();
+  if (options.fit_iterations > 0)
+    detail::SurfaceFitter(mesh).fit(result.mesh, options.lock_border, options.fit_iterations);
+  return result;
 }
 
 }  // namespace meshlod

@@ -38,6 +38,10 @@ struct SimplifyOptions {
   // Reject a collapse that makes a triangle this thin or thinner (quality 4*sqrt(3)*area /
   // sum of squared edge lengths: 1 for equilateral, 0 for degenerate) unless it was already.
   double min_triangle_quality = 0.05;
+  // Rounds of fitting the result's vertices to the input surface after the collapses (least
+  // squares on the distances both ways, Hoppe et al. 1993): lower RMS and Hausdorff distances
+  // for the same triangles, at the cost of closest-point queries. 0: no fit.
+  int fit_iterations = 0;
 };
 
 struct SimplifyResult {
@@ -71,7 +75,7 @@ struct LevelTarget {
 };
 
 struct ChainLevel {
-  SimplifyResult result;       // simplified from the previous level (the original for level 1)
+  SimplifyResult result;         // simplified from the previous level (the original for level 1)
   double accumulated_error = 0;  // sum of the reached errors down the chain (model units): an
                                  // upper bound of the quadric error against the original
   double seconds = 0;            // simplification alone

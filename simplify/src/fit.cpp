@@ -1,0 +1,275 @@
+// Fitting an LOD's vertices to the original surface, after Hoppe et al. ("Mesh optimization",
+// SIGGRAPH 1993), whose E_dist is the sum of squared distances from points of the original to
+// the mesh: with the correspondences held fixed it is a linear least-squares problem in the
+// vertex positions. Here it runs both ways, as the symmetric Hausdorff distance is measured:
+//   original -> LOD: every original vertex, weighted by its share of the area, wants the
+//                    closest point of the LOD (triangle t, barycentric b) to lie on it;
+//   LOD -> original: every LOD vertex, edge midpoint and triangle centroid, weighted by area,
+//                    wants to lie on its closest point of the original.
+// A sample counts only where the two surfaces face the same way there, so that the near side
+// of a thin plate never pulls on the far one. Samples far off count more (weight 1 + 0.1 d^2 /
+// rms^2: a step towards the largest distance, which the Hausdorff maximum measures, at a
+// small cost in RMS). A small term keeps each vertex near where it was, so that the system
+// stays well posed where few samples land; the equations are solved exactly (sparse
+// Cholesky) and the correspondences found again for the next round. A step that would turn
+// a face more than 60 degrees from its normal after the collapses is undone at its corners,
+// so that the fit never folds the surface; the triangles themselves are never changed.
+#include "fit.h"
+
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Sparse>
+
+#include <algorithm>
+#include <cmath>
+
+namespace meshlod::detail {
+
+namespace {
+
+using Vec3d = Eigen::Vector3d;
+
+Vec3f face_normal(const Vec3f& a, const Vec3f& b, const Vec3f& c) {
+  return (b - a).cross(c - a);
+}
+
+// Area-weighted normals per position, and each position's third of its faces' areas.
+void position_normals_and_areas(const Mesh& mesh, std::vector<Vec3f>& normals, std::vector<float>& areas) {
+  normals.assign(mesh.positions.size(), Vec3f::Zero());
+  areas.assign(mesh.positions.size(), 0.0f);
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const Triangle p = mesh.position_triangle(t);
+    const Vec3f n = face_normal(mesh.positions[p[0]], mesh.positions[p[1]], mesh.positions[p[2]]);
+    for (uint32_t q : p) {
+      normals[q] += n;
+      areas[q] += n.norm() / 6;
+    }
+  }
+}
+
+// One least-squares equation: sum_k weights[k] x[corners[k]] = target, counted `weight` times.
+struct Equation {
+  Triangle corners{0, 0, 0};
+  Vec3f weights{0, 0, 0};
+  Vec3f target{0, 0, 0};
+  float weight = 0;                                         // 0: no equation this round
+  float distance = std::numeric_limits<float>::infinity();  // to the closest point; infinite: none
+};
+
+// A point of the LOD that pulls it onto the original: a vertex, an edge midpoint or a
+// centroid, with its share of the area (the vertices and midpoints of each face a tenth of it
+// each, the centroid four tenths).
+struct LodSample {
+  Triangle corners;
+  Vec3f weights;
+  float area_share;  // of the faces it belongs to, summed
+  uint32_t face;     // one face it lies on: its normal decides which way the LOD faces there
+};
+
+// The LOD's samples, and the pattern of the normal equations: a vertex couples with itself
+// and its edge neighbours (compressed rows, each row's columns sorted, the diagonal included).
+struct LodLayout {
+  std::vector<LodSample> samples;
+  std::vector<int> row_start, columns;
+};
+
+LodLayout lod_layout(const Mesh& lod) {
+  LodLayout layout;
+  std::vector<LodSample>& samples = layout.samples;
+  std::vector<std::pair<std::pair<uint32_t, uint32_t>, uint32_t>> edges;  // (ends, face)
+  std::vector<float> vertex_area(lod.positions.size(), 0.0f);
+  std::vector<uint32_t> vertex_face(lod.positions.size(), UINT32_MAX);
+  for (uint32_t t = 0; t < lod.triangles.size(); ++t) {
+    const Triangle p = lod.position_triangle(t);
+    const float area = 0.5f * face_normal(lod.positions[p[0]], lod.positions[p[1]], lod.positions[p[2]]).norm();
+    samples.push_back({p, Vec3f(1, 1, 1) / 3, 0.4f * area, t});
+    for (int k = 0; k < 3; ++k) {
+      vertex_area[p[k]] += 0.1f * area;
+      vertex_face[p[k]] = std::min(vertex_face[p[k]], t);
+      edges.push_back({std::minmax(p[k], p[(k + 1) % 3]), t});
+    }
+  }
+  for (uint32_t v = 0; v < lod.positions.size(); ++v)
+    if (vertex_face[v] != UINT32_MAX) samples.push_back({{v, v, v}, Vec3f(1, 0, 0), vertex_area[v], vertex_face[v]});
+  std::sort(edges.begin(), edges.end());
+  std::vector<std::pair<uint32_t, uint32_t>> couplings;  // both directions, and the diagonal
+  for (uint32_t v = 0; v < lod.positions.size(); ++v) couplings.push_back({v, v});
+  for (size_t i = 0; i < edges.size();) {
+    size_t j = i;
+    float area = 0;
+    for (; j < edges.size() && edges[j].first == edges[i].first; ++j) {
+      const Triangle p = lod.position_triangle(edges[j].second);
+      area += 0.05f * face_normal(lod.positions[p[0]], lod.positions[p[1]], lod.positions[p[2]]).norm();
+    }
+    const auto [a, b] = edges[i].first;
+    samples.push_back({{a, b, b}, Vec3f(0.5f, 0.5f, 0), area, edges[i].second});
+    couplings.push_back({a, b});
+    couplings.push_back({b, a});
+    i = j;
+  }
+  std::sort(couplings.begin(), couplings.end());
+  layout.row_start.assign(lod.positions.size() + 1, 0);
+  for (const auto& [row, column] : couplings) {
+    ++layout.row_start[row + 1];
+    layout.columns.push_back(int(column));
+  }
+  for (size_t r = 0; r < lod.positions.size(); ++r) layout.row_start[r + 1] += layout.row_start[r];
+  return layout;
+}
+
+Vec3f barycentric(const SurfacePoint& s) {
+  return {1 - s.barycentric.x() - s.barycentric.y(), s.barycentric.x(), s.barycentric.y()};
+}
+
+}  // namespace
+
+SurfaceFitter::SurfaceFitter(const Mesh& original) : original_(original), query_(original) {
+  position_normals_and_areas(original, normals_, areas_);
+}
+
+void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
+  if (iterations <= 0 || lod.triangles.empty()) return;
+  const size_t n = lod.positions.size();
+  std::vector<char> movable(n, 1);
+  if (lock_border) {
+    // Border edges have one face.
+    std::vector<std::pair<uint32_t, uint32_t>> edges;
+    for (size_t t = 0; t < lod.triangles.size(); ++t) {
+      const Triangle p = lod.position_triangle(t);
+      for (int k = 0; k < 3; ++k) edges.push_back(std::minmax(p[k], p[(k + 1) % 3]));
+    }
+    std::sort(edges.begin(), edges.end());
+    for (size_t i = 0; i < edges.size();) {
+      size_t j = i;
+      while (j < edges.size() && edges[j] == edges[i]) ++j;
+      if (j - i == 1) movable[edges[i].first] = movable[edges[i].second] = 0;
+      i = j;
+    }
+  }
+  const LodLayout layout = lod_layout(lod);
+  const std::vector<LodSample>& samples = layout.samples;
+  std::vector<Vec3f> collapse_normals(lod.triangles.size());  // as the collapses left them
+  for (size_t t = 0; t < lod.triangles.size(); ++t) {
+    const Triangle c = lod.position_triangle(t);
+    collapse_normals[t] = face_normal(lod.positions[c[0]], lod.positions[c[1]], lod.positions[c[2]]);
+  }
+  const Mesh& original = original_;
+  std::vector<Equation> from_original(original.positions.size()), from_lod(samples.size());
+  // No closest point is farther than last round's distance plus the largest step since: a
+  // search radius that lets Embree cull most of the tree.
+  float largest_step = std::numeric_limits<float>::infinity();
+  auto radius = [&](const Equation& last) { return last.distance + largest_step + 1e-6f * last.distance; };
+  for (int iteration = 0; iteration < iterations; ++iteration) {
+    const SurfaceQuery lod_query(lod);
+    tbb::parallel_for(size_t(0), original.positions.size(), [&](size_t p) {
+      Equation& e = from_original[p];
+      const float r = radius(e);
+      e.weight = 0;
+      if (!(areas_[p] > 0)) return;
+      SurfacePoint s = lod_query.closest_point(original.positions[p], r);
+      if (!s.valid() && std::isfinite(r)) s = lod_query.closest_point(original.positions[p]);
+      e.distance = s.distance;
+      if (!s.valid()) return;
+      const Triangle corners = lod.position_triangle(s.triangle);
+      const Vec3f facing = face_normal(lod.positions[corners[0]], lod.positions[corners[1]], lod.positions[corners[2]]);
+      if (!(facing.dot(normals_[p]) > 0)) return;
+      e = {corners, barycentric(s), original.positions[p], areas_[p], s.distance};
+    });
+    tbb::parallel_for(size_t(0), samples.size(), [&](size_t i) {
+      const LodSample& sample = samples[i];
+      Equation& e = from_lod[i];
+      const float r = radius(e);
+      e.weight = 0;
+      if (!(sample.area_share > 0)) return;
+      const Vec3f point = sample.weights[0] * lod.positions[sample.corners[0]] +
+                          sample.weights[1] * lod.positions[sample.corners[1]] +
+                          sample.weights[2] * lod.positions[sample.corners[2]];
+      SurfacePoint s = query_.closest_point(point, r);
+      if (!s.valid() && std::isfinite(r)) s = query_.closest_point(point);
+      e.distance = s.distance;
+      if (!s.valid()) return;
+      const Triangle o = original.position_triangle(s.triangle);
+      const Triangle f = lod.position_triangle(sample.face);
+      const Vec3f facing = face_normal(lod.positions[f[0]], lod.positions[f[1]], lod.positions[f[2]]);
+      if (!(face_normal(original.positions[o[0]], original.positions[o[1]], original.positions[o[2]]).dot(facing) > 0))
+        return;
+      e = {sample.corners, sample.weights, s.point, sample.area_share, s.distance};
+    });
+
+    // Normal equations, assembled in a fixed order: the same result for any thread count.
+    double weight_sum = 0, squared_sum = 0;
+    for (const std::vector<Equation>* list : {&from_original, &from_lod})
+      for (const Equation& e : *list)
+        if (e.weight > 0) weight_sum += e.weight, squared_sum += double(e.weight) * e.distance * e.distance;
+    const double rms2 = weight_sum > 0 ? squared_sum / weight_sum : 0;
+    // Straight into the compressed rows: a triangle's corners are edge neighbours.
+    std::vector<double> values(layout.columns.size(), 0.0);
+    auto add = [&](uint32_t row, uint32_t column, double value) {
+      const auto first = layout.columns.begin() + layout.row_start[row];
+      const auto last = layout.columns.begin() + layout.row_start[row + 1];
+      values[std::lower_bound(first, last, int(column)) - layout.columns.begin()] += value;
+    };
+    Eigen::MatrixX3d rhs = Eigen::MatrixX3d::Zero(n, 3);
+    std::vector<double> row_weight(n, 0.0);
+    for (const std::vector<Equation>* list : {&from_original, &from_lod})
+      for (const Equation& e : *list) {
+        if (!(e.weight > 0)) continue;
+        const double weight = e.weight * (rms2 > 0 ? 1 + 0.1 * e.distance * e.distance / rms2 : 1.0);
+        for (int i = 0; i < 3; ++i) {
+          const uint32_t r = e.corners[i];
+          if (!movable[r] || e.weights[i] == 0) continue;
+          const double wi = weight * e.weights[i];
+          Vec3d target = e.target.cast<double>();
+          for (int j = 0; j < 3; ++j) {
+            if (e.weights[j] == 0) continue;
+            const uint32_t c = e.corners[j];
+            // A fixed corner's share moves to the right-hand side: the system stays symmetric.
+            if (movable[c])
+              add(r, c, wi * e.weights[j]);
+            else
+              target -= double(e.weights[j]) * lod.positions[c].cast<double>();
+          }
+          rhs.row(r) += wi * target.transpose();
+          row_weight[r] += wi;
+        }
+      }
+    // Stay near the current position with a hundredth of the vertex's own weight; 1 for a
+    // vertex that may not move or that no sample reached.
+    for (uint32_t p = 0; p < n; ++p) {
+      const double keep = movable[p] && row_weight[p] > 0 ? 0.01 * row_weight[p] : 1.0;
+      add(p, p, keep);
+      rhs.row(p) += keep * lod.positions[p].cast<double>().transpose();
+    }
+    // Symmetric, so its compressed rows are also its compressed columns.
+    const int size = static_cast<int>(n), nonzeros = static_cast<int>(values.size());
+    const Eigen::Map<const Eigen::SparseMatrix<double>> system(size, size, nonzeros, layout.row_start.data(),
+                                                               layout.columns.data(), values.data());
+    const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(system);
+    if (solver.info() != Eigen::Success) return;
+    const Eigen::MatrixX3d solution = solver.solve(rhs);
+    if (solver.info() != Eigen::Success || !solution.allFinite()) return;
+
+    std::vector<Vec3f> next(lod.positions);
+    for (uint32_t p = 0; p < n; ++p)
+      if (movable[p]) next[p] = solution.row(p).transpose().cast<float>();
+    // Undo the step at the corners of any face it would turn more than 60 degrees from where
+    // the collapses left it, until none does (the last round's positions all pass).
+    constexpr float cos_limit = 0.5f;
+    for (bool changed = true; changed;) {
+      changed = false;
+      for (size_t t = 0; t < lod.triangles.size(); ++t) {
+        const Triangle c = lod.position_triangle(t);
+        const Vec3f& before = collapse_normals[t];
+        const Vec3f after = face_normal(next[c[0]], next[c[1]], next[c[2]]);
+        if (after.norm() > 0 && after.dot(before) >= cos_limit * after.norm() * before.norm()) continue;
+        for (uint32_t q : c)
+          if (next[q] != lod.positions[q]) next[q] = lod.positions[q], changed = true;
+      }
+    }
+    largest_step = 0;
+    for (uint32_t p = 0; p < n; ++p) largest_step = std::max(largest_step, (next[p] - lod.positions[p]).norm());
+    lod.positions = std::move(next);
+  }
+}
+
+}  // namespace meshlod::detail
