@@ -82,12 +82,15 @@ Vec3f decode(const Vec4f& texel) {
 // where the LOD's hit lies farther than `match_distance` from the original's (a silhouette that
 // moved, a part hidden by a different occluder) compare two different places of the object,
 // which no map can fix: they count in `all`, not in `matched`.
+// `antialiased`: each pixel as a renderer with supersampling shows it, the mean of the unit
+// shading normals of k x k rays spread over the pixel, for the original and for the variant,
+// at every pixel that all rays of both hit (silhouette pixels, partly covered, are left out).
 struct RenderStats {
-  std::vector<AngleStats> all, matched;
+  std::vector<AngleStats> all, matched, antialiased;
 };
 
 RenderStats render_compare(const Mesh& original, const std::vector<Shaded>& variants, int resolution,
-                           float match_distance) {
+                           float match_distance, int k) {
   const SurfaceQuery original_query(original);
   std::vector<std::unique_ptr<SurfaceQuery>> queries;
   for (const Shaded& v : variants) queries.push_back(std::make_unique<SurfaceQuery>(*v.mesh));
@@ -95,7 +98,7 @@ RenderStats render_compare(const Mesh& original, const std::vector<Shaded>& vari
   const Vec3f center = 0.5f * (box.min + box.max);
   const float extent = box.diagonal();
   const size_t count = variants.size();
-  std::vector<std::vector<float>> all(count), matched(count);
+  std::vector<std::vector<float>> all(count), matched(count), antialiased(count);
   for (int view = 0; view < 6; ++view) {
     const int axis = view / 2;
     const float sign = view % 2 ? -1.0f : 1.0f;
@@ -120,16 +123,52 @@ RenderStats render_compare(const Mesh& original, const std::vector<Shaded>& vari
         }
       }
     });
+    // Supersampled: the same pixels, k x k rays each.
+    std::vector<std::vector<float>> row_aa(size_t(resolution) * count);
+    tbb::parallel_for(0, resolution, [&](int y) {
+      std::vector<Vec3f> sums(count);
+      std::vector<int> hits(count);
+      for (int x = 0; x < resolution; ++x) {
+        Vec3f reference = Vec3f::Zero();
+        int reference_hits = 0;
+        std::fill(sums.begin(), sums.end(), Vec3f::Zero());
+        std::fill(hits.begin(), hits.end(), 0);
+        for (int sy = 0; sy < k; ++sy)
+          for (int sx = 0; sx < k; ++sx) {
+            const Vec3f origin = center - direction * extent +
+                                 right * ((x + (sx + 0.5f) / k) / resolution - 0.5f) * extent +
+                                 up * ((y + (sy + 0.5f) / k) / resolution - 0.5f) * extent;
+            const SurfacePoint o = original_query.raycast(origin, direction, 0, 2 * extent);
+            if (!o.valid()) continue;
+            reference += interpolate(original, original.normals, o).normalized();
+            ++reference_hits;
+            for (size_t v = 0; v < count; ++v) {
+              const SurfacePoint l = queries[v]->raycast(origin, direction, 0, 2 * extent);
+              if (!l.valid()) continue;
+              sums[v] += variants[v].normal(l).normalized();
+              ++hits[v];
+            }
+          }
+        if (reference_hits < k * k) continue;
+        for (size_t v = 0; v < count; ++v)
+          if (hits[v] == k * k) row_aa[y * count + v].push_back(angle_degrees(sums[v], reference));
+      }
+    });
     for (size_t i = 0; i < row_all.size(); ++i) {
       all[i % count].insert(all[i % count].end(), row_all[i].begin(), row_all[i].end());
       matched[i % count].insert(matched[i % count].end(), row_matched[i].begin(), row_matched[i].end());
+      antialiased[i % count].insert(antialiased[i % count].end(), row_aa[i].begin(), row_aa[i].end());
     }
   }
   RenderStats result;
   for (auto& a : all) result.all.push_back(summarize(std::move(a)));
   for (auto& a : matched) result.matched.push_back(summarize(std::move(a)));
+  for (auto& a : antialiased) result.antialiased.push_back(summarize(std::move(a)));
   return result;
 }
+
+// Rays per pixel side of the supersampled comparison.
+constexpr int kAntialiasRays = 4;
 
 // MeshLab's bake of `lod_path` from `original_path`; returns its mesh (with its per-triangle
 // UVs) and the seconds of the whole meshlabserver run, or nothing when it failed.
@@ -319,11 +358,10 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
                       }});
   // Half the bake's reach is the Hausdorff distance: two hits of one pixel farther apart than
   // that show different places.
-  RenderStats stats = render_compare(original, variants, resolution, 0.5f * float(row.bake_stats.max_distance));
-  if (!meshlab) {
-    stats.all.insert(stats.all.begin() + 1, AngleStats{});
-    stats.matched.insert(stats.matched.begin() + 1, AngleStats{});
-  }
+  RenderStats stats =
+      render_compare(original, variants, resolution, 0.5f * float(row.bake_stats.max_distance), kAntialiasRays);
+  if (!meshlab)
+    for (auto* list : {&stats.all, &stats.matched, &stats.antialiased}) list->insert(list->begin() + 1, AngleStats{});
   row.stats = stats;
   return row;
 }
@@ -457,14 +495,17 @@ int main(int argc, char** argv) {
   std::vector<Row> all = rows;
   all.push_back(dragon_row);
   // One cell per variant: mean / p95, and its ratio to MeshLab's.
-  auto add_table = [&](const char* title, bool matched) {
+  enum class Pixels { all, matched, antialiased };
+  auto add_table = [&](const std::string& title, Pixels pixels) {
     md += fmt::format("## {}\n\n", title);
     md +=
         "| model | ratio | LOD tris | size | pixels | unbaked | MeshLab | triangles object | triangles tangent | "
         "charts object | charts tangent | verdict (triangles, charts) |\n";
     md += "|---|---:|---:|---:|---:|---|---|---|---|---|---|---|\n";
     for (const Row& r : all) {
-      const std::vector<AngleStats>& s = matched ? r.stats.matched : r.stats.all;
+      const std::vector<AngleStats>& s = pixels == Pixels::matched       ? r.stats.matched
+                                         : pixels == Pixels::antialiased ? r.stats.antialiased
+                                                                         : r.stats.all;
       const AngleStats& ml = s[1];
       const bool have_meshlab = ml.pixels > 0;
       auto cell = [&](const AngleStats& a) {
@@ -483,8 +524,16 @@ int main(int argc, char** argv) {
     }
     md += "\n";
   };
-  add_table("Every pixel where both surfaces are hit", false);
-  add_table("Matched pixels: the LOD's hit within the Hausdorff distance of the original's", true);
+  add_table("Every pixel where both surfaces are hit", Pixels::all);
+  add_table("Matched pixels: the LOD's hit within the Hausdorff distance of the original's", Pixels::matched);
+  add_table(fmt::format("Supersampled pixels: {0}×{0} rays per pixel, box filter", kAntialiasRays),
+            Pixels::antialiased);
+  md += fmt::format(
+      "A renderer that supersamples (or resolves MSAA, or accumulates jittered frames) shows each pixel as "
+      "the mean over its area. Here each side's pixel is the mean unit shading normal of {0}×{0} rays spread "
+      "over it, compared at every pixel that all rays of both surfaces hit. The same maps, LODs and views "
+      "as above; the one-ray tables compare point samples, which an anti-aliased renderer never shows.\n\n",
+      kAntialiasRays);
   md +=
       "## Where the error comes from\n\nThe maps against the original's normal taken at each pixel's own "
       "corresponding point, with no map in between (what an infinitely fine, perfectly filtered map would "
