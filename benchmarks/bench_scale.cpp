@@ -1,7 +1,8 @@
 // The scale target of the simplifier: a 10M-triangle mesh, made by subdividing the dragon scan
 // (each triangle into four, twice: 871k -> 13.9M triangles), simplified to 1% on one machine
 // without swapping. Reports the time and the peak working memory of the call, both thread
-// counts, in benchmarks/results/scale.md.
+// counts, and all cores with 3 rounds of the vertex fit (SimplifyOptions::fit_iterations), in
+// benchmarks/results/scale.md.
 #include "machine_info.h"
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
@@ -60,11 +61,18 @@ int main(int argc, char** argv) {
   std::fflush(stdout);
   const std::string load_before = meshlod::bench::load_average();
   std::string rows;
-  for (int threads : {1, 0}) {
+  struct Run {
+    int threads;  // 0: all cores
+    int fit_iterations;
+    const char* name;
+  };
+  for (const Run& run : {Run{1, 0, "1 thread"}, Run{0, 0, "all cores"}, Run{0, 3, "all cores, fit 3"}}) {
+    const int threads = run.threads;
     std::unique_ptr<tbb::global_control> limit;
     if (threads) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
     meshlod::SimplifyOptions options;
     options.target_triangles = mesh.triangles.size() / 100;
+    options.fit_iterations = run.fit_iterations;
     const meshlod::bench::PeakMemory memory;
     const auto start = std::chrono::steady_clock::now();
     const meshlod::SimplifyResult result = meshlod::simplify(mesh, options);
@@ -74,10 +82,10 @@ int main(int argc, char** argv) {
     meshlod::MeasureOptions measure;
     measure.samples_per_face = 1;
     const meshlod::SurfaceDistance d = meshlod::measure_distance(mesh, result.mesh, measure);
-    rows += fmt::format("| {} | {} | {:.1f} | {:.2f} | {:.0f} | {:.0f} | {:.3f} | {:.4f} |\n",
-                        threads ? "1 thread" : "all cores", result.mesh.triangles.size(), seconds,
-                        mesh.triangles.size() / seconds / 1e6, peak / 1e6, peak / mesh.positions.size(),
-                        d.percent(d.symmetric.max), d.percent(std::max(d.a_to_b.stats.rms, d.b_to_a.stats.rms)));
+    rows += fmt::format("| {} | {} | {:.1f} | {:.2f} | {:.0f} | {:.0f} | {:.3f} | {:.4f} |\n", run.name,
+                        result.mesh.triangles.size(), seconds, mesh.triangles.size() / seconds / 1e6, peak / 1e6,
+                        peak / mesh.positions.size(), d.percent(d.symmetric.max),
+                        d.percent(std::max(d.a_to_b.stats.rms, d.b_to_a.stats.rms)));
     fmt::print("bench_scale: {} s\n", seconds);
     std::fflush(stdout);
   }
@@ -89,8 +97,9 @@ int main(int argc, char** argv) {
       "vertices. Target: 1% of the triangles. `peak MB` is the call's peak resident memory above the resident "
       "memory before it (input included in neither); errors by `meshlod::measure_distance` against the "
       "subdivided input (all vertices + 1 area sample per input face, per direction), in % of its diagonal.\n\n"
-      "| run | out tris | s | input Mtri/s | peak MB | B/vertex | H max % | RMS % |\n|---|---:|---:|---:|---:|---:|---:|---:|\n{}",
-      meshlod::bench::today(), meshlod::bench::cpu_model(), meshlod::bench::memory_gb(),
-      load_before, meshlod::bench::load_average(), mesh.triangles.size(), mesh.positions.size(), rows);
+      "| run | out tris | s | input Mtri/s | peak MB | B/vertex | H max % | RMS % "
+      "|\n|---|---:|---:|---:|---:|---:|---:|---:|\n{}",
+      meshlod::bench::today(), meshlod::bench::cpu_model(), meshlod::bench::memory_gb(), load_before,
+      meshlod::bench::load_average(), mesh.triangles.size(), mesh.positions.size(), rows);
   return 0;
 }

@@ -81,7 +81,8 @@ void load_one(const uint8_t* data, size_t size) {
 
 namespace {
 
-// The small mesh of the bytes, repaired, and its simplification to a target the bytes choose;
+// The small mesh of the bytes, repaired, and its simplification to a target (and with 0-2 rounds
+// of the vertex fit) the bytes choose;
 // false when repair leaves no face.
 bool simplified_small_mesh(ByteReader& in, Mesh& original, Mesh& simplified) {
   original = small_mesh(in);
@@ -90,6 +91,7 @@ bool simplified_small_mesh(ByteReader& in, Mesh& original, Mesh& simplified) {
   SimplifyOptions options;
   options.target_triangles = 1 + in.byte() % original.triangles.size();
   options.lock_border = in.byte() & 1;
+  options.fit_iterations = in.byte() % 3;
   simplified = simplify(original, options).mesh;
   return true;
 }
