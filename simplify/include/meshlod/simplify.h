@@ -40,7 +40,8 @@ struct SimplifyOptions {
   double min_triangle_quality = 0.05;
   // Rounds of fitting the result's vertices to the input surface after the collapses (least
   // squares on the distances both ways, Hoppe et al. 1993): lower RMS and Hausdorff distances
-  // for the same triangles, at the cost of closest-point queries. 0: no fit.
+  // for the same triangles, at the cost of closest-point queries and the input's closest-point
+  // tree in memory. simplify_chain fits every level to the chain's input. 0: no fit.
   int fit_iterations = 0;
 };
 
