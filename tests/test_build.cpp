@@ -37,7 +37,8 @@ nlohmann::json glb_json(const std::string& path) {
 
 TEST(Build, WritesMsftLodGlbAndReport) {
   const std::string dir = test::make_temp_dir("build-head");
-  const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.25,0.05 --no-timings");
+  const auto r =
+      test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.25,0.05 --no-timings");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("LOD2"), std::string::npos) << r.out;
 
@@ -46,7 +47,7 @@ TEST(Build, WritesMsftLodGlbAndReport) {
   EXPECT_EQ(gltf["scenes"][0]["nodes"], nlohmann::json::array({0}));
   EXPECT_EQ(gltf["nodes"][0]["extensions"]["MSFT_lod"]["ids"], nlohmann::json::array({1, 2}));
   EXPECT_EQ(gltf["meshes"].size(), 3u);
-  EXPECT_EQ(gltf["images"].size(), 2u);  // the color and normal maps, stored once for all levels
+  EXPECT_EQ(gltf["images"].size(), 2u);     // the color and normal maps, stored once for all levels
   EXPECT_EQ(gltf["materials"].size(), 1u);  // equal materials are shared
   const auto coverage = gltf["nodes"][0]["extras"]["MSFT_screencoverage"];
   ASSERT_EQ(coverage.size(), 3u);
@@ -71,13 +72,34 @@ TEST(Build, WritesMsftLodGlbAndReport) {
   fs::remove_all(dir);
 }
 
+// --fit: every level lies closer to the original, on both sides of the distance.
+TEST(Build, FitBringsEveryLevelCloser) {
+  const std::string dir = test::make_temp_dir("build-fit");
+  double rms[2][2] = {};  // [fit][level]
+  for (int fit : {0, 1}) {
+    const std::string out = dir + "/head" + std::to_string(fit) + ".glb";
+    const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + out +
+                                     " --levels 0.25,0.05 --no-timings --fit " + std::to_string(3 * fit));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const nlohmann::json report =
+        nlohmann::json::parse(read_bytes(dir + "/head" + std::to_string(fit) + ".report.json"));
+    for (int level : {1, 2}) {
+      const auto& h = report["levels"][level]["hausdorff"];
+      rms[fit][level - 1] = std::max(h["a_to_b"]["rms"].get<double>(), h["b_to_a"]["rms"].get<double>());
+    }
+  }
+  for (int level : {0, 1}) EXPECT_LT(rms[1][level], 0.98 * rms[0][level]) << "LOD" << level + 1;
+  fs::remove_all(dir);
+}
+
 TEST(Build, SameBytesForAnyRunAndThreadCount) {
   const std::string dir = test::make_temp_dir("build-determinism");
   // Runs into the same path, one after the other, so that the reports name the same output.
   std::vector<std::string> glbs, reports;
   for (int threads : {1, 2, 2}) {
-    const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + dir +
-                                     "/head.glb --levels 0.3,0.1 --no-timings --quiet --threads " + std::to_string(threads));
+    const auto r =
+        test::run_command(meshlod_binary + " build " + head + " -o " + dir +
+                          "/head.glb --levels 0.3,0.1 --no-timings --quiet --threads " + std::to_string(threads));
     ASSERT_EQ(r.exit_code, 0) << r.err;
     EXPECT_TRUE(r.out.empty());  // --quiet
     glbs.push_back(read_bytes(dir + "/head.glb"));
@@ -92,7 +114,8 @@ TEST(Build, SameBytesForAnyRunAndThreadCount) {
 
 TEST(Build, SplitWritesOneFilePerLevel) {
   const std::string dir = test::make_temp_dir("build-split");
-  const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.5,0.1 --split --quiet");
+  const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + dir +
+                                   "/head.glb --levels 0.5,0.1 --split --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_FALSE(fs::exists(dir + "/head.glb"));
   const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/head.report.json"));
@@ -130,7 +153,9 @@ TEST(Build, BatchReportsAFailedAssetAndBuildsTheOthers) {
   EXPECT_EQ(std::count(single.err.begin(), single.err.end(), '\n'), 1) << single.err;
   EXPECT_EQ(single.err.rfind("meshlod build: " + dir + "/broken.ply: ", 0), 0u) << single.err;
   EXPECT_EQ(test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/t.obj").exit_code, 2);
-  EXPECT_EQ(test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/t.glb --levels 0.5,0.7").exit_code, 2);
+  EXPECT_EQ(test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/t.glb --levels 0.5,0.7")
+                .exit_code,
+            2);
   fs::remove_all(dir);
 }
 
@@ -141,12 +166,16 @@ TEST(Build, GlbPassesTheKhronosValidator) {
   if (!fs::exists(modules + "/gltf-validator")) GTEST_SKIP() << "gltf-validator missing: run scripts/install-deps.sh";
   const std::string dir = test::make_temp_dir("build-validator");
   save_mesh(test::make_torus(48, 24), dir + "/torus.ply");
-  ASSERT_EQ(test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/torus.glb --quiet").exit_code, 0);
-  ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.1,0.02 --bake normal,color "
-                              "--texture-size 256 --quiet").exit_code, 0);
+  ASSERT_EQ(
+      test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/torus.glb --quiet").exit_code, 0);
+  ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir +
+                              "/head.glb --levels 0.1,0.02 --bake normal,color "
+                              "--texture-size 256 --quiet")
+                .exit_code,
+            0);
   for (const char* name : {"torus.glb", "head.glb"}) {
-    const auto v = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/gltf_validate.mjs " + modules +
-                                     " " + dir + "/" + name);
+    const auto v = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/gltf_validate.mjs " +
+                                     modules + " " + dir + "/" + name);
     ASSERT_EQ(v.exit_code, 0) << v.err;
     const nlohmann::json result = nlohmann::json::parse(v.out);
     EXPECT_EQ(result["errors"], 0) << name << ": " << v.out;
@@ -159,8 +188,9 @@ TEST(Build, GlbPassesTheKhronosValidator) {
 // the original, TANGENT, and bake statistics in the report.
 TEST(Build, BakesMapsOntoEveryLevel) {
   const std::string dir = test::make_temp_dir("build-bake");
-  const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + dir +
-                                   "/head.glb --levels 0.1,0.02 --bake normal,color --texture-size 256 --no-timings --quiet");
+  const auto r =
+      test::run_command(meshlod_binary + " build " + head + " -o " + dir +
+                        "/head.glb --levels 0.1,0.02 --bake normal,color --texture-size 256 --no-timings --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json gltf = glb_json(dir + "/head.glb");
   ASSERT_EQ(gltf["materials"].size(), 3u);  // the original's and one per baked level
@@ -181,8 +211,9 @@ TEST(Build, BakesMapsOntoEveryLevel) {
   }
   // Deterministic with the bake too.
   const std::string first = read_bytes(dir + "/head.glb");
-  ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir +
-                              "/head.glb --levels 0.1,0.02 --bake normal,color --texture-size 256 --no-timings --quiet --threads 1")
+  ASSERT_EQ(test::run_command(
+                meshlod_binary + " build " + head + " -o " + dir +
+                "/head.glb --levels 0.1,0.02 --bake normal,color --texture-size 256 --no-timings --quiet --threads 1")
                 .exit_code,
             0);
   EXPECT_TRUE(read_bytes(dir + "/head.glb") == first);
@@ -274,9 +305,9 @@ TEST(Build, CMakeModuleRebuildsOnlyWhenSomethingChanged) {
   save_mesh(test::make_torus(32, 16), dir + "/torus.ply");
   const std::string source = std::string(MESHLOD_SOURCE_DIR);
   auto configure = [&](const std::string& options) {
-    return test::run_command("cmake -G Ninja -S " + source + "/tests/cmake_module -B " + dir + "/build -DMESHLOD_SOURCE_DIR=" +
-                             source + " -DMESHLOD_EXECUTABLE=" + meshlod_binary + " -DASSET=" + dir + "/torus.ply" +
-                             " '-DLOD_OPTIONS=" + options + "'");
+    return test::run_command("cmake -G Ninja -S " + source + "/tests/cmake_module -B " + dir +
+                             "/build -DMESHLOD_SOURCE_DIR=" + source + " -DMESHLOD_EXECUTABLE=" + meshlod_binary +
+                             " -DASSET=" + dir + "/torus.ply" + " '-DLOD_OPTIONS=" + options + "'");
   };
   const std::string build = "cmake --build " + dir + "/build";
   ASSERT_EQ(configure("--levels;0.5").exit_code, 0);
@@ -302,9 +333,11 @@ TEST(Build, BabylonLoadsEveryLevel) {
   const std::string modules = std::string(MESHLOD_SOURCE_DIR) + "/.npm-tools/node_modules";
   if (!fs::exists(modules + "/@babylonjs/loaders")) GTEST_SKIP() << "Babylon.js missing: run scripts/install-deps.sh";
   const std::string dir = test::make_temp_dir("build-babylon");
-  ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.25,0.05 --quiet").exit_code, 0);
-  const auto r = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/babylon_load.mjs " + modules +
-                                   " " + dir + "/head.glb");
+  ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.25,0.05 --quiet")
+                .exit_code,
+            0);
+  const auto r = test::run_command("node " + std::string(MESHLOD_SOURCE_DIR) + "/tests/tools/babylon_load.mjs " +
+                                   modules + " " + dir + "/head.glb");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json loaded = nlohmann::json::parse(r.out.substr(r.out.find('{')));
   EXPECT_EQ(loaded["uses_msft_lod"], true);

@@ -13,6 +13,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 
 namespace meshlod {
 
@@ -115,10 +116,16 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
   // copy of the previous one (a tiny input), so the chain always has the requested length.
   const Mesh* previous = &asset.original;
   double accumulated = 0;
+  // As simplify_chain does: every level fits to the original, not to the level above.
+  if (!(options.simplify.fit_iterations >= 0 && options.simplify.fit_iterations <= 100))
+    throw UsageError("", "the fit iterations must be in [0, 100]");
+  std::optional<SurfaceFitter> fitter;
+  if (options.simplify.fit_iterations > 0) fitter.emplace(asset.original);
   for (size_t i = 0; i < targets.size(); ++i) {
     const double share = 0.1 + 0.7 * double(i) / targets.size();
     report(fmt::format("simplify LOD{}", i + 1), share);
     SimplifyOptions o = options.simplify;
+    o.fit_iterations = 0;
     if (targets[i].ratio > 0) {
       o.target_triangles = std::max<size_t>(1, size_t(std::llround(targets[i].ratio * input_triangles)));
     } else {
@@ -128,6 +135,7 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
     BuiltLevel level;
     start = std::chrono::steady_clock::now();
     level.result = simplify(*previous, o);
+    if (fitter) fitter->fit(level.result.mesh, o.lock_border, options.simplify.fit_iterations);
     level.simplify_seconds = seconds_since(start);
     accumulated += level.result.error;
     level.accumulated_error = accumulated;

@@ -2,8 +2,6 @@
 // them (cheap, and every level is a coarsening of the one above).
 #include "meshlod/simplify.h"
 
-#include "fit.h"
-
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -45,7 +43,7 @@ std::vector<ChainLevel> simplify_chain(const Mesh& mesh, const std::vector<Level
   const Mesh* previous = &mesh;
   double accumulated = 0;
   // Every level fits to the original, not to the level above: its errors do not add up.
-  std::optional<detail::SurfaceFitter> fitter;
+  std::optional<SurfaceFitter> fitter;
   if (options.fit_iterations > 0) fitter.emplace(mesh);
   for (const LevelTarget& level : levels) {
     SimplifyOptions o = options;

@@ -14,7 +14,7 @@
 // Cholesky) and the correspondences found again for the next round. A step that would turn
 // a face more than 60 degrees from its normal after the collapses is undone at its corners,
 // so that the fit never folds the surface; the triangles themselves are never changed.
-#include "fit.h"
+#include "meshlod/simplify.h"
 
 #include <tbb/parallel_for.h>
 
@@ -23,7 +23,7 @@
 #include <algorithm>
 #include <cmath>
 
-namespace meshlod::detail {
+namespace meshlod {
 
 namespace {
 
@@ -108,6 +108,8 @@ LodLayout lod_layout(const Mesh& lod) {
     i = j;
   }
   std::sort(couplings.begin(), couplings.end());
+  // A face with a repeated position would couple a vertex with itself twice.
+  couplings.erase(std::unique(couplings.begin(), couplings.end()), couplings.end());
   layout.row_start.assign(lod.positions.size() + 1, 0);
   for (const auto& [row, column] : couplings) {
     ++layout.row_start[row + 1];
@@ -250,11 +252,14 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
     if (solver.info() != Eigen::Success || !solution.allFinite()) return;
 
     std::vector<Vec3f> next(lod.positions);
-    for (uint32_t p = 0; p < n; ++p)
-      if (movable[p]) next[p] = solution.row(p).transpose().cast<float>();
+    for (uint32_t p = 0; p < n; ++p) {
+      const Vec3f moved = solution.row(p).transpose().cast<float>();
+      if (movable[p] && moved.allFinite()) next[p] = moved;
+    }
     // Undo the step at the corners of any face it would turn more than 60 degrees from where
     // the collapses left it, until none does (the last round's positions all pass).
     constexpr float cos_limit = 0.5f;
+    std::vector<char> undone(n, 0);  // each vertex at most once: the loop ends
     for (bool changed = true; changed;) {
       changed = false;
       for (size_t t = 0; t < lod.triangles.size(); ++t) {
@@ -263,13 +268,14 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
         const Vec3f after = face_normal(next[c[0]], next[c[1]], next[c[2]]);
         if (after.norm() > 0 && after.dot(before) >= cos_limit * after.norm() * before.norm()) continue;
         for (uint32_t q : c)
-          if (next[q] != lod.positions[q]) next[q] = lod.positions[q], changed = true;
+          if (!undone[q]) undone[q] = 1, next[q] = lod.positions[q], changed = true;
       }
     }
     largest_step = 0;
     for (uint32_t p = 0; p < n; ++p) largest_step = std::max(largest_step, (next[p] - lod.positions[p]).norm());
     lod.positions = std::move(next);
+    if (largest_step == 0) break;  // nothing moved: the next round would find the same
   }
 }
 
-}  // namespace meshlod::detail
+}  // namespace meshlod

@@ -14,8 +14,6 @@
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
-#include "fit.h"
-
 #include <fmt/format.h>
 #include <tbb/parallel_for.h>
 
@@ -1031,8 +1029,7 @@ SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options) {
   if (!(options.fit_iterations >= 0 && options.fit_iterations <= 100))
     throw UsageError("", "the fit iterations must be in [0, 100]");
   SimplifyResult result = Simplifier(mesh, options).run();
-  if (options.fit_iterations > 0)
-    detail::SurfaceFitter(mesh).fit(result.mesh, options.lock_border, options.fit_iterations);
+  if (options.fit_iterations > 0) SurfaceFitter(mesh).fit(result.mesh, options.lock_border, options.fit_iterations);
   return result;
 }
 

@@ -7,6 +7,7 @@
 // 1999), no face flips, no slivers.
 #pragma once
 
+#include "meshlod/closest_point.h"
 #include "meshlod/mesh.h"
 
 #include <limits>
@@ -48,7 +49,8 @@ struct SimplifyOptions {
 struct SimplifyResult {
   Mesh mesh;
   // The largest error of any collapse performed (model units; see max_error), and the same
-  // as a fraction of the input's bounding-box diagonal.
+  // as a fraction of the input's bounding-box diagonal. The fit, if any, comes after: these
+  // are the collapses' errors, and the measured distance is what the fit lowers.
   double error = 0;
   double relative_error = 0;
   size_t collapses = 0, passes = 0;
@@ -56,6 +58,25 @@ struct SimplifyResult {
   // triangle, the input triangle it descends from.
   std::vector<uint32_t> position_map;
   std::vector<uint32_t> triangle_origin;
+};
+
+// Fits simplified meshes of one original to it (SimplifyOptions::fit_iterations, after Hoppe
+// et al. 1993): holds the original's closest-point tree, so that every level of a chain fits
+// against it without building it again.
+class SurfaceFitter {
+ public:
+  explicit SurfaceFitter(const Mesh& original);
+
+  // `iterations` rounds of correspondences and least-squares solve, lowering the squared
+  // distances between `lod` and the original both ways. Only positions move; with
+  // `lock_border` those on open borders stay.
+  void fit(Mesh& lod, bool lock_border, int iterations) const;
+
+ private:
+  const Mesh& original_;
+  SurfaceQuery query_;
+  std::vector<Vec3f> normals_;  // per original position, area-weighted
+  std::vector<float> areas_;    // per original position, a third of its faces' areas
 };
 
 // Simplifies `mesh` until a stop condition of `options` holds or no collapse is allowed.
@@ -79,7 +100,8 @@ struct ChainLevel {
   SimplifyResult result;         // simplified from the previous level (the original for level 1)
   double accumulated_error = 0;  // sum of the reached errors down the chain (model units): an
                                  // upper bound of the quadric error against the original
-  double seconds = 0;            // simplification alone
+                                 // (of the collapses: a fit then lowers the distance)
+  double seconds = 0;            // simplification (with the fit, if any) alone, no file IO
 };
 
 // Default levels: halve the triangle count each level down to `floor_ratio` of the original.
