@@ -71,6 +71,7 @@ struct LodSample {
 struct LodLayout {
   std::vector<LodSample> samples;
   std::vector<int> row_start, columns;
+  std::vector<char> on_border;  // per position: on an edge with one face
 };
 
 LodLayout lod_layout(const Mesh& lod) {
@@ -92,6 +93,7 @@ LodLayout lod_layout(const Mesh& lod) {
   for (uint32_t v = 0; v < lod.positions.size(); ++v)
     if (vertex_face[v] != UINT32_MAX) samples.push_back({{v, v, v}, Vec3f(1, 0, 0), vertex_area[v], vertex_face[v]});
   std::sort(edges.begin(), edges.end());
+  layout.on_border.assign(lod.positions.size(), 0);
   std::vector<std::pair<uint32_t, uint32_t>> couplings;  // both directions, and the diagonal
   for (uint32_t v = 0; v < lod.positions.size(); ++v) couplings.push_back({v, v});
   for (size_t i = 0; i < edges.size();) {
@@ -102,6 +104,7 @@ LodLayout lod_layout(const Mesh& lod) {
       area += 0.05f * face_normal(lod.positions[p[0]], lod.positions[p[1]], lod.positions[p[2]]).norm();
     }
     const auto [a, b] = edges[i].first;
+    if (j - i == 1) layout.on_border[a] = layout.on_border[b] = 1;
     samples.push_back({{a, b, b}, Vec3f(0.5f, 0.5f, 0), area, edges[i].second});
     couplings.push_back({a, b});
     couplings.push_back({b, a});
@@ -132,23 +135,10 @@ SurfaceFitter::SurfaceFitter(const Mesh& original) : original_(original), query_
 void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
   if (iterations <= 0 || lod.triangles.empty()) return;
   const size_t n = lod.positions.size();
-  std::vector<char> movable(n, 1);
-  if (lock_border) {
-    // Border edges have one face.
-    std::vector<std::pair<uint32_t, uint32_t>> edges;
-    for (size_t t = 0; t < lod.triangles.size(); ++t) {
-      const Triangle p = lod.position_triangle(t);
-      for (int k = 0; k < 3; ++k) edges.push_back(std::minmax(p[k], p[(k + 1) % 3]));
-    }
-    std::sort(edges.begin(), edges.end());
-    for (size_t i = 0; i < edges.size();) {
-      size_t j = i;
-      while (j < edges.size() && edges[j] == edges[i]) ++j;
-      if (j - i == 1) movable[edges[i].first] = movable[edges[i].second] = 0;
-      i = j;
-    }
-  }
   const LodLayout layout = lod_layout(lod);
+  std::vector<char> movable(n, 1);
+  if (lock_border)
+    for (size_t p = 0; p < n; ++p) movable[p] = !layout.on_border[p];
   const std::vector<LodSample>& samples = layout.samples;
   std::vector<Vec3f> collapse_normals(lod.triangles.size());  // as the collapses left them
   for (size_t t = 0; t < lod.triangles.size(); ++t) {
