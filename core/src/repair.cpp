@@ -27,29 +27,23 @@ void keep_faces(Mesh& mesh, const std::vector<char>& keep) {
   if (!mesh.triangle_material.empty()) mesh.triangle_material.resize(kept);
 }
 
-// Drops faces that repeat a position and faces whose positions an earlier face already uses.
+// Drops faces that repeat a position, then faces whose positions an earlier face already uses.
 void drop_degenerate_and_duplicates(Mesh& mesh, RepairReport& report) {
-  const size_t n = mesh.triangles.size();
-  std::vector<char> keep(n, 1);
-  std::vector<std::pair<Triangle, uint32_t>> keys;  // sorted positions, face
-  keys.reserve(n);
-  for (size_t f = 0; f < n; ++f) {
-    Triangle p = mesh.position_triangle(f);
+  std::vector<char> keep(mesh.triangles.size(), 1);
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+    const Triangle p = mesh.position_triangle(f);
     if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) {
       keep[f] = 0;
       ++report.dropped_degenerate;
-      continue;
     }
-    std::sort(p.begin(), p.end());
-    keys.push_back({p, static_cast<uint32_t>(f)});
   }
-  std::sort(keys.begin(), keys.end());
-  for (size_t i = 1; i < keys.size(); ++i)
-    if (keys[i].first == keys[i - 1].first) {
-      keep[keys[i].second] = 0;
-      ++report.dropped_duplicates;
-    }
-  if (report.dropped_degenerate + report.dropped_duplicates > 0) keep_faces(mesh, keep);
+  if (report.dropped_degenerate > 0) keep_faces(mesh, keep);
+  const std::vector<uint32_t> duplicates = find_duplicate_faces(mesh);
+  if (duplicates.empty()) return;
+  keep.assign(mesh.triangles.size(), 1);
+  for (uint32_t f : duplicates) keep[f] = 0;
+  report.dropped_duplicates = duplicates.size();
+  keep_faces(mesh, keep);
 }
 
 bool needs_orienting(const Mesh& mesh) {

@@ -38,25 +38,72 @@ bool index_degenerate(const Triangle& p) {
   return p[0] == p[1] || p[1] == p[2] || p[0] == p[2];
 }
 
-// Half-edges of all faces without a repeated position, sorted by undirected edge.
+// Counting-sort offsets: start[k]..start[k+1] is bucket k's range, for keys below `buckets`.
+template <typename KeyOf>
+std::vector<uint32_t> bucket_starts(size_t buckets, size_t items, KeyOf key_of) {
+  std::vector<uint32_t> start(buckets + 1, 0);
+  for (size_t i = 0; i < items; ++i)
+    if (const uint32_t key = key_of(i); key != UINT32_MAX) ++start[key + 1];
+  std::partial_sum(start.begin(), start.end(), start.begin());
+  return start;
+}
+
+// Half-edges of all faces without a repeated position, sorted by undirected edge and then by
+// corner: a counting sort on the lower position, then a sort of each (small) bucket, which
+// takes a fraction of the time one sort of the whole list does.
 std::vector<HalfEdge> sorted_half_edges(const Mesh& mesh) {
-  std::vector<HalfEdge> half_edges;
-  half_edges.reserve(mesh.triangles.size() * 3);
-  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+  const size_t corners = 3 * mesh.triangles.size();
+  auto lower_end = [&](size_t corner) {
+    const uint32_t f = static_cast<uint32_t>(corner / 3), k = static_cast<uint32_t>(corner % 3);
     const Triangle p = mesh.position_triangle(f);
-    if (index_degenerate(p)) continue;
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t a = p[k], b = p[(k + 1) % 3];
-      const uint64_t key = (uint64_t{std::min(a, b)} << 32) | std::max(a, b);
-      half_edges.push_back({key, static_cast<uint32_t>(3 * f + k), a < b});
-    }
+    return index_degenerate(p) ? UINT32_MAX : std::min(p[k], p[(k + 1) % 3]);
+  };
+  const std::vector<uint32_t> start = bucket_starts(mesh.positions.size(), corners, lower_end);
+  std::vector<HalfEdge> half_edges(start.back());
+  std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+  for (size_t corner = 0; corner < corners; ++corner) {
+    const uint32_t lower = lower_end(corner);
+    if (lower == UINT32_MAX) continue;
+    const Triangle p = mesh.position_triangle(corner / 3);
+    const uint32_t a = p[corner % 3], b = p[(corner + 1) % 3];
+    half_edges[fill[lower]++] = {(uint64_t{lower} << 32) | std::max(a, b), static_cast<uint32_t>(corner), a < b};
   }
-  std::sort(half_edges.begin(), half_edges.end(),
-            [](const HalfEdge& x, const HalfEdge& y) { return x.key != y.key ? x.key < y.key : x.corner < y.corner; });
+  for (size_t v = 0; v + 1 < start.size(); ++v)
+    std::sort(
+        half_edges.begin() + start[v], half_edges.begin() + start[v + 1],
+        [](const HalfEdge& x, const HalfEdge& y) { return x.key != y.key ? x.key < y.key : x.corner < y.corner; });
   return half_edges;
 }
 
 }  // namespace
+
+std::vector<uint32_t> find_duplicate_faces(const Mesh& mesh) {
+  const size_t face_count = mesh.triangles.size();
+  auto sorted_positions = [&](size_t f) {
+    Triangle p = mesh.position_triangle(f);
+    std::sort(p.begin(), p.end());
+    return p;
+  };
+  // Grouped by lowest position (a counting sort), each group sorted by the other two and
+  // then by face: a face repeats its predecessor's positions exactly when it is a duplicate.
+  const std::vector<uint32_t> start =
+      bucket_starts(mesh.positions.size(), face_count, [&](size_t f) { return sorted_positions(f)[0]; });
+  std::vector<std::pair<uint64_t, uint32_t>> keys(face_count);  // (second << 32 | third, face)
+  std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+  for (size_t f = 0; f < face_count; ++f) {
+    const Triangle p = sorted_positions(f);
+    keys[fill[p[0]]++] = {(uint64_t{p[1]} << 32) | p[2], static_cast<uint32_t>(f)};
+  }
+  std::vector<uint32_t> duplicates;
+  for (size_t v = 0; v + 1 < start.size(); ++v) {
+    if (start[v + 1] - start[v] < 2) continue;
+    std::sort(keys.begin() + start[v], keys.begin() + start[v + 1]);
+    for (uint32_t i = start[v] + 1; i < start[v + 1]; ++i)
+      if (keys[i].first == keys[i - 1].first) duplicates.push_back(keys[i].second);
+  }
+  std::sort(duplicates.begin(), duplicates.end());
+  return duplicates;
+}
 
 std::vector<EdgeUse> count_edge_uses(const Mesh& mesh) {
   const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
@@ -85,17 +132,10 @@ TopologyInfo analyze_topology(const Mesh& mesh) {
   const size_t position_count = mesh.positions.size();
 
   // Degenerate and duplicate faces.
-  std::vector<std::pair<std::array<uint32_t, 3>, uint32_t>> sorted_faces;
-  sorted_faces.reserve(face_count);
-  for (size_t f = 0; f < face_count; ++f) {
-    Triangle p = mesh.position_triangle(f);
-    if (index_degenerate(p) || triangle_area_vector(mesh, f).squaredNorm() == 0.0f) ++info.degenerate_faces;
-    std::sort(p.begin(), p.end());
-    sorted_faces.push_back({p, static_cast<uint32_t>(f)});
-  }
-  std::sort(sorted_faces.begin(), sorted_faces.end());
-  for (size_t i = 1; i < sorted_faces.size(); ++i)
-    if (sorted_faces[i].first == sorted_faces[i - 1].first) ++info.duplicate_faces;
+  for (size_t f = 0; f < face_count; ++f)
+    if (index_degenerate(mesh.position_triangle(f)) || triangle_area_vector(mesh, f).squaredNorm() == 0.0f)
+      ++info.degenerate_faces;
+  info.duplicate_faces = find_duplicate_faces(mesh).size();
 
   // Referenced positions and connected components.
   std::vector<char> referenced(position_count, 0);

@@ -30,6 +30,9 @@ struct TopologyInfo {
 
 TopologyInfo analyze_topology(const Mesh& mesh);
 
+// Faces that use the same three positions, in any order, as an earlier face; ascending.
+std::vector<uint32_t> find_duplicate_faces(const Mesh& mesh);
+
 // Output integrity: throws std::runtime_error (an internal error: exit code 3) naming `what`
 // when `level` has more non-manifold edges or vertices than its input had.
 void check_no_new_non_manifold(const TopologyInfo& input, const Mesh& level, const std::string& what);
