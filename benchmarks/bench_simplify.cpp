@@ -7,10 +7,11 @@
 // original with meshlod::measure_distance. The Markdown it writes is benchmarks/results/simplify.md
 // (`make bench`), with a PNG chart of error against triangle count beside it.
 //
-// Usage: bench_simplify [output.md] [--quick] [--fit N] [MODEL...]
+// Usage: bench_simplify [output.md] [--quick] [--fit N] [--allow-topology-change] [MODEL...]
 //   --quick  only bunny and dragon_vrip, at ratio 0.1 (MODEL names replace the models)
 //   --fit N  meshlod's rows fit their vertices to the input for N rounds (SimplifyOptions::
 //            fit_iterations, the CLI's --fit) inside the timed call
+//   --allow-topology-change  meshlod's rows may close holes and drop small components
 // The report is also printed to stdout. The chart needs an X display (Debian's VTK renders
 // offscreen through X only): scripts/bench.sh runs this under xvfb-run when there is none.
 
@@ -211,8 +212,10 @@ class Simplification {
 // The input and the triangle count to ask for.
 using Factory = std::function<std::unique_ptr<Simplification>(const meshlod::Mesh& input, size_t request)>;
 
-// SimplifyOptions::fit_iterations of every meshlod row (--fit), set once before any row runs.
+// SimplifyOptions::fit_iterations and allow_topology_change of every meshlod row (--fit,
+// --allow-topology-change), set once before any row runs.
 int fit_iterations = 0;
+bool allow_topology_change = false;
 
 class MeshlodSimplification : public Simplification {
  public:
@@ -221,6 +224,7 @@ class MeshlodSimplification : public Simplification {
   MeshlodSimplification(const meshlod::Mesh& input, size_t request, bool one_thread) : mesh_(input) {
     options_.target_triangles = request;
     options_.fit_iterations = fit_iterations;
+    options_.allow_topology_change = allow_topology_change;
     if (one_thread) limit_.emplace(tbb::global_control::max_allowed_parallelism, 1);
   }
   // The repair the CLI runs first (dropping duplicate faces, splitting non-manifold spots)
@@ -1016,6 +1020,9 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
                                "`--fit " +
                                    std::to_string(fit_iterations) + "`, inside the timed call).\n\n"
                              : std::string())
+      << (allow_topology_change ? "**meshlod's rows may change the topology** (`--allow-topology-change`: holes "
+                                  "shrunk to a triangle close, debris and small components go).\n\n"
+                                : std::string())
       << "**What is measured.** Each scan in `../shared/data` with at least 30k triangles is loaded with "
       << "`meshlod::load_mesh` (degenerate faces dropped) and reduced to its positions and triangles, the input "
       << "of every tool; each tool converts it to its own structure before the clock starts. The target is ratio × "
@@ -1176,6 +1183,8 @@ Choice choose(const std::vector<std::string>& args) {
       quick = true;
     else if (arg == "--fit" && i + 1 < args.size())
       fit_iterations = std::stoi(args[++i]);
+    else if (arg == "--allow-topology-change")
+      allow_topology_change = true;
     else
       names.push_back(arg);
   }

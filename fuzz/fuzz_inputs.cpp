@@ -81,16 +81,18 @@ void load_one(const uint8_t* data, size_t size) {
 
 namespace {
 
-// The small mesh of the bytes, repaired, and its simplification to a target (and with 0-2 rounds
-// of the vertex fit) the bytes choose;
-// false when repair leaves no face.
+// The small mesh of the bytes, repaired, and its simplification to a target, with the border
+// lock, topology change and 0-2 rounds of the vertex fit the bytes choose; false when repair
+// leaves no face.
 bool simplified_small_mesh(ByteReader& in, Mesh& original, Mesh& simplified) {
   original = small_mesh(in);
   repair_mesh(original);
   if (original.triangles.empty()) return false;
   SimplifyOptions options;
   options.target_triangles = 1 + in.byte() % original.triangles.size();
-  options.lock_border = in.byte() & 1;
+  const uint8_t switches = in.byte();
+  options.lock_border = switches & 1;
+  options.allow_topology_change = switches & 2;
   options.fit_iterations = in.byte() % 3;
   simplified = simplify(original, options).mesh;
   return true;

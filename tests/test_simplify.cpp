@@ -217,8 +217,9 @@ TEST(Simplify, DirtyScansSimplifyWithoutNewNonManifoldElements) {
 }
 
 // The dragon at its second resolution has 1,489 duplicate faces and 2,534 non-manifold edges:
-// unrepaired, the simplifier must leave those spots and stops at 6% of the faces; repaired,
-// it reaches 4%.
+// unrepaired, the simplifier must leave those spots and stops at 6% of the faces; repaired, it
+// goes further, down to the 1,300 pieces (1,224 of them lone triangles) the split leaves;
+// with topology change, the pieces go too and it reaches 1%.
 TEST(Simplify, RepairedDirtyScanSimplifiesFurther) {
   MESHLOD_REQUIRE_SHARED(path, "stanford_dragon/dragon_vrip_res2.ply");
   Mesh mesh = load_mesh(path);
@@ -227,7 +228,118 @@ TEST(Simplify, RepairedDirtyScanSimplifiesFurther) {
   const RepairReport repair = repair_mesh(mesh);
   EXPECT_EQ(repair.dropped_duplicates, 1489u);
   const SimplifyResult repaired = simplify_to(mesh, 0.04);
-  EXPECT_LE(repaired.mesh.triangles.size(), std::llround(mesh.triangles.size() * 0.04 * 1.01));
+  EXPECT_LT(repaired.mesh.triangles.size(), 0.8 * raw.mesh.triangles.size());
+  SimplifyOptions options;
+  options.allow_topology_change = true;
+  const SimplifyResult changed = simplify_to(mesh, 0.01, options);
+  EXPECT_LE(changed.mesh.triangles.size(), std::llround(mesh.triangles.size() * 0.01 * 1.01));
+  EXPECT_GE(changed.mesh.triangles.size(), std::llround(mesh.triangles.size() * 0.01 * 0.99));
+}
+
+// A lone triangle's edge collapse passes the link condition and, for a small one, costs next
+// to nothing (the new point lies in the face's plane), yet the triangle vanishes. Repair
+// leaves such pieces where it splits non-manifold spots; they must stay, like every other
+// component.
+TEST(Simplify, LoneTrianglesStay) {
+  Mesh scene = test::make_icosphere(4);
+  for (int i = 0; i < 10; ++i) {
+    Mesh lone;
+    const float x = 1.5f + 0.2f * i;
+    lone.positions = {{x, 0, 0}, {x + 0.002f, 0, 0}, {x, 0.002f, 0}};
+    lone.wedge_position = {0, 1, 2};
+    lone.triangles = {{0, 1, 2}};
+    test::append(scene, lone);
+  }
+  const SimplifyResult r = simplify_to(scene, 0.1);
+  EXPECT_EQ(analyze_topology(r.mesh).connected_components, 11u);
+}
+
+// `mesh` simplified to `target` triangles with its topology kept, which must stop above twice
+// the target, and with topology change, which must reach it within 1% and add no
+// non-manifold element.
+std::pair<SimplifyResult, SimplifyResult> kept_and_changed(const Mesh& mesh, size_t target) {
+  SimplifyOptions options;
+  options.target_triangles = target;
+  SimplifyResult kept = simplify(mesh, options);
+  EXPECT_GT(kept.mesh.triangles.size(), 2 * target);
+  options.allow_topology_change = true;
+  SimplifyResult changed = simplify(mesh, options);
+  EXPECT_LE(changed.mesh.triangles.size(), target);
+  EXPECT_GE(changed.mesh.triangles.size(), 0.99 * target);
+  const TopologyInfo after = analyze_topology(changed.mesh);
+  EXPECT_EQ(after.non_manifold_edges, 0u);
+  EXPECT_EQ(after.non_manifold_vertices, 0u);
+  return {std::move(kept), std::move(changed)};
+}
+
+// A sphere with about 200 holes of one face each, no two touching: such borders are already
+// three edges, which the link condition never lets shrink, so 1% of the faces is out of reach
+// unless the holes close.
+TEST(Simplify, TopologyChangeClosesHolesToReachTheTarget) {
+  Mesh holed = test::make_icosphere(5);
+  std::vector<Triangle> kept;
+  std::vector<char> near_a_hole(holed.positions.size(), 0);
+  for (size_t f = 0; f < holed.triangles.size(); ++f) {
+    const Triangle& t = holed.triangles[f];
+    if (f % 100 == 0 && !near_a_hole[t[0]] && !near_a_hole[t[1]] && !near_a_hole[t[2]]) {
+      for (uint32_t p : t) near_a_hole[p] = 1;
+      continue;
+    }
+    kept.push_back(t);
+  }
+  holed.triangles = kept;
+  const TopologyInfo before = analyze_topology(holed);
+  ASSERT_GT(before.boundary_loops, 150u);
+  ASSERT_EQ(before.non_manifold_vertices, 0u);
+  const SimplifyResult r = kept_and_changed(holed, holed.triangles.size() / 100).second;
+  const TopologyInfo after = analyze_topology(r.mesh);
+  EXPECT_EQ(after.inconsistently_oriented_edges, 0u);
+  EXPECT_LT(after.boundary_loops, before.boundary_loops / 10);
+  const SurfaceDistance d = measure_distance(holed, r.mesh);
+  EXPECT_LT(d.percent(d.symmetric.max), 5.0);
+}
+
+// A unit sphere with 40 specks (icospheres of radius 0.02) 0.05 above it, and one more far
+// away: each speck keeps at least a tetrahedron, 164 faces in all, so 2% of the faces (166)
+// leaves the sphere almost nothing unless the near specks go; the far one is no debris.
+TEST(Simplify, TopologyChangeRemovesTheSmallestComponents) {
+  Mesh scene = test::make_icosphere(4);
+  const Mesh speck = test::make_icosphere(1);
+  for (int i = 0; i <= 40; ++i) {
+    Mesh s = speck;
+    const Vec3f centre = i < 40 ? Vec3f(1.07f * std::cos(0.157f * i), 1.07f * std::sin(0.157f * i), 0) : Vec3f(0, 0, 3);
+    for (Vec3f& p : s.positions) p = centre + 0.02f * p;
+    test::append(scene, s);
+  }
+  const size_t target = scene.triangles.size() / 50;
+  SimplifyOptions options;
+  options.target_triangles = target;
+  EXPECT_EQ(analyze_topology(simplify(scene, options).mesh).connected_components, 42u);
+  options.allow_topology_change = true;
+  const SimplifyResult r = simplify(scene, options);
+  EXPECT_LE(r.mesh.triangles.size(), target);
+  EXPECT_GE(r.mesh.triangles.size(), 0.99 * target);
+  const TopologyInfo after = analyze_topology(r.mesh);
+  EXPECT_EQ(after.connected_components, 2u);
+  EXPECT_TRUE(after.is_closed_manifold());
+  size_t sphere_faces = 0;
+  for (size_t t = 0; t < r.mesh.triangles.size(); ++t) sphere_faces += r.mesh.corner_position(t, 0).norm() < 2;
+  EXPECT_GE(sphere_faces, target - 8);
+  // Bounded by an error smaller than a speck, nothing is removed.
+  options.max_error = 0.01;
+  const SimplifyResult bounded = simplify(scene, options);
+  EXPECT_EQ(analyze_topology(bounded.mesh).connected_components, 42u);
+}
+
+// The angel has 199 holes and 109 non-manifold positions: with topology kept, repair and the
+// collapses stop at three times the 1% target; with topology change it reaches the target,
+// closer to the scan than the level that kept every hole.
+TEST(Simplify, TopologyChangeTakesADirtyScanToItsTarget) {
+  MESHLOD_REQUIRE_SHARED(path, "ggg_angel/Angel.ply");
+  Mesh angel = load_mesh(path);
+  repair_mesh(angel);
+  const auto [kept, changed] = kept_and_changed(angel, angel.triangles.size() / 100);
+  EXPECT_LT(measure_distance(angel, changed.mesh).symmetric.rms, measure_distance(angel, kept.mesh).symmetric.rms);
 }
 
 TEST(Simplify, SameOutputForAnyThreadCount) {

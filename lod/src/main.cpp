@@ -109,6 +109,16 @@ void add_level_options(CLI::App& sub, std::vector<double>& ratios, std::vector<d
 // "--weights normal=W,uv=W,color=W": every name known, every value finite and >= 0.
 // Scans with duplicate faces or non-manifold spots are repaired before simplification (the
 // simplifier would have to leave those spots as they are); what changed is said on stdout.
+// The simplifier's switches that simplify, chain and build share.
+void add_simplify_flags(CLI::App& sub, SimplifyOptions& options) {
+  sub.add_flag("--lock-border", options.lock_border, "Open borders do not move");
+  sub.add_option("--fit", options.fit_iterations,
+                 "Rounds of fitting the vertices to the input surface after simplifying (default 0)")
+      ->check(CLI::Range(0, 100));
+  sub.add_flag("--allow-topology-change", options.allow_topology_change,
+               "Close holes shrunk to a triangle and remove small components where collapses go no further");
+}
+
 RepairReport repair_and_tell(const std::string& file, Mesh& mesh) {
   const RepairReport repair = repair_mesh(mesh);
   for (const std::string& line : repair.lines()) fmt::print("{}: repaired: {}\n", file, line);
@@ -210,10 +220,7 @@ int run(int argc, char** argv) {
          stop->add_option("--error-abs", error_absolute, "Stop before the error exceeds this distance, in model units")
              ->check(number(0, kUnbounded, false, "above 0"));
          stop->require_option(1);
-         sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
-         sub.add_option("--fit", simplify_options.fit_iterations,
-                        "Rounds of fitting the vertices to the input surface after simplifying (default 0)")
-             ->check(CLI::Range(0, 100));
+         add_simplify_flags(sub, simplify_options);
          sub.add_option("--weights", attribute_weights,
                         "Attribute weights, e.g. normal=0.001,uv=0.01,color=0.001 (cost of one unit of change "
                         "relative to one bounding-box diagonal of geometric error)")
@@ -262,10 +269,7 @@ int run(int argc, char** argv) {
          add_level_options(sub, chain_ratios, chain_errors);
          sub.add_option("--format", chain_format, "Level file format: glb, ply or obj (default glb)")
              ->check(CLI::IsMember({"glb", "ply", "obj"}));
-         sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
-         sub.add_option("--fit", simplify_options.fit_iterations,
-                        "Rounds of fitting the vertices to the input surface after simplifying (default 0)")
-             ->check(CLI::Range(0, 100));
+         add_simplify_flags(sub, simplify_options);
          sub.add_option("--weights", attribute_weights, "Attribute weights, as for simplify")->delimiter(',');
          sub.add_option("--threads", common.threads, "Worker threads, 0 = all cores (default 0)")
              ->check(CLI::Range(0, 1024));
@@ -318,10 +322,7 @@ int run(int argc, char** argv) {
          add_level_options(sub, chain_ratios, chain_errors);
          sub.add_option("--report", build.report, "Report path (one input; default OUT.report.json)");
          sub.add_flag("--split", build.split, "One GLB per level: OUT_LOD0.glb, OUT_LOD1.glb, ...");
-         sub.add_flag("--lock-border", simplify_options.lock_border, "Open borders do not move");
-         sub.add_option("--fit", simplify_options.fit_iterations,
-                        "Rounds of fitting the vertices to the input surface after simplifying (default 0)")
-             ->check(CLI::Range(0, 100));
+         add_simplify_flags(sub, simplify_options);
          sub.add_option("--weights", attribute_weights, "Attribute weights, as for simplify")->delimiter(',');
          sub.add_option("--viewport-height", build.options.viewport_height_pixels,
                         "Viewport height in pixels the screen coverages are computed for (default 1080)")

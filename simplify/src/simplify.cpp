@@ -254,6 +254,9 @@ class Simplifier {
   void compute_stars();
   double swept_border_area(const Edge& e, const Vec3d& v) const;
   bool try_collapse(uint32_t edge_index, const Candidate& candidate);
+  bool fill_triangle_holes();
+  enum class Removal { debris, cheaper, until_target };
+  bool drop_components(Removal which, float cost_limit = 0);
   SimplifyResult finish();
 
   Vec3d current(uint32_t wedge) const { return positions_[wedge_position_[wedge]]; }
@@ -310,6 +313,7 @@ class Simplifier {
   std::vector<Edge> edges_;
   std::vector<Star> stars_;
   std::vector<char> touched_;
+  std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
   double max_error_internal_ = 0;
   double reached_error_ = 0;
   size_t collapses_ = 0, passes_ = 0;
@@ -790,6 +794,11 @@ bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
   if (neighbours_a.size() + neighbours_b.size() - common.size() - 2 > kMaxValence) return false;
   // A closed component must keep at least a tetrahedron.
   if (e.faces == 2 && neighbours_a.size() + neighbours_b.size() <= 6) return false;
+  // No position may lose its last face: a lone triangle would vanish, or an ear's tip with
+  // everything it stood for, at no cost (the collapse's error knows only a's and b's planes).
+  // Collapsing an edge at the tip instead prices what it takes away.
+  for (uint32_t c : common)
+    if (face_count_[c] < 2) return false;
 
   // Geometry: no face may flip, turn too far, or become a sliver.
   const double cos_limit = std::cos(options_.max_normal_change_degrees * M_PI / 180.0);
@@ -847,6 +856,7 @@ bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
     if (has_b) {
       triangle_alive_[*it] = 0;
       --live_triangles_;
+      for (uint32_t w : tri) --face_count_[wedge_position_[w]];
       continue;
     }
     for (uint32_t& w : tri)
@@ -860,6 +870,8 @@ bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
   const Quadric merged = quadric_at(a, v) + quadric_at(b, v);  // centred on v
   quadrics_[b] = StoredQuadric(merged);
   positions_[b] = v;
+  face_count_[b] += face_count_[a];
+  face_count_[a] = 0;
   position_forward_[a] = b;
   on_seam_[b] |= on_seam_[a];
   kind_[b] = std::max(kind_[a], kind_[b]);
@@ -868,10 +880,194 @@ bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
   return true;
 }
 
+// With topology change allowed: a border loop of three edges around three simple border
+// positions (one fan, one border loop each) gets the triangle that closes it, which the link
+// condition would otherwise keep open for good. Each position takes the wedge of its face
+// that runs along the loop; the new face takes that face's origin. Needs the adjacency and
+// the positions' classes.
+bool Simplifier::fill_triangle_holes() {
+  if (options_.lock_border) return false;
+  const uint32_t n = static_cast<uint32_t>(positions_.size());
+  // For each border position, its one outgoing border half-edge: the face and the corner.
+  std::vector<uint32_t> next(n, UINT32_MAX), face_of(n, UINT32_MAX), wedge_of(n, UINT32_MAX);
+  for (uint32_t a = 0; a < n; ++a) {
+    if (kind_[a] != PositionKind::border) continue;
+    int outgoing = 0;
+    for (uint32_t i = adjacency_offset_[a]; i < adjacency_offset_[a + 1]; ++i) {
+      const Triangle& t = triangles_[adjacency_[i]];
+      for (int k = 0; k < 3; ++k) {
+        if (wedge_position_[t[k]] != a) continue;
+        const uint32_t b = wedge_position_[t[(k + 1) % 3]];
+        bool opposite = false;  // a face at a running b -> a
+        for (uint32_t j = adjacency_offset_[a]; j < adjacency_offset_[a + 1] && !opposite; ++j) {
+          const Triangle& u = triangles_[adjacency_[j]];
+          for (int m = 0; m < 3; ++m) opposite |= wedge_position_[u[m]] == b && wedge_position_[u[(m + 1) % 3]] == a;
+        }
+        if (opposite) continue;
+        ++outgoing;
+        next[a] = b, face_of[a] = adjacency_[i], wedge_of[a] = t[k];
+      }
+    }
+    if (outgoing != 1) next[a] = UINT32_MAX;
+  }
+  bool filled = false;
+  for (uint32_t a = 0; a < n; ++a) {
+    const uint32_t b = next[a];
+    if (b == UINT32_MAX || b < a) continue;
+    const uint32_t c = next[b];
+    if (c == UINT32_MAX || c < a || next[c] != a) continue;
+    // Three faces, or the loop is a lone triangle's own border.
+    if (face_of[a] == face_of[b] || face_of[b] == face_of[c] || face_of[a] == face_of[c]) continue;
+    // The new face runs each loop edge the other way: b -> a -> c.
+    triangles_.push_back({wedge_of[b], wedge_of[a], wedge_of[c]});
+    triangle_origin_.push_back(triangle_origin_[face_of[a]]);
+    triangle_alive_.push_back(1);
+    ++live_triangles_;
+    kind_[a] = kind_[b] = kind_[c] = PositionKind::free;
+    next[a] = next[b] = next[c] = UINT32_MAX;
+    filled = true;
+  }
+  return filled;
+}
+
+// With topology change allowed, whole connected components (through shared positions) go.
+// Removing one costs its bounding-box diagonal plus its distance to the rest (the components
+// too large to be candidates), a bound of how
+// far its points lie from the surface that is left, weighted like the collapses' distance
+// term. Which:
+//  - `debris`, before any collapse: pieces below the target's resolution, whose share of the
+//    surface area would get fewer triangles than a tetrahedron has and whose cost is under
+//    the target's typical edge (sqrt(area / target)). Left to the passes, such specks
+//    would go only after the collapses had crushed everything else to make room for them;
+//  - `cheaper`: the components whose cost is at most `cost_limit`, the pass's collapse costs;
+//  - `until_target`, when no collapse is left: the cheapest within a typical edge of the
+//    rest, until the target is met.
+// The component with the largest area always stays, and so does one whose cost exceeds the
+// error bound. Collapses chosen later in a pass find no live face at a removed position
+// and fail their checks.
+bool Simplifier::drop_components(Removal which, float cost_limit) {
+  const uint32_t n = static_cast<uint32_t>(positions_.size());
+  std::vector<uint32_t> parent(n);
+  std::iota(parent.begin(), parent.end(), 0u);
+  auto find = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (size_t t = 0; t < triangles_.size(); ++t) {
+    if (!triangle_alive_[t]) continue;
+    for (int k = 1; k < 3; ++k) {
+      const uint32_t r0 = find(wedge_position_[triangles_[t][0]]), rk = find(wedge_position_[triangles_[t][k]]);
+      if (r0 != rk) parent[std::max(r0, rk)] = std::min(r0, rk);
+    }
+  }
+  struct Component {
+    Vec3d low = Vec3d::Constant(std::numeric_limits<double>::infinity()), high = -low;
+    double area = 0, cost = 0;
+    uint32_t faces = 0;
+  };
+  // Components are numbered in the order of their first face: ties keep that order.
+  std::vector<Component> components;
+  std::vector<uint32_t> component_of(n, UINT32_MAX);  // per position with a live face
+  for (size_t t = 0; t < triangles_.size(); ++t) {
+    if (!triangle_alive_[t]) continue;
+    uint32_t& id = component_of[find(wedge_position_[triangles_[t][0]])];
+    if (id == UINT32_MAX) {
+      id = static_cast<uint32_t>(components.size());
+      components.emplace_back();
+    }
+    Component& c = components[id];
+    const Vec3d p0 = current(triangles_[t][0]), p1 = current(triangles_[t][1]), p2 = current(triangles_[t][2]);
+    for (const Vec3d& p : {p0, p1, p2}) c.low = c.low.cwiseMin(p), c.high = c.high.cwiseMax(p);
+    c.area += 0.5 * (p1 - p0).cross(p2 - p0).norm();
+    ++c.faces;
+  }
+  if (components.size() < 2) return false;
+  for (uint32_t p = 0; p < n; ++p)
+    if (component_of[find(p)] != UINT32_MAX) component_of[p] = component_of[find(p)];
+  size_t largest = 0;
+  double total_area = 0;
+  for (size_t i = 0; i < components.size(); ++i) {
+    total_area += components[i].area;
+    if (components[i].area > components[largest].area) largest = i;
+  }
+  const double target = static_cast<double>(options_.target_triangles);
+  const double typical_edge = target > 0 ? std::sqrt(total_area / target) : 0;
+  // The farthest distance that can matter, past which a component stays whatever else holds.
+  const double radius = which == Removal::cheaper ? cost_limit / kDistanceWeight : typical_edge;
+  if (!(radius > 0) || !std::isfinite(radius)) return false;
+  std::vector<uint32_t> candidates;
+  for (uint32_t i = 0; i < components.size(); ++i) {
+    const double diagonal = (components[i].high - components[i].low).norm();
+    components[i].cost = diagonal;
+    const bool small = which != Removal::debris || target * components[i].area < 4 * total_area;
+    if (i != largest && diagonal <= max_error_internal_ && diagonal < radius && small) candidates.push_back(i);
+  }
+  if (candidates.empty()) return false;
+  // Each candidate's distance to the rest: the nearest position of a component that is no
+  // candidate (pieces of one cluster of debris are not each other's rest), on a grid of
+  // `radius` cells (a vertex-to-vertex distance, above the surface distance by at most an
+  // edge). Nothing within the radius: the component stays.
+  auto cell_of = [&](const Vec3d& p) {
+    const Eigen::Vector3i c = (p / radius).array().floor().cast<int>();
+    return (uint64_t(uint32_t(c.x()) & 0x1fffff) << 42) | (uint64_t(uint32_t(c.y()) & 0x1fffff) << 21) |
+           (uint32_t(c.z()) & 0x1fffff);
+  };
+  std::vector<char> candidate(components.size(), 0);
+  for (uint32_t i : candidates) candidate[i] = 1;
+  std::vector<std::pair<uint64_t, uint32_t>> grid;  // (cell, position) of the components that stay
+  for (uint32_t p = 0; p < n; ++p)
+    if (component_of[p] != UINT32_MAX && position_forward_[p] == p && !candidate[component_of[p]])
+      grid.push_back({cell_of(positions_[p]), p});
+  std::sort(grid.begin(), grid.end());
+  std::vector<std::vector<uint32_t>> members(components.size());
+  for (uint32_t p = 0; p < n; ++p)
+    if (component_of[p] != UINT32_MAX && position_forward_[p] == p) members[component_of[p]].push_back(p);
+  std::vector<std::pair<double, uint32_t>> order;  // (cost, component)
+  for (uint32_t i : candidates) {
+    double nearest = std::numeric_limits<double>::infinity();
+    for (uint32_t p : members[i])
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dz = -1; dz <= 1; ++dz) {
+            const uint64_t key = cell_of(positions_[p] + radius * Vec3d(dx, dy, dz));
+            auto it = std::lower_bound(grid.begin(), grid.end(), std::pair<uint64_t, uint32_t>{key, 0});
+            for (; it != grid.end() && it->first == key; ++it)
+              nearest = std::min(nearest, (positions_[it->second] - positions_[p]).norm());
+          }
+    const double cost = components[i].cost + nearest;
+    const bool wanted = which == Removal::debris    ? cost < typical_edge
+                        : which == Removal::cheaper ? kDistanceWeight * cost <= cost_limit
+                                                    : std::isfinite(cost);
+    if (wanted && cost <= max_error_internal_) order.push_back({cost, i});
+  }
+  std::sort(order.begin(), order.end());
+  std::vector<char> drop(components.size(), 0);
+  size_t live_after = live_triangles_;
+  for (const auto& [cost, i] : order) {
+    if (which == Removal::until_target && live_after <= options_.target_triangles) break;
+    drop[i] = 1;
+    live_after -= components[i].faces;
+    reached_error_ = std::max(reached_error_, cost);
+  }
+  if (live_after == live_triangles_) return false;
+  for (size_t t = 0; t < triangles_.size(); ++t) {
+    if (!triangle_alive_[t] || !drop[component_of[wedge_position_[triangles_[t][0]]]]) continue;
+    triangle_alive_[t] = 0;
+    --live_triangles_;
+  }
+  return true;
+}
+
 bool Simplifier::run_pass() {
   build_adjacency();
   classify_and_list_edges();
+  if (options_.allow_topology_change && fill_triangle_holes()) {
+    build_adjacency();
+    classify_and_list_edges();
+  }
   compute_stars();
+  face_count_.resize(positions_.size());
+  for (size_t p = 0; p < positions_.size(); ++p) face_count_[p] = adjacency_offset_[p + 1] - adjacency_offset_[p];
   std::vector<Candidate>& candidates = candidates_;
   candidates.resize(edges_.size());
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(edges_.size()), 1024),
@@ -895,6 +1091,7 @@ bool Simplifier::run_pass() {
   const float pass_limit = order[quarter].first;
   touched_.assign(positions_.size(), kFree);
   const size_t before = collapses_;
+  const bool dropped = options_.allow_topology_change && drop_components(Removal::cheaper, pass_limit);
   // Cheap edges that fail their checks stay cheap: past the limit a pass goes on until it
   // has done a useful share of work, or the same blocked edges would end every pass.
   const size_t useful = order.size() / 32 + 1;
@@ -965,7 +1162,7 @@ bool Simplifier::run_pass() {
   triangles_.resize(kept);
   triangle_origin_.resize(kept);
   triangle_alive_.assign(kept, 1);
-  return collapses_ > before;
+  return collapses_ > before || dropped;
 }
 
 SimplifyResult Simplifier::finish() {
@@ -1009,8 +1206,14 @@ SimplifyResult Simplifier::finish() {
 SimplifyResult Simplifier::run() {
   prepare();
   compute_quadrics();
+  if (options_.allow_topology_change && options_.target_triangles > 0) drop_components(Removal::debris);
   while (!(options_.target_triangles > 0 && live_triangles_ <= options_.target_triangles))
-    if (!run_pass()) break;
+    if (!run_pass()) {
+      // No collapse is left anywhere, and a component's removal never allows one elsewhere.
+      if (!options_.allow_topology_change || options_.target_triangles == 0 || !drop_components(Removal::until_target))
+        break;
+      ++passes_;
+    }
   return finish();
 }
 
