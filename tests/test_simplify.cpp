@@ -299,7 +299,7 @@ TEST(Simplify, TopologyChangeClosesHolesToReachTheTarget) {
   EXPECT_LT(d.percent(d.symmetric.max), 5.0);
 }
 
-// A unit sphere with 40 specks (icospheres of radius 0.02) 0.05 above it, and one more far
+// A unit sphere with 40 specks (icospheres of radius 0.005) just above it, and one more far
 // away: each speck keeps at least a tetrahedron, 164 faces in all, so 2% of the faces (166)
 // leaves the sphere almost nothing unless the near specks go; the far one is no debris.
 TEST(Simplify, TopologyChangeRemovesTheSmallestComponents) {
@@ -307,8 +307,8 @@ TEST(Simplify, TopologyChangeRemovesTheSmallestComponents) {
   const Mesh speck = test::make_icosphere(1);
   for (int i = 0; i <= 40; ++i) {
     Mesh s = speck;
-    const Vec3f centre = i < 40 ? Vec3f(1.07f * std::cos(0.157f * i), 1.07f * std::sin(0.157f * i), 0) : Vec3f(0, 0, 3);
-    for (Vec3f& p : s.positions) p = centre + 0.02f * p;
+    const Vec3f centre = i < 40 ? Vec3f(1.01f * scene.positions[37 * i]) : Vec3f(0, 0, 3);
+    for (Vec3f& p : s.positions) p = centre + 0.005f * p;
     test::append(scene, s);
   }
   const size_t target = scene.triangles.size() / 50;

@@ -255,8 +255,8 @@ class Simplifier {
   double swept_border_area(const Edge& e, const Vec3d& v) const;
   bool try_collapse(uint32_t edge_index, const Candidate& candidate);
   bool fill_triangle_holes();
-  enum class Removal { debris, cheaper, until_target };
-  bool drop_components(Removal which, float cost_limit = 0);
+  enum class Removal { debris, until_target };
+  bool drop_components(Removal which);
   SimplifyResult finish();
 
   Vec3d current(uint32_t wedge) const { return positions_[wedge_position_[wedge]]; }
@@ -930,22 +930,21 @@ bool Simplifier::fill_triangle_holes() {
   return filled;
 }
 
-// With topology change allowed, whole connected components (through shared positions) go.
-// Removing one costs its bounding-box diagonal plus its distance to the rest (the components
-// too large to be candidates), a bound of how
-// far its points lie from the surface that is left, weighted like the collapses' distance
-// term. Which:
+// With topology change allowed and a triangle target, whole connected components (through
+// shared positions) go. Removing one costs its bounding-box diagonal plus its distance to the
+// rest (the components too large to be candidates), a bound of how far its points end up
+// from the surface that is left. Which:
 //  - `debris`, before any collapse: pieces below the target's resolution, whose share of the
-//    surface area would get fewer triangles than a tetrahedron has and whose cost is under
-//    the target's typical edge (sqrt(area / target)). Left to the passes, such specks
-//    would go only after the collapses had crushed everything else to make room for them;
-//  - `cheaper`: the components whose cost is at most `cost_limit`, the pass's collapse costs;
+//    surface area would get fewer triangles than a tetrahedron has and whose cost is under a
+//    quarter of the target's typical edge, sqrt(area / target) (on the angel and the
+//    half-resolution dragon, a half or an eighth gave Hausdorff maxima up to 1.5 and 2.4
+//    times as large). Left to the passes, such specks would go only after the collapses had
+//    crushed everything else to make room for them;
 //  - `until_target`, when no collapse is left: the cheapest within a typical edge of the
 //    rest, until the target is met.
 // The component with the largest area always stays, and so does one whose cost exceeds the
-// error bound. Collapses chosen later in a pass find no live face at a removed position
-// and fail their checks.
-bool Simplifier::drop_components(Removal which, float cost_limit) {
+// error bound.
+bool Simplifier::drop_components(Removal which) {
   const uint32_t n = static_cast<uint32_t>(positions_.size());
   std::vector<uint32_t> parent(n);
   std::iota(parent.begin(), parent.end(), 0u);
@@ -992,8 +991,8 @@ bool Simplifier::drop_components(Removal which, float cost_limit) {
   }
   const double target = static_cast<double>(options_.target_triangles);
   const double typical_edge = target > 0 ? std::sqrt(total_area / target) : 0;
-  // The farthest distance that can matter, past which a component stays whatever else holds.
-  const double radius = which == Removal::cheaper ? cost_limit / kDistanceWeight : typical_edge;
+  // The largest cost that can matter, past which a component stays whatever else holds.
+  const double radius = which == Removal::debris ? 0.25 * typical_edge : typical_edge;
   if (!(radius > 0) || !std::isfinite(radius)) return false;
   std::vector<uint32_t> candidates;
   for (uint32_t i = 0; i < components.size(); ++i) {
@@ -1035,10 +1034,7 @@ bool Simplifier::drop_components(Removal which, float cost_limit) {
               nearest = std::min(nearest, (positions_[it->second] - positions_[p]).norm());
           }
     const double cost = components[i].cost + nearest;
-    const bool wanted = which == Removal::debris    ? cost < typical_edge
-                        : which == Removal::cheaper ? kDistanceWeight * cost <= cost_limit
-                                                    : std::isfinite(cost);
-    if (wanted && cost <= max_error_internal_) order.push_back({cost, i});
+    if (cost < radius && cost <= max_error_internal_) order.push_back({cost, i});
   }
   std::sort(order.begin(), order.end());
   std::vector<char> drop(components.size(), 0);
@@ -1091,7 +1087,6 @@ bool Simplifier::run_pass() {
   const float pass_limit = order[quarter].first;
   touched_.assign(positions_.size(), kFree);
   const size_t before = collapses_;
-  const bool dropped = options_.allow_topology_change && drop_components(Removal::cheaper, pass_limit);
   // Cheap edges that fail their checks stay cheap: past the limit a pass goes on until it
   // has done a useful share of work, or the same blocked edges would end every pass.
   const size_t useful = order.size() / 32 + 1;
@@ -1162,7 +1157,7 @@ bool Simplifier::run_pass() {
   triangles_.resize(kept);
   triangle_origin_.resize(kept);
   triangle_alive_.assign(kept, 1);
-  return collapses_ > before || dropped;
+  return collapses_ > before;
 }
 
 SimplifyResult Simplifier::finish() {

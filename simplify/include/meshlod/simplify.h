@@ -45,13 +45,12 @@ struct SimplifyOptions {
   // tree in memory. simplify_chain fits every level to the chain's input. 0: no fit.
   int fit_iterations = 0;
   // Let the topology change where collapses alone can go no further: a hole whose border has
-  // shrunk to three edges gets the triangle that closes it, and whole connected components go
-  // (debris below the target's resolution before any collapse; others once their removal,
-  // their diagonal plus their distance to the rest, costs no more than the pass's collapses,
-  // or when no collapse is left and the target is not met); the largest component stays, and
-  // so does any whose removal would exceed max_error. Dirty scans, which repair splits into
-  // many pieces and holes, reach low targets this way. Off: a closed surface keeps its genus,
-  // every border loop and every component.
+  // shrunk to three edges gets the triangle that closes it, and with a triangle target whole
+  // connected components go (debris below the target's resolution before any collapse; the
+  // cheapest, by diagonal plus distance to the rest, when no collapse is left and the target
+  // is not met); the largest component stays, and so does any whose removal would exceed
+  // max_error. Dirty scans, which repair splits into many pieces and holes, reach low targets
+  // this way. Off: a closed surface keeps its genus, every border loop and every component.
   bool allow_topology_change = false;
 };
 
