@@ -325,6 +325,21 @@ TEST(Simplify, TopologyChangeRemovesTheSmallestComponents) {
   size_t sphere_faces = 0;
   for (size_t t = 0; t < r.mesh.triangles.size(); ++t) sphere_faces += r.mesh.corner_position(t, 0).norm() < 2;
   EXPECT_GE(sphere_faces, target - 8);
+  // Specks four times as large, 0.05 above the sphere, are no debris at 1%: the collapses
+  // go as far as they can, then the specks go, cheapest first, until the target is met, and
+  // the removed faces stay out of the output.
+  Mesh crowded = test::make_icosphere(4);
+  for (int i = 0; i < 40; ++i) {
+    Mesh s = speck;
+    const Vec3f centre(1.07f * std::cos(0.157f * i), 1.07f * std::sin(0.157f * i), 0);
+    for (Vec3f& p : s.positions) p = centre + 0.02f * p;
+    test::append(crowded, s);
+  }
+  options.target_triangles = crowded.triangles.size() / 100;
+  const SimplifyResult lower = simplify(crowded, options);
+  EXPECT_LE(lower.mesh.triangles.size(), options.target_triangles);
+  EXPECT_LT(analyze_topology(lower.mesh).connected_components, 41u);
+  options.target_triangles = target;
   // Bounded by an error smaller than a speck, nothing is removed.
   options.max_error = 0.01;
   const SimplifyResult bounded = simplify(scene, options);

@@ -255,6 +255,7 @@ class Simplifier {
   double swept_border_area(const Edge& e, const Vec3d& v) const;
   bool try_collapse(uint32_t edge_index, const Candidate& candidate);
   bool fill_triangle_holes();
+  void compact_triangles();
   enum class Removal { debris, until_target };
   bool drop_components(Removal which);
   SimplifyResult finish();
@@ -859,19 +860,21 @@ bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
       for (uint32_t w : tri) --face_count_[wedge_position_[w]];
       continue;
     }
+    bool rewired = false;
     for (uint32_t& w : tri)
       if (wedge_position_[w] == a)
         for (const auto& pr : pairs)
           if (pr.first == w) {
             w = pr.second;
+            rewired = true;
             break;
           }
+    // A face keeping an unpaired wedge of a position that does not move stays at a.
+    if (rewired) --face_count_[a], ++face_count_[b];
   }
   const Quadric merged = quadric_at(a, v) + quadric_at(b, v);  // centred on v
   quadrics_[b] = StoredQuadric(merged);
   positions_[b] = v;
-  face_count_[b] += face_count_[a];
-  face_count_[a] = 0;
   position_forward_[a] = b;
   on_seam_[b] |= on_seam_[a];
   kind_[b] = std::max(kind_[a], kind_[b]);
@@ -940,8 +943,9 @@ bool Simplifier::fill_triangle_holes() {
 //    half-resolution dragon, a half or an eighth gave Hausdorff maxima up to 1.5 and 2.4
 //    times as large). Left to the passes, such specks would go only after the collapses had
 //    crushed everything else to make room for them;
-//  - `until_target`, when no collapse is left: the cheapest within a typical edge of the
-//    rest, until the target is met.
+//  - `until_target`, when no collapse is left: those with a diagonal under a typical edge,
+//    the cheapest first (a distance past a typical edge counting as one), until the target
+//    is met.
 // The component with the largest area always stays, and so does one whose cost exceeds the
 // error bound.
 bool Simplifier::drop_components(Removal which) {
@@ -1005,11 +1009,13 @@ bool Simplifier::drop_components(Removal which) {
   // Each candidate's distance to the rest: the nearest position of a component that is no
   // candidate (pieces of one cluster of debris are not each other's rest), on a grid of
   // `radius` cells (a vertex-to-vertex distance, above the surface distance by at most an
-  // edge). Nothing within the radius: the component stays.
+  // edge).
   auto cell_of = [&](const Vec3d& p) {
-    const Eigen::Vector3i c = (p / radius).array().floor().cast<int>();
-    return (uint64_t(uint32_t(c.x()) & 0x1fffff) << 42) | (uint64_t(uint32_t(c.y()) & 0x1fffff) << 21) |
-           (uint32_t(c.z()) & 0x1fffff);
+    // Clamped before the cast (a stray far point could make a cell index overflow); cells
+    // that alias only add positions that are then measured exactly.
+    const Eigen::Array3d cell = (p / radius).array().floor().max(-1e15).min(1e15);
+    auto bits = [](double x) { return uint64_t(int64_t(x)) & 0x1fffff; };
+    return (bits(cell.x()) << 42) | (bits(cell.y()) << 21) | bits(cell.z());
   };
   std::vector<char> candidate(components.size(), 0);
   for (uint32_t i : candidates) candidate[i] = 1;
@@ -1033,8 +1039,10 @@ bool Simplifier::drop_components(Removal which) {
             for (; it != grid.end() && it->first == key; ++it)
               nearest = std::min(nearest, (positions_[it->second] - positions_[p]).norm());
           }
-    const double cost = components[i].cost + nearest;
-    if (cost < radius && cost <= max_error_internal_) order.push_back({cost, i});
+    // Debris lies near what stays. The last resort takes any small component, the nearest
+    // first: what stays may by then be too coarse for a vertex to lie within the radius.
+    const double cost = components[i].cost + std::min(nearest, radius);
+    if ((which == Removal::until_target || cost < radius) && cost <= max_error_internal_) order.push_back({cost, i});
   }
   std::sort(order.begin(), order.end());
   std::vector<char> drop(components.size(), 0);
@@ -1146,7 +1154,12 @@ bool Simplifier::run_pass() {
     }
   }
   ++passes_;
-  // Compact the triangle list for the next pass.
+  compact_triangles();
+  return collapses_ > before;
+}
+
+// Drops the dead triangles, for the next pass and for the output.
+void Simplifier::compact_triangles() {
   size_t kept = 0;
   for (size_t t = 0; t < triangles_.size(); ++t)
     if (triangle_alive_[t]) {
@@ -1157,10 +1170,10 @@ bool Simplifier::run_pass() {
   triangles_.resize(kept);
   triangle_origin_.resize(kept);
   triangle_alive_.assign(kept, 1);
-  return collapses_ > before;
 }
 
 SimplifyResult Simplifier::finish() {
+  compact_triangles();  // components removed after the last pass
   SimplifyResult result;
   Mesh& out = result.mesh;
   std::vector<uint32_t> new_wedge(wedge_position_.size(), UINT32_MAX), new_position(positions_.size(), UINT32_MAX);
