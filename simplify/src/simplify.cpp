@@ -965,8 +965,9 @@ bool Simplifier::drop_components(Removal which) {
   }
   struct Component {
     Vec3d low = Vec3d::Constant(std::numeric_limits<double>::infinity()), high = -low;
-    double area = 0, cost = 0;
+    double area = 0;
     uint32_t faces = 0;
+    double diagonal() const { return (high - low).norm(); }
   };
   // Components are numbered in the order of their first face: ties keep that order.
   std::vector<Component> components;
@@ -1000,8 +1001,7 @@ bool Simplifier::drop_components(Removal which) {
   if (!(radius > 0) || !std::isfinite(radius)) return false;
   std::vector<uint32_t> candidates;
   for (uint32_t i = 0; i < components.size(); ++i) {
-    const double diagonal = (components[i].high - components[i].low).norm();
-    components[i].cost = diagonal;
+    const double diagonal = components[i].diagonal();
     const bool small = which != Removal::debris || target * components[i].area < 4 * total_area;
     if (i != largest && diagonal <= max_error_internal_ && diagonal < radius && small) candidates.push_back(i);
   }
@@ -1041,7 +1041,7 @@ bool Simplifier::drop_components(Removal which) {
           }
     // Debris lies near what stays. The last resort takes any small component, the nearest
     // first: what stays may by then be too coarse for a vertex to lie within the radius.
-    const double cost = components[i].cost + std::min(nearest, radius);
+    const double cost = components[i].diagonal() + std::min(nearest, radius);
     if ((which == Removal::until_target || cost < radius) && cost <= max_error_internal_) order.push_back({cost, i});
   }
   std::sort(order.begin(), order.end());
