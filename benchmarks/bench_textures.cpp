@@ -313,9 +313,10 @@ int main(int argc, char** argv) {
       const std::vector<BakedMap> box =
           quantized(build_mip_chain(normal_map, MapEncoding::normal_vector, MipFilter::box));
       row.lengths = measure_lengths(unquantized, box, coverage_chain(baked.texel_charts));
+      const std::vector<std::vector<uint8_t>> coverage = coverage_chain(baked.texel_charts);
       const std::vector<BakedMap> renormalized_bc5 =
-          decode_dds(compress_mip_chain(renormalized, BlockFormat::bc5).dds, "renormalized");
-      const std::vector<BakedMap> box_bc5 = decode_dds(compress_mip_chain(box, BlockFormat::bc5).dds, "box");
+          decode_dds(compress_mip_chain(renormalized, BlockFormat::bc5, coverage).dds, "renormalized");
+      const std::vector<BakedMap> box_bc5 = decode_dds(compress_mip_chain(box, BlockFormat::bc5, coverage).dds, "box");
       auto chain_variant = [&](const std::string& name, const std::vector<BakedMap>* chain, bool mips,
                                bool normalize = true) {
         return Variant{name, [&lod, chain, mips, normalize](const SurfacePoint& s, const Vec2f& uv, float level) {

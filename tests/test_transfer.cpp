@@ -413,6 +413,44 @@ TEST(Bake, TextureResampledThroughOriginalUVsWithWrap) {
   fs::remove_all(dir);
 }
 
+// Charts packed by their shapes fill the square, and none folds over itself: on the shipped
+// head scan at 2,000 triangles they cover more than a fifth of it (boxes on a skyline, the
+// packer before, covered 15%), and no texel lies inside two triangles (LSCM folds the charts
+// that wrap round the saddles of a scan unless the growing stops there).
+TEST(Atlas, ChartsFillTheSquareWithoutFolds) {
+  Mesh head = load_mesh(std::string(MESHLOD_SOURCE_DIR) + "/data/lee_perry_smith/LeePerrySmith.obj");
+  SimplifyOptions options;
+  options.target_triangles = 2000;
+  options.normal_weight = options.uv_weight = options.color_weight = 0;
+  Mesh lod = simplify(head, options).mesh;
+  lod.uvs = {};
+  constexpr int size = 512;
+  const size_t charts = pack_charts(lod, size);
+  EXPECT_LT(charts, lod.triangles.size() / 10);
+  double area = 0;
+  std::vector<uint8_t> claimed(size * size, 0);
+  size_t claimed_twice = 0;
+  for (const Triangle& t : lod.triangles) {
+    const Vec2f a = size * lod.uvs[0][t[0]], b = size * lod.uvs[0][t[1]], c = size * lod.uvs[0][t[2]];
+    auto edge = [](const Vec2f& p, const Vec2f& q, const Vec2f& r) {
+      return (q.x() - p.x()) * (r.y() - p.y()) - (q.y() - p.y()) * (r.x() - p.x());
+    };
+    const float twice_area = edge(a, b, c);
+    area += 0.5 * std::fabs(twice_area) / (size * size);
+    if (twice_area == 0) continue;
+    const Vec2f low = a.cwiseMin(b).cwiseMin(c), high = a.cwiseMax(b).cwiseMax(c);
+    for (int y = std::max(0, int(low.y())); y <= std::min(size - 1, int(high.y())); ++y)
+      for (int x = std::max(0, int(low.x())); x <= std::min(size - 1, int(high.x())); ++x) {
+        const Vec2f p(x + 0.5f, y + 0.5f);
+        if (edge(b, c, p) / twice_area > 1e-4f && edge(c, a, p) / twice_area > 1e-4f &&
+            edge(a, b, p) / twice_area > 1e-4f)
+          claimed_twice += claimed[y * size + x]++ > 0;
+      }
+  }
+  EXPECT_GT(area, 0.2) << "share of the square the charts cover";
+  EXPECT_EQ(claimed_twice, 0u) << "texels inside two triangles";
+}
+
 // Charts: a real atlas (far fewer charts than triangles), inside the square, no two triangles
 // on the same texel, and a sphere baked through it is as flat as through the per-triangle one.
 TEST(Atlas, ChartsDoNotOverlapAndBakeFlat) {

@@ -8,6 +8,7 @@
 #include <nvtt/nvtt.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -60,6 +61,41 @@ Vec3f decoded_normal(const BakedMap& level, size_t i) {
   return 2 * Vec3f(p[0], p[1], p[2]).array() - 1;
 }
 
+// A copy of `level` in which, in every 4x4 block (a compression block) holding covered texels,
+// each gutter texel's channels are clamped to the range of the block's covered texels: the
+// block's endpoints then span only what the surface needs. The gutter keeps its values
+// elsewhere.
+BakedMap clamp_gutters_to_blocks(const BakedMap& level, const std::vector<uint8_t>& covered) {
+  BakedMap clamped = level;
+  const int c = level.channels;
+  for (int by = 0; by < level.height; by += 4)
+    for (int bx = 0; bx < level.width; bx += 4) {
+      std::array<float, 4> low, high;
+      low.fill(std::numeric_limits<float>::infinity());
+      high.fill(-std::numeric_limits<float>::infinity());
+      bool any_covered = false, any_gutter = false;
+      for (int y = by; y < std::min(by + 4, level.height); ++y)
+        for (int x = bx; x < std::min(bx + 4, level.width); ++x) {
+          const size_t i = size_t(y) * level.width + x;
+          if (!covered[i]) {
+            any_gutter = true;
+            continue;
+          }
+          any_covered = true;
+          for (int k = 0; k < c; ++k)
+            low[k] = std::min(low[k], level.texels[i * c + k]), high[k] = std::max(high[k], level.texels[i * c + k]);
+        }
+      if (!any_covered || !any_gutter) continue;
+      for (int y = by; y < std::min(by + 4, level.height); ++y)
+        for (int x = bx; x < std::min(bx + 4, level.width); ++x) {
+          const size_t i = size_t(y) * level.width + x;
+          if (covered[i]) continue;
+          for (int k = 0; k < c; ++k) clamped.texels[i * c + k] = std::clamp(level.texels[i * c + k], low[k], high[k]);
+        }
+    }
+  return clamped;
+}
+
 }  // namespace
 
 const char* block_format_name(BlockFormat format) {
@@ -81,7 +117,8 @@ BlockFormat choose_block_format(const BakedMap& base, MapEncoding encoding) {
   return BlockFormat::bc1;
 }
 
-CompressedTexture compress_mip_chain(const std::vector<BakedMap>& chain, BlockFormat format) {
+CompressedTexture compress_mip_chain(const std::vector<BakedMap>& chain, BlockFormat format,
+                                     const std::vector<std::vector<uint8_t>>& coverage) {
   if (chain.empty()) throw std::runtime_error("no mip level to compress");
   nvtt::InputOptions input;
   input.setTextureLayout(nvtt::TextureType_2D, chain[0].width, chain[0].height);
@@ -91,7 +128,8 @@ CompressedTexture compress_mip_chain(const std::vector<BakedMap>& chain, BlockFo
   CompressedTexture result;
   result.format = format;
   for (size_t level = 0; level < chain.size(); ++level) {
-    const std::vector<uint8_t> texels = bgra8(chain[level]);
+    const std::vector<uint8_t> texels =
+        bgra8(level < coverage.size() ? clamp_gutters_to_blocks(chain[level], coverage[level]) : chain[level]);
     if (!input.setMipmapData(texels.data(), chain[level].width, chain[level].height, 1, 0, static_cast<int>(level)))
       throw std::runtime_error(
           fmt::format("NVTT refused mip level {} ({}x{})", level, chain[level].width, chain[level].height));
@@ -194,9 +232,9 @@ EngineTexture make_engine_texture(const BakedMap& map, const TexelCharts& charts
   const std::vector<BakedMap> chain = build_mip_chain(map, encoding);
   EngineTexture texture;
   texture.name = map.name;
-  texture.compressed = compress_mip_chain(chain, choose_block_format(map, encoding));
-  texture.errors =
-      compare_chains(chain, decode_dds(texture.compressed.dds, map.name + ".dds"), encoding, coverage_chain(charts));
+  const std::vector<std::vector<uint8_t>> coverage = coverage_chain(charts);
+  texture.compressed = compress_mip_chain(chain, choose_block_format(map, encoding), coverage);
+  texture.errors = compare_chains(chain, decode_dds(texture.compressed.dds, map.name + ".dds"), encoding, coverage);
   return texture;
 }
 

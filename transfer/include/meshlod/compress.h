@@ -30,9 +30,12 @@ struct CompressedTexture {
 // Compresses every level of `chain` (level 0 first, sizes halving down to 1 x 1, as
 // build_mip_chain gives) at NVTT's production quality (BC1: its fastest, the only BC1 mode that
 // gives the same bytes on every run); the levels are quantized to 8 bits
-// first. BC5 takes the normal's encoded X and Y (red, green). Deterministic. Throws
-// std::runtime_error when NVTT fails.
-CompressedTexture compress_mip_chain(const std::vector<BakedMap>& chain, BlockFormat format);
+// first. BC5 takes the normal's encoded X and Y (red, green). With `coverage` (per level, the
+// texels the bake covered: coverage_chain), a block holding covered texels is compressed with
+// its gutter texels clamped to the covered ones' range, so that its endpoints serve the
+// surface alone. Deterministic. Throws std::runtime_error when NVTT fails.
+CompressedTexture compress_mip_chain(const std::vector<BakedMap>& chain, BlockFormat format,
+                                     const std::vector<std::vector<uint8_t>>& coverage = {});
 
 // Every mip level of a DDS file as floats in [0,1] through OpenImageIO, level 0 first; `name`
 // names it in errors (InputError). BC5 levels come back with Z rebuilt from X and Y.

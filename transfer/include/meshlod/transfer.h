@@ -41,12 +41,12 @@ std::vector<Vec3f> smooth_position_normals(const Mesh& mesh);
 void pack_triangles(Mesh& mesh, int size);
 
 // Replaces UV set 0 with a chart atlas for a `size` x `size` texture: charts grown over edge
-// neighbours whose normals stay within `cone_degrees` of the chart's first triangle, each
-// flattened by LSCM (CGAL; charts that are not topological disks become single triangles),
-// scaled to their 3D area and packed on shelves with 2 texels of gutter on every side. Wedges
-// are split only at chart borders. Returns the number of charts; throws UsageError when the
-// texture cannot hold them.
-size_t pack_charts(Mesh& mesh, int size, double cone_degrees = 40);
+// neighbours whose normals stay within `cone_degrees` of the chart's mean normal, each
+// flattened by LSCM (CGAL), cut in two where LSCM folds or stretches it, and packed by their
+// shapes with gutters (charts that are not topological disks become single triangles).
+// Wedges are split only at chart borders. Returns the number of charts; throws UsageError
+// when the texture cannot hold them.
+size_t pack_charts(Mesh& mesh, int size, double cone_degrees = 60);
 
 // --- Baking -----------------------------------------------------------------------------------
 
@@ -84,9 +84,9 @@ struct BakeStats {
   size_t covered_texels = 0;
   double max_distance = 0;        // the ray reach used, model units
   double displacement_scale = 0;  // model units that map to the full [0,1] range / 2
-  double seconds = 0;           // the whole bake, of which:
-  double setup_seconds = 0;     // the original's normals, textures, Embree scene, reach estimate
-  double sampling_seconds = 0;  // texel ownership and the samples
+  double seconds = 0;             // the whole bake, of which:
+  double setup_seconds = 0;       // the original's normals, textures, Embree scene, reach estimate
+  double sampling_seconds = 0;    // texel ownership and the samples
 };
 
 // Where each texel of the maps came from, for mip chains (mips.h). Charts are the LOD's
