@@ -312,8 +312,8 @@ int main(int argc, char** argv) {
       const std::vector<BakedMap> renormalized = quantized(unquantized);
       const std::vector<BakedMap> box =
           quantized(build_mip_chain(normal_map, MapEncoding::normal_vector, MipFilter::box));
-      row.lengths = measure_lengths(unquantized, box, coverage_chain(baked.texel_charts));
       const std::vector<std::vector<uint8_t>> coverage = coverage_chain(baked.texel_charts);
+      row.lengths = measure_lengths(unquantized, box, coverage);
       const std::vector<BakedMap> renormalized_bc5 =
           decode_dds(compress_mip_chain(renormalized, BlockFormat::bc5, coverage).dds, "renormalized");
       const std::vector<BakedMap> box_bc5 = decode_dds(compress_mip_chain(box, BlockFormat::bc5, coverage).dds, "box");

@@ -8,10 +8,10 @@
 //     scan the chart could not lie flat without folding over itself);
 //  2. flattening: a chart that is a topological disk goes through LSCM. One that comes out
 //     folded (a triangle turned over, or a border that crosses itself) or stretched (a fifth
-//     of its area at under half its mean texel density) is cut in two halves, grown from two
-//     triangles far apart, and each half is grown and flattened again. One that is not a disk
-//     (or that CGAL refuses, or still fails after 12 cuts) falls apart into single-triangle
-//     charts, laid flat exactly;
+//     of its area at under half its mean texel density), that is not a disk, or that CGAL
+//     refuses, is cut in two halves, grown from two triangles far apart, and each half is
+//     grown and flattened again. What still fails after 12 cuts falls apart into
+//     single-triangle charts, laid flat exactly;
 //  3. packing: every chart scaled to its 3D area and turned to its smallest box, then packed
 //     by its shape, largest first, at the lowest free spot (then the leftmost), straight or a
 //     quarter turn round. Shapes, not boxes: small charts fill the bays of large ones. Each
@@ -57,8 +57,8 @@ using Kernel = CGAL::Simple_cartesian<double>;
 using ChartMesh = CGAL::Surface_mesh<Kernel::Point_3>;
 using VertexIndex = ChartMesh::Vertex_index;
 
-// Packing attempts, best first: texels of padding on every side of a chart's box, and the
-// grid the boxes are placed on (texels; 4 is one compression block).
+// Packing attempts, best first: the gutter kept round a chart's triangles (texels), and the
+// grid the charts' masks are placed on (texels; 4 is one compression block, 1 no grid).
 struct Packing {
   float padding;
   int cell;
@@ -163,7 +163,9 @@ class ChartGrower {
           distance = (centroid(t) - centroid(from)).squaredNorm(), best = t;
       return best;
     };
-    const uint32_t a = farthest_from(chart[0]), b = farthest_from(a);
+    const uint32_t a = farthest_from(chart[0]);
+    uint32_t b = farthest_from(a);
+    if (b == a) b = chart[0] != a ? chart[0] : chart[1];  // every centroid the same
     for (uint32_t t : chart) chart_of_[t] = kFree;
     std::array<std::vector<uint32_t>, 2> halves;
     std::deque<std::pair<uint32_t, int>> queue = {{a, 0}, {b, 1}};
@@ -431,13 +433,19 @@ void mark_triangle(const std::array<Vec2f, 3>& t, float reach, Mark mark) {
   }
 }
 
-CellMask rasterize(const Chart& chart, float scale, int cell, float padding, bool turned) {
+// A mask wider or taller than `limit` cells comes back with only its size set (no cells), so
+// that no scale, however large, allocates or overflows.
+CellMask rasterize(const Chart& chart, float scale, int cell, float padding, bool turned, int limit) {
   CellMask mask;
   mask.turned = turned;
   const float reach = std::max(padding, 1.5f);
   mask.offset = static_cast<int>(std::ceil(reach));
   const Vec2f extent = (chart.max - chart.min) * scale;
   const float extent_x = turned ? extent.y() : extent.x(), extent_y = turned ? extent.x() : extent.y();
+  if (!(std::max(extent_x, extent_y) <= float(limit) * cell)) {
+    mask.width = mask.height = limit + 1;
+    return mask;
+  }
   mask.width = (static_cast<int>(std::ceil(extent_x)) + 2 * mask.offset + 1 + cell - 1) / cell;
   mask.height = (static_cast<int>(std::ceil(extent_y)) + 2 * mask.offset + 1 + cell - 1) / cell;
   mask.words = (mask.width + 63) / 64;
@@ -526,7 +534,7 @@ bool pack_shapes(const std::vector<Chart>& charts, const std::vector<uint32_t>& 
     Placement best;
     bool found = false;
     for (bool turned : {false, true}) {
-      CellMask mask = rasterize(charts[c], scale, packing.cell, packing.padding, turned);
+      CellMask mask = rasterize(charts[c], scale, packing.cell, packing.padding, turned, cells);
       if (mask.width > cells || mask.height > cells) continue;
       const int y_limit = found ? std::min(best.y, cells - mask.height) : cells - mask.height;
       const std::vector<int> counts = row_counts(mask);
@@ -567,9 +575,9 @@ bool pack_shapes(const std::vector<Chart>& charts, const std::vector<uint32_t>& 
 }  // namespace
 
 size_t pack_charts(Mesh& mesh, int size, double cone_degrees) {
-  // Charts grown within the cone and flattened. One that flattens unevenly (or folds) is cut
-  // in two halves, each grown again; after 12 rounds what is still uneven, or not a disk,
-  // becomes single-triangle charts.
+  // Charts grown within the cone and flattened. One that LSCM cannot flatten, or flattens
+  // folded or unevenly, is cut in two halves, each grown again; after 12 rounds what still
+  // fails becomes single-triangle charts.
   std::vector<Chart> charts;
   ChartGrower grower(mesh);
   const float cone_cos = static_cast<float>(std::cos(cone_degrees * M_PI / 180.0));
@@ -616,16 +624,18 @@ size_t pack_charts(Mesh& mesh, int size, double cone_degrees) {
   std::vector<Placement> placements;
   std::optional<Packing> used;
   for (Packing packing : packings) {
-    // Past 1024², the grid grows with the size (whole blocks still: 8 texels at 2048²), so that
-    // the packing's work stays that of a 256 x 256 grid.
-    if (packing.cell > 1) packing.cell = std::max(packing.cell, size / 256);
+    // Past 2047², the grid grows with the size in whole blocks (8 texels at 2048², 16 at
+    // 4096²), so that the packing's work stays about that of a 256 x 256 grid.
+    if (packing.cell > 1) packing.cell *= std::max(1, size / 1024);
     // Start where the masks alone (charts and their growth) would take 90% of the cells.
     const int cells = size / packing.cell;
     auto mask_cells = [&](double scale) {
       double total = 0;
-      for (const Chart& chart : charts)
-        for (int count : row_counts(rasterize(chart, float(scale), packing.cell, packing.padding, false)))
-          total += count;
+      for (const Chart& chart : charts) {
+        const CellMask mask = rasterize(chart, float(scale), packing.cell, packing.padding, false, cells);
+        if (mask.bits.empty()) return double(cells) * cells * 2;  // a chart larger than the square
+        for (int count : row_counts(mask)) total += count;
+      }
       return total;
     };
     double low = 0, high = size / std::sqrt(std::max(area, 1e-30));

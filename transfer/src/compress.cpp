@@ -66,6 +66,8 @@ Vec3f decoded_normal(const BakedMap& level, size_t i) {
 // block's endpoints then span only what the surface needs. The gutter keeps its values
 // elsewhere.
 BakedMap clamp_gutters_to_blocks(const BakedMap& level, const std::vector<uint8_t>& covered) {
+  if (covered.size() != size_t(level.width) * level.height || level.channels > 4)
+    throw std::invalid_argument("coverage of another size than its mip level, or more than 4 channels");
   BakedMap clamped = level;
   const int c = level.channels;
   for (int by = 0; by < level.height; by += 4)
