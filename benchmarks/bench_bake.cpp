@@ -71,6 +71,7 @@ struct Shaded {
   std::string name;
   const Mesh* mesh;
   std::function<Vec3f(const SurfacePoint&)> normal;
+  bool point_sampled_only = false;  // too slow for 4x4 rays per pixel: no supersampled entry
 };
 
 Vec3f decode(const Vec4f& texel) {
@@ -143,6 +144,7 @@ RenderStats render_compare(const Mesh& original, const std::vector<Shaded>& vari
             reference += interpolate(original, original.normals, o).normalized();
             ++reference_hits;
             for (size_t v = 0; v < count; ++v) {
+              if (variants[v].point_sampled_only) continue;
               const SurfacePoint l = queries[v]->raycast(origin, direction, 0, 2 * extent);
               if (!l.valid()) continue;
               sums[v] += variants[v].normal(l).normalized();
@@ -356,6 +358,52 @@ Row compare_on(const std::string& model, const Mesh& original, const std::string
                         }
                         return interpolate(original, original.normals, original_query.closest_point(s.point));
                       }});
+  // Not a map either, and not one a baker could make: at each LOD point, the value that serves
+  // best the axis views of this very benchmark that see the point (the geometric median of the
+  // original's normals they see there, each view weighted by the pixels it gives the point,
+  // |cos| of the face). A lower bound, for the point-sampled tables, on what any map on this
+  // LOD can score; a map that does not know the views cannot reach it.
+  const SurfaceQuery lod_query(lod);
+  const BoundingBox box = bounding_box(original);
+  const float extent = box.diagonal();
+  variants.push_back(
+      {"map knowing the 6 views", &lod,
+       [&, extent](const SurfacePoint& s) {
+         const Triangle p = lod.position_triangle(s.triangle);
+         const Vec3f face =
+             (lod.positions[p[1]] - lod.positions[p[0]]).cross(lod.positions[p[2]] - lod.positions[p[0]]).normalized();
+         std::vector<Vec3f> seen;
+         std::vector<float> weight;
+         for (int view = 0; view < 6; ++view) {
+           Vec3f direction = Vec3f::Zero();
+           direction[view / 2] = view % 2 ? -1.0f : 1.0f;
+           const Vec3f origin = s.point - extent * direction;
+           const SurfacePoint on_lod = lod_query.raycast(origin, direction, 0, 2 * extent);
+           if (!on_lod.valid() || (on_lod.point - s.point).norm() > 1e-4f * extent) continue;
+           const SurfacePoint on_original = original_query.raycast(origin, direction, 0, 2 * extent);
+           if (!on_original.valid()) continue;
+           seen.push_back(interpolate(original, original.normals, on_original).normalized());
+           weight.push_back(std::fabs(face.dot(direction)));
+         }
+         if (seen.empty()) return interpolate(lod, lod.normals, s);
+         Vec3f median = Vec3f::Zero();
+         for (size_t i = 0; i < seen.size(); ++i) median += weight[i] * seen[i];
+         if (!(median.norm() > 0)) median = seen[0];
+         median.normalize();
+         for (int step = 0; step < 30; ++step) {  // Weiszfeld, projected onto the sphere
+           Vec3f sum = Vec3f::Zero();
+           float weights = 0;
+           for (size_t i = 0; i < seen.size(); ++i) {
+             const float w = weight[i] / std::max(1e-6f, (median - seen[i]).norm());
+             sum += w * seen[i];
+             weights += w;
+           }
+           if (!(sum.norm() > 0)) break;
+           median = (sum / weights).normalized();
+         }
+         return median;
+       },
+       true});
   // Half the bake's reach is the Hausdorff distance: two hits of one pixel farther apart than
   // that show different places.
   RenderStats stats =
@@ -541,16 +589,24 @@ int main(int argc, char** argv) {
       "normal, else the closest point). Where a map is close to its rule's per-pixel value, neither texture "
       "resolution nor filtering limits it, the correspondence does: the LOD's surface lies up to the Hausdorff "
       "distance off the original, so one map cannot show every view the original's normal at the point that "
-      "view sees. Mean / p95 degrees, every pixel where both surfaces are hit, then matched pixels.\n\n"
+      "view sees. The last column is not a map a baker could make: at each LOD point, the value that serves best "
+      "the axis views of this benchmark that see it (the geometric median of the original's normals they see "
+      "there, weighted by the pixels each view gives the point). It bounds what any map on this LOD can score "
+      "here; a map that does not know the cameras cannot reach it. Mean / p95 degrees, every pixel where both "
+      "surfaces are hit, then matched pixels.\n\n"
       "| model | ratio | MeshLab map | meshlod map (triangles, tangent) | closest point per pixel | normal ray per "
-      "pixel | matched: MeshLab map | meshlod map | closest point | normal ray |\n"
-      "|---|---:|---|---|---|---|---|---|---|---|\n";
+      "pixel | matched: MeshLab map | meshlod map | closest point | normal ray | map knowing the 6 views (all "
+      "pixels; ratio to MeshLab) |\n"
+      "|---|---:|---|---|---|---|---|---|---|---|---|\n";
   for (const Row& r : all) {
     auto pair = [](const AngleStats& a) { return fmt::format("{:.2f} / {:.2f}", a.mean, a.p95); };
     const auto& a = r.stats.all;
     const auto& m = r.stats.matched;
-    md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", r.model, r.ratio, pair(a[1]), pair(a[3]),
-                      pair(a[6]), pair(a[7]), pair(m[1]), pair(m[3]), pair(m[6]), pair(m[7]));
+    const std::string bound =
+        a[1].mean > 0 ? fmt::format("{} ({:.2f}× / {:.2f}×)", pair(a[8]), a[8].mean / a[1].mean, a[8].p95 / a[1].p95)
+                      : pair(a[8]);
+    md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", r.model, r.ratio, pair(a[1]),
+                      pair(a[3]), pair(a[6]), pair(a[7]), pair(m[1]), pair(m[3]), pair(m[6]), pair(m[7]), bound);
   }
   md += "\n";
   md +=
