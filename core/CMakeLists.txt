@@ -12,7 +12,8 @@ add_library(meshlod_core
   src/topology.cpp
   src/repair.cpp
   src/closest_point.cpp
-  src/metrics.cpp)
+  src/metrics.cpp
+  src/huge_pages.cpp)
 add_library(meshlod::core ALIAS meshlod_core)
 target_include_directories(meshlod_core PUBLIC include)
 target_link_libraries(meshlod_core

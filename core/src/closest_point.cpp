@@ -4,6 +4,8 @@
 // the query radius so that farther subtrees are culled.
 #include "meshlod/closest_point.h"
 
+#include "meshlod/huge_pages.h"
+
 #include <embree3/rtcore.h>
 #include <fmt/format.h>
 
@@ -73,8 +75,8 @@ struct SurfaceQuery::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   std::string last_error;
-  std::vector<Vec3d> positions;          // double copies for the exact closest-point math
-  std::vector<Triangle> triangles;       // position indices
+  std::vector<Vec3d> positions;     // double copies for the exact closest-point math
+  std::vector<Triangle> triangles;  // position indices
 
   void check(const char* step) {
     if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !last_error.empty())
@@ -129,17 +131,21 @@ SurfaceQuery::SurfaceQuery(const Mesh& mesh) : impl_(std::make_unique<Impl>()) {
   rtcSetSceneBuildQuality(s.scene, RTC_BUILD_QUALITY_HIGH);
 
   s.positions.reserve(mesh.positions.size());
+  advise_huge_pages(s.positions.data(), mesh.positions.size() * sizeof(Vec3d));
   for (const Vec3f& p : mesh.positions) s.positions.push_back(p.cast<double>());
   s.triangles.reserve(mesh.triangles.size());
+  advise_huge_pages(s.triangles.data(), mesh.triangles.size() * sizeof(Triangle));
   for (size_t f = 0; f < mesh.triangles.size(); ++f) s.triangles.push_back(mesh.position_triangle(f));
 
   RTCGeometry geometry = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_TRIANGLE);
   // Embree allocates these buffers itself, with the padding its SIMD loads need.
   auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                              3 * sizeof(float), mesh.positions.size()));
+                                                               3 * sizeof(float), mesh.positions.size()));
   auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                                3 * sizeof(uint32_t), s.triangles.size()));
+                                                                 3 * sizeof(uint32_t), s.triangles.size()));
   s.check("buffer allocation");
+  advise_huge_pages(vertices, 3 * sizeof(float) * mesh.positions.size());
+  advise_huge_pages(indices, 3 * sizeof(uint32_t) * s.triangles.size());
   for (size_t v = 0; v < mesh.positions.size(); ++v)
     for (int k = 0; k < 3; ++k) vertices[3 * v + k] = mesh.positions[v][k];
   for (size_t f = 0; f < s.triangles.size(); ++f)

@@ -15,6 +15,7 @@
 #include "images.h"
 
 #include "meshlod/closest_point.h"
+#include "meshlod/huge_pages.h"
 
 #include <fmt/format.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -152,7 +153,7 @@ std::vector<uint32_t> assign_texel_owners(const Mesh& lod, int size) {
     if (box.x0 > box.x1 || box.y0 > box.y1) continue;
     for (int b = box.y0 / band_rows; b <= box.y1 / band_rows; ++b) band_triangles[b].push_back(uint32_t(t));
   }
-  std::vector<uint32_t> owner(size_t(size) * size, no_owner);
+  std::vector<uint32_t> owner = huge_page_vector<uint32_t>(size_t(size) * size, no_owner);
   tbb::parallel_for(0, bands, [&](int b) {
     const int band_y0 = b * band_rows, band_y1 = std::min(size, band_y0 + band_rows) - 1;
     std::vector<float> nearest(size_t(band_rows) * size, texel_reach);
@@ -208,7 +209,9 @@ double estimate_hausdorff(const Mesh& original, const SurfaceQuery& original_que
 class OriginalSurface {
  public:
   OriginalSurface(const Mesh& original, const std::string& name, bool need_color)
-      : mesh_(original), query_(original), corner_normals_(original.triangles.size()) {
+      : mesh_(original),
+        query_(original),
+        corner_normals_(huge_page_vector<std::array<Vec3f, 3>>(original.triangles.size())) {
     // A hit then reads its three normals from one place instead of through the wedge indices.
     if (original.has_normals()) {
       tbb::parallel_for(size_t(0), original.triangles.size(), [&](size_t t) {
@@ -449,10 +452,10 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
   const size_t texels = size_t(size) * size;
   BakedMap normal_map{"normal", size, size, 3, {}}, color_map{"color", size, size, 4, {}},
       displacement_map{"displacement", size, size, 1, {}};
-  if (options.bake_normal) normal_map.texels.assign(texels * 3, 0.5f);
-  if (options.bake_color) color_map.texels.assign(texels * 4, 0.0f);
-  if (options.bake_displacement) displacement_map.texels.assign(texels, 0.5f);
-  std::vector<uint8_t> covered(texels, 0);
+  if (options.bake_normal) normal_map.texels = huge_page_vector(texels * 3, 0.5f);
+  if (options.bake_color) color_map.texels = huge_page_vector(texels * 4, 0.0f);
+  if (options.bake_displacement) displacement_map.texels = huge_page_vector(texels, 0.5f);
+  std::vector<uint8_t> covered = huge_page_vector<uint8_t>(texels, 0);
   const int n = options.supersample;
   // The texels go column by column through bands of rows, so that Embree's packets of 16 rays
   // start from blocks of about 4 x 4 samples: a compact packet shares more of its traversal
@@ -566,7 +569,7 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
       std::chrono::duration<double>(std::chrono::steady_clock::now() - sampling_start).count();
   TexelCharts& charts = result.texel_charts;
   charts.width = charts.height = size;
-  charts.chart.assign(texels, TexelCharts::mixed_chart);
+  charts.chart = huge_page_vector(texels, TexelCharts::mixed_chart);
   {
     const std::vector<int32_t> chart_of = triangle_charts(lod);
     for (size_t i = 0; i < texels; ++i)

@@ -2,6 +2,8 @@
 // filling, bilinear lookups with glTF's wrap modes.
 #include "images.h"
 
+#include "meshlod/huge_pages.h"
+
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 #include <fmt/format.h>
@@ -104,12 +106,14 @@ void fill_gutters(BakedMap& map, const std::vector<uint8_t>& covered) {
   const int channels = map.channels;
   std::vector<Level> levels;
   // Level 0 takes the map's texels for the time of the fill (the pull writes them back).
-  levels.push_back({map.width, map.height, std::move(map.texels), std::vector<float>(covered.begin(), covered.end())});
+  std::vector<float> weight = huge_page_vector<float>(covered.size());
+  std::copy(covered.begin(), covered.end(), weight.begin());
+  levels.push_back({map.width, map.height, std::move(map.texels), std::move(weight)});
   while (levels.back().width > 1 || levels.back().height > 1) {
     const Level& fine = levels.back();
     Level coarse{(fine.width + 1) / 2, (fine.height + 1) / 2, {}, {}};
-    coarse.value.assign(size_t(coarse.width) * coarse.height * channels, 0.0f);
-    coarse.weight.assign(size_t(coarse.width) * coarse.height, 0.0f);
+    coarse.value = huge_page_vector(size_t(coarse.width) * coarse.height * channels, 0.0f);
+    coarse.weight = huge_page_vector(size_t(coarse.width) * coarse.height, 0.0f);
     tbb::parallel_for(0, coarse.height, [&](int y) {
       for (int x = 0; x < coarse.width; ++x) {
         const size_t c = size_t(y) * coarse.width + x;
@@ -149,10 +153,11 @@ void fill_gutters(BakedMap& map, const std::vector<uint8_t>& covered) {
 
 void dilate_charts(std::vector<BakedMap*> maps, TexelCharts& charts, std::vector<uint8_t>& filled, int rings) {
   const int width = charts.width, height = charts.height;
+  std::vector<uint8_t> grown = huge_page_vector<uint8_t>(filled.size());
   for (int ring = 0; ring < rings; ++ring) {
     // A texel joins this ring when a neighbour was filled before it: it reads only texels
     // filled in earlier rings, so writing in place changes nothing another texel reads.
-    std::vector<uint8_t> grown = filled;
+    std::copy(filled.begin(), filled.end(), grown.begin());
     tbb::parallel_for(0, height, [&](int y) {
       for (int x = 0; x < width; ++x) {
         const size_t i = size_t(y) * width + x;
@@ -187,7 +192,7 @@ void dilate_charts(std::vector<BakedMap*> maps, TexelCharts& charts, std::vector
         grown[i] = 1;
       }
     });
-    filled = std::move(grown);
+    filled.swap(grown);
   }
 }
 

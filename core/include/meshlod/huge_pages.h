@@ -1,0 +1,28 @@
+// Large arrays on transparent huge pages, where the system grants them on request (Linux with
+// THP in "madvise" mode, as Debian ships it).
+//
+// A bake allocates a few hundred MB in maps and per-triangle tables and touches most of it
+// once; on 4 KiB pages that is some 50,000 page faults, and the random reads of hit normals
+// and map texels miss the TLB. On 2 MiB pages the dragon's 2048² bake takes ~15% less time.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+namespace meshlod {
+
+// Asks the kernel to back the whole 2 MiB pages inside [data, data + bytes) by huge pages when
+// they are first written. A hint: without THP it does nothing, and small ranges are left alone.
+void advise_huge_pages(void* data, size_t bytes);
+
+// `count` copies of `value`, in memory advised as above before it is first written.
+template <typename T>
+std::vector<T> huge_page_vector(size_t count, const T& value = T()) {
+  std::vector<T> values;
+  values.reserve(count);
+  advise_huge_pages(values.data(), count * sizeof(T));
+  values.assign(count, value);
+  return values;
+}
+
+}  // namespace meshlod
