@@ -2,6 +2,8 @@
 // edge valences and orientation, union-find gives components, fans and boundary loops.
 #include "meshlod/topology.h"
 
+#include "meshlod/huge_pages.h"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -59,7 +61,7 @@ std::vector<HalfEdge> sorted_half_edges(const Mesh& mesh) {
     return index_degenerate(p) ? UINT32_MAX : std::min(p[k], p[(k + 1) % 3]);
   };
   const std::vector<uint32_t> start = bucket_starts(mesh.positions.size(), corners, lower_end);
-  std::vector<HalfEdge> half_edges(start.back());
+  std::vector<HalfEdge> half_edges = huge_page_vector<HalfEdge>(start.back());
   std::vector<uint32_t> fill(start.begin(), start.end() - 1);
   for (size_t corner = 0; corner < corners; ++corner) {
     const uint32_t lower = lower_end(corner);
@@ -88,7 +90,8 @@ std::vector<uint32_t> find_duplicate_faces(const Mesh& mesh) {
   // then by face: a face repeats its predecessor's positions exactly when it is a duplicate.
   const std::vector<uint32_t> start =
       bucket_starts(mesh.positions.size(), face_count, [&](size_t f) { return sorted_positions(f)[0]; });
-  std::vector<std::pair<uint64_t, uint32_t>> keys(face_count);  // (second << 32 | third, face)
+  // (second << 32 | third, face)
+  std::vector<std::pair<uint64_t, uint32_t>> keys = huge_page_vector<std::pair<uint64_t, uint32_t>>(face_count);
   std::vector<uint32_t> fill(start.begin(), start.end() - 1);
   for (size_t f = 0; f < face_count; ++f) {
     const Triangle p = sorted_positions(f);

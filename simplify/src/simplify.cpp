@@ -14,6 +14,8 @@
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
+#include "meshlod/huge_pages.h"
+
 #include <fmt/format.h>
 #include <tbb/parallel_for.h>
 
@@ -328,6 +330,7 @@ void Simplifier::prepare() {
   const BoundingBox box = bounding_box(input_);
   centre_ = (0.5 * (box.min + box.max)).cast<double>();
   scale_ = std::max<double>(box.diagonal(), 1e-30);
+  reserve_on_huge_pages(positions_, input_.positions.size());
   positions_.resize(input_.positions.size());
   for (size_t p = 0; p < positions_.size(); ++p)
     positions_[p] = (input_.positions[p].cast<double>() - centre_) / scale_;
@@ -346,6 +349,8 @@ void Simplifier::prepare() {
     for (uint32_t w = 0; w < wedge_position_.size(); ++w)
       channel.low = std::min(channel.low, channel.get(w)), channel.high = std::max(channel.high, channel.get(w));
   }
+  reserve_on_huge_pages(triangles_, input_.triangles.size());
+  reserve_on_huge_pages(triangle_origin_, input_.triangles.size());
   for (size_t t = 0; t < input_.triangles.size(); ++t) {
     const Triangle p = input_.position_triangle(t);
     if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) continue;
@@ -368,7 +373,7 @@ void Simplifier::prepare() {
 }
 
 void Simplifier::compute_quadrics() {
-  std::vector<Quadric> quadrics(positions_.size());  // double while summing
+  std::vector<Quadric> quadrics = huge_page_vector<Quadric>(positions_.size());  // double while summing
   attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), AttributeChannel{});
   attribute_weight_.assign(channels_.empty() ? 0 : wedge_position_.size(), 0.0);
   for (const Triangle& t : triangles_) {
@@ -439,7 +444,7 @@ void Simplifier::compute_quadrics() {
     }
   }
   quadrics_.clear();
-  quadrics_.reserve(quadrics.size());
+  reserve_on_huge_pages(quadrics_, quadrics.size());
   for (const Quadric& q : quadrics) quadrics_.emplace_back(q);
 }
 
@@ -449,6 +454,7 @@ void Simplifier::build_adjacency() {
     if (triangle_alive_[t])
       for (uint32_t w : triangles_[t]) ++adjacency_offset_[wedge_position_[w] + 1];
   std::partial_sum(adjacency_offset_.begin(), adjacency_offset_.end(), adjacency_offset_.begin());
+  reserve_on_huge_pages(adjacency_, adjacency_offset_.back());
   adjacency_.resize(adjacency_offset_.back());
   std::vector<uint32_t>& fill = adjacency_fill_;
   fill.assign(adjacency_offset_.begin(), adjacency_offset_.end() - 1);
@@ -526,7 +532,7 @@ void Simplifier::classify_and_list_edges() {
   // are not held twice.
   size_t total = 0;
   for (const auto& list : per_chunk) total += list.size();
-  edges_.reserve(total);
+  reserve_on_huge_pages(edges_, total);
   for (auto& list : per_chunk) {
     edges_.insert(edges_.end(), list.begin(), list.end());
     std::vector<Edge>().swap(list);
@@ -659,6 +665,7 @@ SweptVolume Simplifier::swept_volume(const Edge& e) const {
 }
 
 void Simplifier::compute_stars() {
+  reserve_on_huge_pages(stars_, positions_.size());
   stars_.resize(positions_.size());
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(positions_.size()), 4096),
                     [&](const tbb::blocked_range<uint32_t>& r) {
@@ -1073,6 +1080,7 @@ bool Simplifier::run_pass() {
   face_count_.resize(positions_.size());
   for (size_t p = 0; p < positions_.size(); ++p) face_count_[p] = adjacency_offset_[p + 1] - adjacency_offset_[p];
   std::vector<Candidate>& candidates = candidates_;
+  reserve_on_huge_pages(candidates, edges_.size());
   candidates.resize(edges_.size());
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(edges_.size()), 1024),
                     [&](const tbb::blocked_range<uint32_t>& r) {
@@ -1081,6 +1089,7 @@ bool Simplifier::run_pass() {
   // Sort small (cost, index) keys rather than the candidates themselves.
   std::vector<std::pair<float, uint32_t>>& order = order_;
   order.clear();
+  reserve_on_huge_pages(order, candidates.size());
   for (uint32_t i = 0; i < candidates.size(); ++i)
     if (std::isfinite(candidates[i].cost)) order.push_back({candidates[i].cost, i});
   if (order.empty()) return false;
