@@ -8,7 +8,7 @@
 
 namespace meshlod {
 
-void advise_huge_pages(void* data, size_t bytes) {
+void advise_huge_pages(void* data, std::size_t bytes) {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
   constexpr uintptr_t huge_page = uintptr_t(2) << 20;
   const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + huge_page - 1) & ~(huge_page - 1);

@@ -10,6 +10,8 @@
 #include <tbb/parallel_for.h>
 
 #include <unistd.h>
+
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>

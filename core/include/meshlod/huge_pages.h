@@ -8,30 +8,29 @@
 #pragma once
 
 #include <cstddef>
-#include <iterator>
 #include <vector>
 
 namespace meshlod {
 
 // Asks the kernel to back the whole 2 MiB pages inside [data, data + bytes) by huge pages when
 // they are first written. A hint: without THP it does nothing, and small ranges are left alone.
-void advise_huge_pages(void* data, size_t bytes);
+void advise_huge_pages(void* data, std::size_t bytes);
 
 // Makes room for `count` values before a resize, assign or run of push_backs: memory that has
 // to be allocated anew is advised as above before it is first written.
 template <typename T>
-void reserve_on_huge_pages(std::vector<T>& values, size_t count) {
+void reserve_on_huge_pages(std::vector<T>& values, std::size_t count) {
   if (count <= values.capacity()) return;
   std::vector<T> grown;
   grown.reserve(count);
   advise_huge_pages(grown.data(), count * sizeof(T));
-  grown.insert(grown.end(), std::make_move_iterator(values.begin()), std::make_move_iterator(values.end()));
+  grown.insert(grown.end(), values.begin(), values.end());  // copied: no moved-from state on a throw
   values.swap(grown);
 }
 
 // `count` copies of `value`, in memory advised as above before it is first written.
 template <typename T>
-std::vector<T> huge_page_vector(size_t count, const T& value = T()) {
+std::vector<T> huge_page_vector(std::size_t count, const T& value = T()) {
   std::vector<T> values;
   reserve_on_huge_pages(values, count);
   values.assign(count, value);
