@@ -596,17 +596,20 @@ int main(int argc, char** argv) {
       "surfaces are hit, then matched pixels.\n\n"
       "| model | ratio | MeshLab map | meshlod map (triangles, tangent) | closest point per pixel | normal ray per "
       "pixel | matched: MeshLab map | meshlod map | closest point | normal ray | map knowing the 6 views (all "
-      "pixels; ratio to MeshLab) |\n"
-      "|---|---:|---|---|---|---|---|---|---|---|---|\n";
+      "pixels; ratio to MeshLab) | the same, matched pixels |\n"
+      "|---|---:|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Row& r : all) {
     auto pair = [](const AngleStats& a) { return fmt::format("{:.2f} / {:.2f}", a.mean, a.p95); };
     const auto& a = r.stats.all;
     const auto& m = r.stats.matched;
-    const std::string bound =
-        a[1].mean > 0 ? fmt::format("{} ({:.2f}× / {:.2f}×)", pair(a[8]), a[8].mean / a[1].mean, a[8].p95 / a[1].p95)
-                      : pair(a[8]);
-    md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", r.model, r.ratio, pair(a[1]),
-                      pair(a[3]), pair(a[6]), pair(a[7]), pair(m[1]), pair(m[3]), pair(m[6]), pair(m[7]), bound);
+    auto bound = [&](const std::vector<AngleStats>& s) {
+      return s[1].mean > 0
+                 ? fmt::format("{} ({:.2f}× / {:.2f}×)", pair(s[8]), s[8].mean / s[1].mean, s[8].p95 / s[1].p95)
+                 : pair(s[8]);
+    };
+    md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", r.model, r.ratio, pair(a[1]),
+                      pair(a[3]), pair(a[6]), pair(a[7]), pair(m[1]), pair(m[3]), pair(m[6]), pair(m[7]), bound(a),
+                      bound(m));
   }
   md += "\n";
   md +=
