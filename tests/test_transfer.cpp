@@ -252,6 +252,41 @@ TEST(Bake, BumpyPlaneDecodesToAnalyticNormals) {
   EXPECT_LT(worst, 4.0) << "largest angle to the analytic normal, degrees";
 }
 
+// A colour step along x = 1/2 on a fine plane, baked at 16 x 16 onto a flat LOD with 4 x 4
+// samples: the step lies on the line between texel columns 7 and 8. The box filter's samples
+// stay inside their texel: column 7 is black, 8 white. The tent filter's reach half a texel
+// beyond it, a quarter of each axis' weight on the far side: columns 7 and 8 take 1/8 of the
+// other colour, columns two texels away none.
+TEST(Bake, TentFilterReachesHalfATexelBeyondTheTexel) {
+  Mesh original = make_flat_plane(160);
+  for (uint32_t p : original.wedge_position) {
+    const float white = original.positions[p].x() >= 0.5f ? 1.0f : 0.0f;
+    original.colors.emplace_back(white, white, white, 1);
+  }
+  Mesh lod = make_flat_plane(1);
+  compute_tangents(lod);
+  BakeOptions options;
+  options.size = 16;
+  options.supersample = 4;
+  options.bake_normal = false;
+  auto column = [&](const BakedMap& map, int x) {
+    double sum = 0;
+    for (int y = 0; y < 16; ++y) sum += map.texels[(size_t(y) * 16 + x) * 4];
+    return sum / 16;
+  };
+  const BakeResult box = bake(original, lod, options);
+  options.filter = SampleFilter::tent;
+  const BakeResult tent = bake(original, lod, options);
+  ASSERT_EQ(box.stats.samples, tent.stats.samples) << "as many samples either way";
+  const BakedMap &b = box.maps[0], &t = tent.maps[0];
+  EXPECT_LT(column(b, 7), 1e-3);
+  EXPECT_GT(column(b, 8), 1 - 1e-3);
+  EXPECT_NEAR(column(t, 7), 0.125, 0.01);
+  EXPECT_NEAR(column(t, 8), 0.875, 0.01);
+  EXPECT_LT(column(t, 6), 1e-3);
+  EXPECT_GT(column(t, 9), 1 - 1e-3);
+}
+
 // A coarse sphere under a fine one: the map is flat, and gutters are filled with it too.
 TEST(Bake, SphereLodMapIsFlatAndGuttersFilled) {
   const Mesh original = make_sphere(5);
@@ -547,12 +582,13 @@ TEST(BakeCli, WritesMapsLodAndSummary) {
   const std::string dir = test::make_temp_dir("bake-cli");
   save_mesh(make_sphere(4), dir + "/original.ply");
   save_mesh(test::make_icosphere(1), dir + "/lod.ply");
-  const auto r =
-      test::run_command(meshlod_binary + " bake " + dir + "/original.ply " + dir + "/lod.ply -o " + dir +
-                        "/out --size 128 --maps normal,displacement --bits 16 --threads 2 --atlas triangles");
+  const auto r = test::run_command(
+      meshlod_binary + " bake " + dir + "/original.ply " + dir + "/lod.ply -o " + dir +
+      "/out --size 128 --maps normal,displacement --bits 16 --threads 2 --atlas triangles --filter tent");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto summary = nlohmann::json::parse(slurp(dir + "/out/summary.json"));
   EXPECT_EQ(summary["atlas"], "triangles");
+  EXPECT_EQ(summary["filter"], "tent");
   EXPECT_EQ(summary["size"], 128);
   EXPECT_GT(summary["stats"]["ray_hit_rate"].get<double>(), 0.95);
   EXPECT_TRUE(fs::exists(dir + "/out/normal.png"));
@@ -568,7 +604,9 @@ TEST(BakeCli, WritesMapsLodAndSummary) {
   const auto defaults = test::run_command(meshlod_binary + " bake " + dir + "/original.ply " + dir + "/lod.ply -o " +
                                           dir + "/out2 --size 256");
   ASSERT_EQ(defaults.exit_code, 0) << defaults.err;
-  EXPECT_EQ(nlohmann::json::parse(slurp(dir + "/out2/summary.json"))["atlas"], "charts");
+  const auto default_summary = nlohmann::json::parse(slurp(dir + "/out2/summary.json"));
+  EXPECT_EQ(default_summary["atlas"], "charts");
+  EXPECT_EQ(default_summary["filter"], "box");
   EXPECT_FALSE(fs::exists(dir + "/out2/color.png")) << "no colour source, so no colour map by default";
   fs::remove_all(dir);
 }

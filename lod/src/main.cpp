@@ -165,7 +165,7 @@ int run(int argc, char** argv) {
   std::string build_atlas = "auto";
   BakeFilesOptions bake_options;
   std::vector<std::string> bake_maps;
-  std::string bake_space = "tangent", bake_atlas = "auto", bake_format = "png";
+  std::string bake_space = "tangent", bake_atlas = "auto", bake_format = "png", bake_filter = "box";
   int bake_bits = 8;
 
   const std::vector<Command> commands = {
@@ -376,6 +376,10 @@ int run(int argc, char** argv) {
              ->check(CLI::Range(16, 8192));
          sub.add_option("--supersample", bake_options.bake.supersample, "N x N samples per texel, 1..8 (default 2)")
              ->check(CLI::Range(1, 8));
+         sub.add_option("--filter", bake_filter,
+                        "How a texel weighs its samples: box (over the texel) or tent (over the 2x2 texels round "
+                        "it, weights falling off linearly) (default box)")
+             ->check(CLI::IsMember({"box", "tent"}));
          sub.add_option("--space", bake_space,
                         "Normal map space: tangent (MikkTSpace, glTF) or object (default tangent)")
              ->check(CLI::IsMember({"tangent", "object"}));
@@ -407,6 +411,7 @@ int run(int argc, char** argv) {
          options.bake.bake_color = wants("color");
          options.bake.bake_displacement = wants("displacement");
          options.bake.normal_space = bake_space == "object" ? NormalSpace::object : NormalSpace::tangent;
+         options.bake.filter = bake_filter == "tent" ? SampleFilter::tent : SampleFilter::box;
          options.atlas = atlas_choice(bake_atlas);
          options.bits = bake_format == "exr" ? ImageBits::half_float
                         : bake_bits == 16    ? ImageBits::uint16

@@ -243,6 +243,7 @@ nlohmann::ordered_json build_report(const BuiltAsset& asset, const BuildOptions&
       out["bake"] = {{"atlas", level.atlas},
                      {"size", options.bake.size},
                      {"supersample", options.bake.supersample},
+                     {"filter", options.bake.filter == SampleFilter::tent ? "tent" : "box"},
                      {"samples", level.bake_stats.samples},
                      {"ray_hit_rate", level.bake_stats.ray_hits / samples},
                      {"fallback_rate", level.bake_stats.fallbacks / samples},

@@ -5,9 +5,10 @@
 //     from samples of both;
 //  3. texel ownership: every texel whose centre lies within sqrt(2) texels of an LOD
 //     triangle in UV space belongs to the nearest such triangle (inside beats near);
-//  4. per owned texel, N x N stratified samples clamped onto the owner triangle: the LOD
-//     point and normal, the corresponding original point (the nearest trusted ray hit along
-//     +-normal, else the exact closest point), the original's attributes there; box filter;
+//  4. per owned texel, N x N stratified samples (over the texel, or over the 2 x 2 texels
+//     round it for the tent filter) clamped onto the owner triangle: the LOD point and
+//     normal, the corresponding original point (the nearest trusted ray hit along +-normal,
+//     else the exact closest point), the original's attributes there, weighted by the filter;
 //  5. gutters: every chart grown into the texels around it (a dilation), push-pull for the
 //     rest, so that mip levels average only a chart's own values; normals renormalized.
 // Every texel is computed on its own from the same inputs, so the maps do not depend on the
@@ -457,6 +458,14 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
   if (options.bake_displacement) displacement_map.texels = huge_page_vector(texels, 0.5f);
   std::vector<uint8_t> covered = huge_page_vector<uint8_t>(texels, 0);
   const int n = options.supersample;
+  // Where a texel's samples lie along each axis (texels from its corner) and what they weigh.
+  const bool tent = options.filter == SampleFilter::tent;
+  std::array<float, 8> sample_offset, axis_weight;
+  for (int s = 0; s < n; ++s) {
+    const float stratum = (s + 0.5f) / n;  // in (0, 1)
+    sample_offset[s] = tent ? 2 * stratum - 0.5f : stratum;
+    axis_weight[s] = tent ? 1 - std::fabs(2 * stratum - 1) : 1;
+  }
   // The texels go column by column through bands of rows, so that Embree's packets of 16 rays
   // start from blocks of about 4 x 4 samples: a compact packet shares more of its traversal
   // than a row of 16 samples (the band of two rows at 2 x 2 samples took 5% off the bake).
@@ -489,7 +498,7 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
             // Samples beyond an edge are clamped onto it; beyond an edge along a texel axis (the
             // legs of the per-triangle atlas), two neighbours land on one point: it is searched once.
             const int k = sy * n + sx;
-            weights[k] = triangle->weights(Vec2f(x + (sx + 0.5f) / n, y + (sy + 0.5f) / n));
+            weights[k] = triangle->weights(Vec2f(x + sample_offset[sx], y + sample_offset[sy]));
             auto same = [&](int other) { return (weights[k] - weights[other]).cwiseAbs().maxCoeff() < 1e-6f; };
             if (sx > 0 && same(k - 1)) {
               band.sample_points.push_back(band.sample_points[first_sample + k - 1]);
@@ -535,19 +544,21 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
       const size_t i = band.texels[j];
       Vec3f normal_sum = Vec3f::Zero();
       Vec4f color_sum = Vec4f::Zero();
-      float displacement_sum = 0;
-      for (size_t k = j * per_texel; k < (j + 1) * per_texel; ++k) {
+      float displacement_sum = 0, weight_sum = 0;
+      for (int q = 0; q < per_texel; ++q) {
+        const size_t k = j * per_texel + q;
+        const float weight = axis_weight[q % n] * axis_weight[q / n];
+        weight_sum += weight;
         const LodPoint& s = band.points[band.sample_points[k]];
         const Correspondence& match = band.matches[band.sample_points[k]];
         counts.ray_hits += match.answer == Answer::ray_hit;
         counts.fallbacks += match.answer == Answer::fallback;
         counts.misses += match.answer == Answer::miss;
-        if (options.bake_normal) normal_sum += band.map_normals[band.sample_points[k]];
-        if (options.bake_color && match.point.valid()) color_sum += surface.color(match.point);
+        if (options.bake_normal) normal_sum += weight * band.map_normals[band.sample_points[k]];
+        if (options.bake_color && match.point.valid()) color_sum += weight * surface.color(match.point);
         if (options.bake_displacement && match.answer != Answer::miss)
-          displacement_sum += (match.point.point - s.point).dot(s.normal);
+          displacement_sum += weight * (match.point.point - s.point).dot(s.normal);
       }
-      const float samples = static_cast<float>(per_texel);
       counts.samples += per_texel;
       counts.covered += 1;
       covered[i] = 1;
@@ -556,11 +567,11 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
         std::copy(encoded.data(), encoded.data() + 3, &normal_map.texels[i * 3]);
       }
       if (options.bake_color) {
-        const Vec4f average = color_sum / samples;
+        const Vec4f average = color_sum / weight_sum;
         std::copy(average.data(), average.data() + 4, &color_map.texels[i * 4]);
       }
       if (options.bake_displacement)
-        displacement_map.texels[i] = std::clamp(0.5f + 0.5f * displacement_sum / samples / reach_f, 0.0f, 1.0f);
+        displacement_map.texels[i] = std::clamp(0.5f + 0.5f * displacement_sum / weight_sum / reach_f, 0.0f, 1.0f);
     }
   });
 

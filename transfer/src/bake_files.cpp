@@ -162,6 +162,7 @@ BakeFilesResult bake_files(const BakeFilesOptions& options) {
   summary["atlas"] = result.atlas;
   summary["size"] = options.bake.size;
   summary["supersample"] = options.bake.supersample;
+  summary["filter"] = options.bake.filter == SampleFilter::tent ? "tent" : "box";
   summary["normal_space"] = options.bake.normal_space == NormalSpace::tangent ? "tangent" : "object";
   summary["format"] = options.bits == ImageBits::uint8    ? "png8"
                       : options.bits == ImageBits::uint16 ? "png16"

@@ -52,9 +52,16 @@ size_t pack_charts(Mesh& mesh, int size, double cone_degrees = 60);
 
 enum class NormalSpace { tangent, object };
 
+// How a texel weighs its samples. box: N x N samples at the centres of equal strata of the
+// texel, equal weights. tent: N x N strata of the 2 x 2-texel square centred on the texel,
+// weighted (1 - |dx|)(1 - |dy|) by their offset from its centre in texels: as many rays, a
+// smoother reconstruction (what a bilinear lookup of a finer map would give), less aliasing.
+enum class SampleFilter { box, tent };
+
 struct BakeOptions {
-  int size = 2048;                 // texture width and height, texels (16 .. 16384)
-  int supersample = 2;             // N x N stratified samples per texel, box filter (1 .. 8)
+  int size = 2048;      // texture width and height, texels (16 .. 16384)
+  int supersample = 2;  // N x N stratified samples per texel (1 .. 8)
+  SampleFilter filter = SampleFilter::box;
   bool bake_normal = true;         // normal map
   bool bake_color = true;          // base colour (from the original's texture, else its colours)
   bool bake_displacement = false;  // signed distance along the LOD normal
