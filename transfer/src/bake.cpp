@@ -458,13 +458,20 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
   if (options.bake_displacement) displacement_map.texels = huge_page_vector(texels, 0.5f);
   std::vector<uint8_t> covered = huge_page_vector<uint8_t>(texels, 0);
   const int n = options.supersample;
-  // Where a texel's samples lie along each axis (texels from its corner) and what they weigh.
+  // Where a texel's samples lie along each axis (texels from its corner) and what each of the
+  // N x N weighs; the same for every texel.
   const bool tent = options.filter == SampleFilter::tent;
   std::array<float, 8> sample_offset, axis_weight;
   for (int s = 0; s < n; ++s) {
     const float stratum = (s + 0.5f) / n;  // in (0, 1)
     sample_offset[s] = tent ? 2 * stratum - 0.5f : stratum;
     axis_weight[s] = tent ? 1 - std::fabs(2 * stratum - 1) : 1;
+  }
+  std::array<float, 64> sample_weight;
+  float weight_sum = 0;  // n * n for the box filter
+  for (int q = 0; q < n * n; ++q) {
+    sample_weight[q] = axis_weight[q % n] * axis_weight[q / n];
+    weight_sum += sample_weight[q];
   }
   // The texels go column by column through bands of rows, so that Embree's packets of 16 rays
   // start from blocks of about 4 x 4 samples: a compact packet shares more of its traversal
@@ -544,11 +551,10 @@ BakeResult bake(const Mesh& original, const Mesh& lod, const BakeOptions& option
       const size_t i = band.texels[j];
       Vec3f normal_sum = Vec3f::Zero();
       Vec4f color_sum = Vec4f::Zero();
-      float displacement_sum = 0, weight_sum = 0;
+      float displacement_sum = 0;
       for (int q = 0; q < per_texel; ++q) {
         const size_t k = j * per_texel + q;
-        const float weight = axis_weight[q % n] * axis_weight[q / n];
-        weight_sum += weight;
+        const float weight = sample_weight[q];
         const LodPoint& s = band.points[band.sample_points[k]];
         const Correspondence& match = band.matches[band.sample_points[k]];
         counts.ray_hits += match.answer == Answer::ray_hit;
