@@ -130,11 +130,9 @@ SurfaceQuery::SurfaceQuery(const Mesh& mesh) : impl_(std::make_unique<Impl>()) {
   rtcSetSceneFlags(s.scene, RTC_SCENE_FLAG_ROBUST);
   rtcSetSceneBuildQuality(s.scene, RTC_BUILD_QUALITY_HIGH);
 
-  s.positions.reserve(mesh.positions.size());
-  advise_huge_pages(s.positions.data(), mesh.positions.size() * sizeof(Vec3d));
+  reserve_on_huge_pages(s.positions, mesh.positions.size());
   for (const Vec3f& p : mesh.positions) s.positions.push_back(p.cast<double>());
-  s.triangles.reserve(mesh.triangles.size());
-  advise_huge_pages(s.triangles.data(), mesh.triangles.size() * sizeof(Triangle));
+  reserve_on_huge_pages(s.triangles, mesh.triangles.size());
   for (size_t f = 0; f < mesh.triangles.size(); ++f) s.triangles.push_back(mesh.position_triangle(f));
 
   RTCGeometry geometry = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_TRIANGLE);
