@@ -17,6 +17,7 @@
 #include "meshlod/huge_pages.h"
 
 #include <fmt/format.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <Eigen/Dense>
@@ -196,9 +197,10 @@ struct Star {
   float corners = 0;  // how many corners `neighbour` sums
 };
 
-struct Candidate {  // of the edge with the same index
-  Vec3f point;      // where the merged position goes
-  float cost;       // what orders the collapses (infinite: not allowed, or past the error bound)
+struct Candidate {
+  Edge edge;
+  Vec3f point;  // where the merged position goes
+  float cost;   // what orders the collapses (infinite: not allowed, or past the error bound)
 };
 
 // Sums over the faces around an edge for Lindstrom & Turk's memoryless metric ("Fast and
@@ -248,14 +250,15 @@ class Simplifier {
   void compute_quadrics();
   bool run_pass();
   void build_adjacency();
-  void classify_and_list_edges();
-  Candidate price(const Edge& e) const;
+  void sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring) const;
+  void classify_positions();
+  void list_and_price_edges();
+  Candidate price(const Edge& e, const std::array<uint32_t, 2>& faces) const;
   std::pair<bool, bool> movable_ends(const Edge& e) const;
-  std::array<uint32_t, 2> faces_on(const Edge& e) const;
-  SweptVolume swept_volume(const Edge& e) const;
+  SweptVolume swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces) const;
   void compute_stars();
   double swept_border_area(const Edge& e, const Vec3d& v) const;
-  bool try_collapse(uint32_t edge_index, const Candidate& candidate);
+  bool try_collapse(const Candidate& candidate);
   bool fill_triangle_holes();
   void compact_triangles();
   enum class Removal { debris, until_target };
@@ -307,13 +310,14 @@ class Simplifier {
 
   // Per pass; kept between passes so that their memory is allocated once.
   std::vector<uint32_t> adjacency_fill_;
-  std::vector<std::vector<Edge>> chunk_edges_;
+  // Every edge with its candidate collapse, listed from its lower position; the list keeps
+  // its memory from pass to pass (the first pass has the most edges).
   std::vector<Candidate> candidates_;
+  std::vector<std::vector<Candidate>> chunk_scratch_;
   std::vector<uint32_t> batch_, deferred_, deferred_next_;
   std::vector<std::pair<float, uint32_t>> order_;       // (cost, candidate) of the candidates allowed
   std::vector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
   std::vector<PositionKind> kind_;
-  std::vector<Edge> edges_;
   std::vector<Star> stars_;
   std::vector<char> touched_;
   std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
@@ -463,46 +467,39 @@ void Simplifier::build_adjacency() {
       for (uint32_t w : triangles_[t]) adjacency_[fill[wedge_position_[w]]++] = static_cast<uint32_t>(t);
 }
 
-// Lists every edge once, from its lower position, with its face count, and on the first pass
-// classifies each position: `fixed` when an edge at it has 3+ faces or its faces form more
+// The neighbours of position a, sorted, each once per live face at a that has it as a corner,
+// with that face's slot in a's adjacency (a neighbour listed once is across a border edge,
+// three times or more across a non-manifold one).
+void Simplifier::sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring) const {
+  ring.clear();
+  const uint32_t begin = adjacency_offset_[a], end = adjacency_offset_[a + 1];
+  for (uint32_t i = begin; i < end; ++i) {
+    const Triangle& t = triangles_[adjacency_[i]];
+    for (int k = 0; k < 3; ++k)
+      if (wedge_position_[t[k]] == a) {
+        ring.push_back({wedge_position_[t[(k + 1) % 3]], i - begin});
+        ring.push_back({wedge_position_[t[(k + 2) % 3]], i - begin});
+      }
+  }
+  std::sort(ring.begin(), ring.end());
+}
+
+// On the first pass: `fixed` when an edge at a position has 3+ faces or its faces form more
 // than one fan, `border` when an edge at it has one face. Once is enough: a collapse that
 // passes the link condition and the pinch guard leaves every other position's class as it
 // was, and the survivor takes the stricter class of the two (try_collapse).
-void Simplifier::classify_and_list_edges() {
+void Simplifier::classify_positions() {
   const uint32_t n = static_cast<uint32_t>(positions_.size());
-  const bool classify = passes_ == 0;
-  if (classify) kind_.assign(n, PositionKind::free);
-  // The last pass's lists are released first: they would double the peak memory.
-  std::vector<Edge>().swap(edges_);
-  std::vector<Candidate>().swap(candidates_);
-  // Fixed chunks, each with its own edge list, concatenated in order: deterministic for any
-  // thread count, and no allocation per position.
-  constexpr uint32_t chunk = 4096;
-  std::vector<std::vector<Edge>>& per_chunk = chunk_edges_;
-  per_chunk.resize((n + chunk - 1) / chunk);
-  for (auto& list : per_chunk) list.clear();
-  tbb::parallel_for(uint32_t(0), uint32_t(per_chunk.size()), [&](uint32_t c) {
-    std::vector<std::pair<uint32_t, uint32_t>> ring;  // (neighbour, triangle slot) at this position
+  kind_.assign(n, PositionKind::free);
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 4096), [&](const tbb::blocked_range<uint32_t>& r) {
+    std::vector<std::pair<uint32_t, uint32_t>> ring;
     std::vector<uint32_t> parent;
-    std::vector<Edge>& out = per_chunk[c];
-    for (uint32_t a = c * chunk; a < std::min(n, (c + 1) * chunk); ++a) {
-      const uint32_t begin = adjacency_offset_[a], end = adjacency_offset_[a + 1];
-      if (begin == end) continue;
-      ring.clear();
-      for (uint32_t i = begin; i < end; ++i) {
-        const Triangle& t = triangles_[adjacency_[i]];
-        for (int k = 0; k < 3; ++k)
-          if (wedge_position_[t[k]] == a) {
-            ring.push_back({wedge_position_[t[(k + 1) % 3]], i - begin});
-            ring.push_back({wedge_position_[t[(k + 2) % 3]], i - begin});
-          }
-      }
-      std::sort(ring.begin(), ring.end());
+    for (uint32_t a = r.begin(); a < r.end(); ++a) {
+      sorted_ring(a, ring);
+      if (ring.empty()) continue;
       // Fans: triangles sharing an edge at `a` are joined (tiny union-find over the ring).
-      if (classify) {
-        parent.resize(end - begin);
-        std::iota(parent.begin(), parent.end(), 0u);
-      }
+      parent.resize(adjacency_offset_[a + 1] - adjacency_offset_[a]);
+      std::iota(parent.begin(), parent.end(), 0u);
       auto find = [&](uint32_t x) {
         while (parent[x] != x) x = parent[x] = parent[parent[x]];
         return x;
@@ -511,31 +508,59 @@ void Simplifier::classify_and_list_edges() {
       for (size_t i = 0; i < ring.size();) {
         size_t j = i;
         while (j < ring.size() && ring[j].first == ring[i].first) ++j;
-        const size_t faces = j - i;
-        if (faces == 1) border = true;
-        if (faces > 2) fixed = true;
-        if (classify && faces == 2) parent[find(ring[i].second)] = find(ring[i + 1].second);
-        if (ring[i].first > a) {
-          out.push_back({a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(faces, 3))});
-        }
+        if (j - i == 1) border = true;
+        if (j - i > 2) fixed = true;
+        if (j - i == 2) parent[find(ring[i].second)] = find(ring[i + 1].second);
         i = j;
       }
-      if (!classify) continue;
       size_t fans = 0;
       for (uint32_t i = 0; i < parent.size(); ++i) fans += find(i) == i;
-      if (fans > 1) fixed = true;
-      if (border && options_.lock_border) fixed = true;
+      if (fans > 1 || (border && options_.lock_border)) fixed = true;
       kind_[a] = fixed ? PositionKind::fixed : border ? PositionKind::border : PositionKind::free;
     }
   });
-  // Concatenated with each chunk's list released as soon as it is copied, so that the edges
-  // are not held twice.
-  size_t total = 0;
-  for (const auto& list : per_chunk) total += list.size();
-  reserve_on_huge_pages(edges_, total);
-  for (auto& list : per_chunk) {
-    edges_.insert(edges_.end(), list.begin(), list.end());
-    std::vector<Edge>().swap(list);
+}
+
+// Lists every edge once, from its lower position, with its face count, and prices it while
+// its faces are at hand. Blocks of chunks of positions are listed in parallel, each chunk
+// into a scratch list, and appended in chunk order: the same list for any thread count,
+// without a second copy of it.
+void Simplifier::list_and_price_edges() {
+  const uint32_t n = static_cast<uint32_t>(positions_.size());
+  constexpr uint32_t chunk = 1024, chunks_per_block = 8;
+  const uint32_t chunks = (n + chunk - 1) / chunk;
+  chunk_scratch_.resize(chunks_per_block);
+  candidates_.clear();
+  for (uint32_t first = 0; first < chunks; first += chunks_per_block) {
+    const uint32_t last = std::min(chunks, first + chunks_per_block);
+    tbb::parallel_for(first, last, [&](uint32_t c) {
+      std::vector<std::pair<uint32_t, uint32_t>> ring;
+      std::vector<Candidate>& found = chunk_scratch_[c - first];
+      found.clear();
+      for (uint32_t a = c * chunk; a < std::min(n, (c + 1) * chunk); ++a) {
+        sorted_ring(a, ring);
+        for (size_t i = 0; i < ring.size();) {
+          size_t j = i;
+          while (j < ring.size() && ring[j].first == ring[i].first) ++j;
+          if (ring[i].first > a) {
+            const Edge e{a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(j - i, 3))};
+            std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
+            for (size_t k = i; k < std::min(j, i + 2); ++k)
+              faces[k - i] = adjacency_[adjacency_offset_[a] + ring[k].second];
+            found.push_back(price(e, faces));
+          }
+          i = j;
+        }
+      }
+    });
+    size_t listed = candidates_.size();
+    for (uint32_t c = first; c < last; ++c) listed += chunk_scratch_[c - first].size();
+    // A surface has 3/2 edges per face, and a few more along borders: room for that much
+    // on the first pass, more only where that was not enough, and no growth after.
+    if (listed > candidates_.capacity())
+      reserve_on_huge_pages(candidates_, std::max(listed + listed / 4, live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024));
+    for (uint32_t c = first; c < last; ++c)
+      candidates_.insert(candidates_.end(), chunk_scratch_[c - first].begin(), chunk_scratch_[c - first].end());
   }
 }
 
@@ -547,22 +572,11 @@ std::pair<bool, bool> Simplifier::movable_ends(const Edge& e) const {
   return {movable(e.a), movable(e.b)};
 }
 
-// The live triangles on an edge with at most two (UINT32_MAX where there is none).
-std::array<uint32_t, 2> Simplifier::faces_on(const Edge& e) const {
-  std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
-  size_t found = 0;
-  for (uint32_t i = adjacency_offset_[e.a]; i < adjacency_offset_[e.a + 1] && found < 2; ++i) {
-    const Triangle& t = triangles_[adjacency_[i]];
-    if (wedge_position_[t[0]] == e.b || wedge_position_[t[1]] == e.b || wedge_position_[t[2]] == e.b)
-      faces[found++] = adjacency_[i];
-  }
-  return faces;
-}
-
 // Where the merged vertex goes and what it costs. A border position may only slide along a
 // border edge, so an interior edge with one border end keeps that end in place.
-Candidate Simplifier::price(const Edge& e) const {
-  Candidate c{Vec3f::Zero(), std::numeric_limits<float>::infinity()};
+// `faces` are the live triangles on the edge when it has at most two (UINT32_MAX for none).
+Candidate Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces) const {
+  Candidate c{e, Vec3f::Zero(), std::numeric_limits<float>::infinity()};
   const bool border_edge = e.faces == 1;
   if (e.faces > 2) return c;
   const auto [a_moves, b_moves] = movable_ends(e);
@@ -572,7 +586,7 @@ Candidate Simplifier::price(const Edge& e) const {
   const Vec3d& pa = positions_[e.a];
   const Vec3d& pb = positions_[e.b];
   const Quadric q = quadrics_[e.a].expand() + quadric_at(e.b, pa);  // centred on a
-  const SweptVolume swept = swept_volume(e);                        // centred on a
+  const SweptVolume swept = swept_volume(e, faces);                 // centred on a
   Vec3d point;
   if (a_moves && b_moves) {
     // On borders and seams the constraint planes of the quadric hold those curves in place.
@@ -596,7 +610,7 @@ Candidate Simplifier::price(const Edge& e) const {
     // Wedge pairs of the faces on the edge; each merged pair leaves an attribute error, a
     // distance in the units the weights set, which the faces' area turns into a volume.
     double squared = 0;
-    for (uint32_t face : faces_on(e)) {
+    for (uint32_t face : faces) {
       if (face == UINT32_MAX) continue;
       const Triangle& t = triangles_[face];
       int ka = -1, kb = -1;
@@ -623,7 +637,7 @@ Candidate Simplifier::price(const Edge& e) const {
 // each of its faces (x0 = a, x1, x2), the tetrahedron (v, x0, x1, x2) of signed volume
 // n.(v - x0) / 6 with n = (x1 - x0) x (x2 - x0). Assembled from the two stars in a frame
 // centred on a; the faces on the edge belong to both stars and count once, on a's side.
-SweptVolume Simplifier::swept_volume(const Edge& e) const {
+SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces) const {
   const Star& sa = stars_[e.a];
   const Star& sb = stars_[e.b];
   Vec3d normal_b(sb.normal[0], sb.normal[1], sb.normal[2]);
@@ -635,7 +649,7 @@ SweptVolume Simplifier::swept_volume(const Edge& e) const {
   const Vec3d& pa = positions_[e.a];
   const Vec3d& pb = positions_[e.b];
   int shared = 0;
-  for (uint32_t t : faces_on(e)) {
+  for (uint32_t t : faces) {
     if (t == UINT32_MAX) continue;
     const Triangle& tri = triangles_[t];
     const Vec3d x0 = current(tri[0]), x1 = current(tri[1]), x2 = current(tri[2]);
@@ -715,8 +729,8 @@ double Simplifier::swept_border_area(const Edge& e, const Vec3d& v) const {
   return std::sqrt(squared);
 }
 
-bool Simplifier::try_collapse(uint32_t edge_index, const Candidate& candidate) {
-  const Edge& e = edges_[edge_index];
+bool Simplifier::try_collapse(const Candidate& candidate) {
+  const Edge& e = candidate.edge;
   const uint32_t a = e.a, b = e.b;
   const Vec3d v = candidate.point.cast<double>();
   auto triangles_of = [&](uint32_t p) {
@@ -1071,27 +1085,18 @@ bool Simplifier::drop_components(Removal which) {
 
 bool Simplifier::run_pass() {
   build_adjacency();
-  classify_and_list_edges();
-  if (options_.allow_topology_change && fill_triangle_holes()) {
-    build_adjacency();
-    classify_and_list_edges();
-  }
+  if (passes_ == 0) classify_positions();
+  if (options_.allow_topology_change && fill_triangle_holes()) build_adjacency();
   compute_stars();
   face_count_.resize(positions_.size());
   for (size_t p = 0; p < positions_.size(); ++p) face_count_[p] = adjacency_offset_[p + 1] - adjacency_offset_[p];
-  std::vector<Candidate>& candidates = candidates_;
-  reserve_on_huge_pages(candidates, edges_.size());
-  candidates.resize(edges_.size());
-  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(edges_.size()), 1024),
-                    [&](const tbb::blocked_range<uint32_t>& r) {
-                      for (uint32_t i = r.begin(); i < r.end(); ++i) candidates[i] = price(edges_[i]);
-                    });
+  list_and_price_edges();
   // Sort small (cost, index) keys rather than the candidates themselves.
   std::vector<std::pair<float, uint32_t>>& order = order_;
   order.clear();
-  reserve_on_huge_pages(order, candidates.size());
-  for (uint32_t i = 0; i < candidates.size(); ++i)
-    if (std::isfinite(candidates[i].cost)) order.push_back({candidates[i].cost, i});
+  reserve_on_huge_pages(order, candidates_.size());
+  for (uint32_t i = 0; i < candidates_.size(); ++i)
+    if (std::isfinite(candidates_[i].cost)) order.push_back({candidates_[i].cost, i});
   if (order.empty()) return false;
   // Collapse the cheapest quarter of the list only, so that each pass stays close to the
   // greedy order a priority queue would follow (a half per pass costs 5-10% of RMS on the
@@ -1126,7 +1131,7 @@ bool Simplifier::run_pass() {
     // many fail, a pass does half the work and the order drifts from the greedy one (dragon:
     // twice the passes, RMS 40% higher).
     auto choose = [&](uint32_t index) {
-      const Edge& e = edges_[index];
+      const Edge& e = candidates_[index].edge;
       if (touched_[e.a] == kPending || touched_[e.b] == kPending) {
         if (touched_[e.a] != kCollapsed && touched_[e.b] != kCollapsed) deferred_next.push_back(index);
       } else if (touched_[e.a] == kFree && touched_[e.b] == kFree) {
@@ -1156,9 +1161,10 @@ bool Simplifier::run_pass() {
     if (batch.empty()) break;
     std::sort(batch.begin(), batch.end());
     for (uint32_t index : batch) {
-      const Edge& e = edges_[index];
+      const Candidate& chosen = candidates_[index];
+      const Edge& e = chosen.edge;
       if (target > 0 && live_triangles_ <= target) break;
-      const bool collapsed = try_collapse(index, candidates[index]);
+      const bool collapsed = try_collapse(chosen);
       touched_[e.a] = touched_[e.b] = collapsed ? kCollapsed : kFree;
     }
   }
@@ -1231,6 +1237,10 @@ SimplifyResult Simplifier::run() {
         break;
       ++passes_;
     }
+  // The passes' lists go before the output is built: they would add to its peak memory.
+  std::vector<Candidate>().swap(candidates_);
+  std::vector<std::pair<float, uint32_t>>().swap(order_);
+  std::vector<Star>().swap(stars_);
   return finish();
 }
 
