@@ -72,10 +72,12 @@ TEST(Build, WritesMsftLodGlbAndReport) {
   fs::remove_all(dir);
 }
 
-// --fit: every level lies closer to the original, on both sides of the distance.
+// --fit: every level lies closer to the original. The fit lowers the squared distances both
+// ways, which the symmetric RMS measures (over the samples of both surfaces), and with them
+// the largest distance.
 TEST(Build, FitBringsEveryLevelCloser) {
   const std::string dir = test::make_temp_dir("build-fit");
-  double rms[2][2] = {};  // [fit][level]
+  double rms[2][2] = {}, max[2][2] = {};  // [fit][level]
   for (int fit : {0, 1}) {
     const std::string out = dir + "/head" + std::to_string(fit) + ".glb";
     const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + out +
@@ -84,11 +86,15 @@ TEST(Build, FitBringsEveryLevelCloser) {
     const nlohmann::json report =
         nlohmann::json::parse(read_bytes(dir + "/head" + std::to_string(fit) + ".report.json"));
     for (int level : {1, 2}) {
-      const auto& h = report["levels"][level]["hausdorff"];
-      rms[fit][level - 1] = std::max(h["a_to_b"]["rms"].get<double>(), h["b_to_a"]["rms"].get<double>());
+      const auto& h = report["levels"][level]["hausdorff"]["symmetric"];
+      rms[fit][level - 1] = h["rms"].get<double>();
+      max[fit][level - 1] = h["max"].get<double>();
     }
   }
-  for (int level : {0, 1}) EXPECT_LT(rms[1][level], 0.98 * rms[0][level]) << "LOD" << level + 1;
+  for (int level : {0, 1}) {
+    EXPECT_LT(rms[1][level], 0.98 * rms[0][level]) << "LOD" << level + 1;
+    EXPECT_LT(max[1][level], max[0][level]) << "LOD" << level + 1;
+  }
   fs::remove_all(dir);
 }
 

@@ -83,7 +83,9 @@ std::pair<double, double> position_on_colour_map(const std::array<uint8_t, 3>& r
 
 // The colour-map positions drawn within a pixel of `point`'s projection (lowest, highest): the
 // projection and the pixel grid may disagree by a pixel, and near a sharp peak of the error one
-// pixel already shows a colour lower down the map.
+// pixel already shows a colour lower down the map. A point on the outline (a level's vertex at
+// the tip of the shape, say) has the panel's background among those pixels: they are left out,
+// and every other pixel must be a colour of the map.
 std::pair<double, double> drawn_positions(const RenderedImage& image, const Vec3f& point) {
   const std::array<double, 2> pixel = image.error_panel.pixel(point);
   const int column = static_cast<int>(pixel[0]), row = static_cast<int>(pixel[1]);
@@ -91,14 +93,22 @@ std::pair<double, double> drawn_positions(const RenderedImage& image, const Vec3
   EXPECT_LT(column, image.error_panel.x + image.error_panel.width - 1);
   EXPECT_GE(row, image.error_panel.y + 1);
   EXPECT_LT(row, image.error_panel.y + image.error_panel.height - 1);
+  // The panel's bottom corner shows its background: the surface is drawn in its middle.
+  const std::array<uint8_t, 3> background =
+      image.at(image.error_panel.x + 2, image.error_panel.y + image.error_panel.height - 3);
   double lowest = 1, highest = 0;
+  int on_surface = 0;
   for (int dy = -1; dy <= 1; ++dy)
     for (int dx = -1; dx <= 1; ++dx) {
-      const auto [t, off_map] = position_on_colour_map(image.at(column + dx, row + dy));
+      const std::array<uint8_t, 3> rgb = image.at(column + dx, row + dy);
+      if (near(rgb, background)) continue;
+      ++on_surface;
+      const auto [t, off_map] = position_on_colour_map(rgb);
       EXPECT_LT(off_map, 12.0) << "pixel " << column + dx << "," << row + dy << " is not a colour of the map";
       lowest = std::min(lowest, t);
       highest = std::max(highest, t);
     }
+  EXPECT_GE(on_surface, 3) << "the point at pixel " << column << "," << row << " is not drawn";
   return {lowest, highest};
 }
 

@@ -5,19 +5,19 @@
 //      attribute seams (Garland & Heckbert 1997): they measure the distance to the original
 //      that error bounds and reports speak of, and place vertices along borders;
 //   3. passes until a stop condition holds: build position -> triangle adjacency, classify
-//      positions, list the edges, sum each position's faces once (its "star"), price every
-//      edge in parallel from the stars of its ends (Lindstrom & Turk's volume-preserving
-//      placement and swept-volume cost, plus the quadric distance and the attribute error),
-//      then choose the cheapest edges in cost order, at most one collapse per position and
-//      pass, and collapse them in batches in edge order, each checked against the link
-//      condition, face flips, slivers and seam consistency;
+//      positions (once), sum each position's faces once (its "star"), list the edges and
+//      price each in parallel from the stars of its ends (Lindstrom & Turk's volume-
+//      preserving placement and swept-volume cost, plus the quadric distance and the
+//      attribute error), then choose the cheapest edges in cost order, at most one collapse
+//      per position and pass, and collapse them in batches in edge order, each priced again
+//      on the surface the pass has left so far and checked against the link condition, face
+//      flips, slivers and seam consistency;
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
 #include "meshlod/huge_pages.h"
 
 #include <fmt/format.h>
-#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <Eigen/Dense>
@@ -197,10 +197,24 @@ struct Star {
   float corners = 0;  // how many corners `neighbour` sums
 };
 
+// An edge as a pass lists it, in 12 bytes (the passes' largest list): its ends, its face
+// count, and the cost of collapsing it as the pass began, which orders the collapses. Where
+// the merged position goes is worked out again when the collapse is tried, from the surface
+// as it is by then.
+constexpr uint32_t kPositionBits = 30;  // the face count takes the top two bits
 struct Candidate {
-  Edge edge;
-  Vec3f point;  // where the merged position goes
-  float cost;   // what orders the collapses (infinite: not allowed, or past the error bound)
+  uint32_t a = 0;
+  uint32_t b_and_faces = 0;
+  float cost = 0;  // infinite: not allowed, or past the error bound
+  Edge edge() const {
+    return {a, b_and_faces & ((1u << kPositionBits) - 1), static_cast<uint8_t>(b_and_faces >> kPositionBits)};
+  }
+  static Candidate of(const Edge& e, float cost) { return {e.a, e.b | uint32_t(e.faces) << kPositionBits, cost}; }
+};
+
+struct Placement {
+  Vec3d point;
+  float cost;  // as Candidate::cost
 };
 
 // Sums over the faces around an edge for Lindstrom & Turk's memoryless metric ("Fast and
@@ -253,12 +267,13 @@ class Simplifier {
   void sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring) const;
   void classify_positions();
   void list_and_price_edges();
-  Candidate price(const Edge& e, const std::array<uint32_t, 2>& faces) const;
+  Placement price(const Edge& e, const std::array<uint32_t, 2>& faces, const Star& star_a, const Star& star_b) const;
   std::pair<bool, bool> movable_ends(const Edge& e) const;
-  SweptVolume swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces) const;
+  SweptVolume swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces, const Star& sa, const Star& sb) const;
+  Star star_of(uint32_t p) const;
   void compute_stars();
   double swept_border_area(const Edge& e, const Vec3d& v) const;
-  bool try_collapse(const Candidate& candidate);
+  bool try_collapse(const Edge& e, float cost_limit);
   bool fill_triangle_holes();
   void compact_triangles();
   enum class Removal { debris, until_target };
@@ -315,10 +330,10 @@ class Simplifier {
   std::vector<Candidate> candidates_;
   std::vector<std::vector<Candidate>> chunk_scratch_;
   std::vector<uint32_t> batch_, deferred_, deferred_next_;
-  std::vector<std::pair<float, uint32_t>> order_;       // (cost, candidate) of the candidates allowed
   std::vector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
   std::vector<PositionKind> kind_;
   std::vector<Star> stars_;
+  std::vector<char> star_stale_;  // a collapse has changed the position's faces since its star
   std::vector<char> touched_;
   std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
   double max_error_internal_ = 0;
@@ -547,7 +562,7 @@ void Simplifier::list_and_price_edges() {
             std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
             for (size_t k = i; k < std::min(j, i + 2); ++k)
               faces[k - i] = adjacency_[adjacency_offset_[a] + ring[k].second];
-            found.push_back(price(e, faces));
+            found.push_back(Candidate::of(e, price(e, faces, stars_[a], stars_[e.b]).cost));
           }
           i = j;
         }
@@ -575,8 +590,9 @@ std::pair<bool, bool> Simplifier::movable_ends(const Edge& e) const {
 // Where the merged vertex goes and what it costs. A border position may only slide along a
 // border edge, so an interior edge with one border end keeps that end in place.
 // `faces` are the live triangles on the edge when it has at most two (UINT32_MAX for none).
-Candidate Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces) const {
-  Candidate c{e, Vec3f::Zero(), std::numeric_limits<float>::infinity()};
+Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces, const Star& star_a,
+                            const Star& star_b) const {
+  Placement c{Vec3d::Zero(), std::numeric_limits<float>::infinity()};
   const bool border_edge = e.faces == 1;
   if (e.faces > 2) return c;
   const auto [a_moves, b_moves] = movable_ends(e);
@@ -586,7 +602,7 @@ Candidate Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces)
   const Vec3d& pa = positions_[e.a];
   const Vec3d& pb = positions_[e.b];
   const Quadric q = quadrics_[e.a].expand() + quadric_at(e.b, pa);  // centred on a
-  const SweptVolume swept = swept_volume(e, faces);                 // centred on a
+  const SweptVolume swept = swept_volume(e, faces, star_a, star_b);  // centred on a
   Vec3d point;
   if (a_moves && b_moves) {
     // On borders and seams the constraint planes of the quadric hold those curves in place.
@@ -597,7 +613,7 @@ Candidate Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces)
   }
   const double distance = quadric_distance(q, point - pa);
   if (!(distance <= max_error_internal_)) return c;
-  c.point = point.cast<float>();
+  c.point = point;
   // The order is Lindstrom & Turk's: the swept volume, plus the swept border area times the
   // edge length, so that both are volumes; as a length (its cube root), plus the quadric
   // distance to the original, which the memoryless volume alone lets drift at thin features.
@@ -637,9 +653,8 @@ Candidate Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces)
 // each of its faces (x0 = a, x1, x2), the tetrahedron (v, x0, x1, x2) of signed volume
 // n.(v - x0) / 6 with n = (x1 - x0) x (x2 - x0). Assembled from the two stars in a frame
 // centred on a; the faces on the edge belong to both stars and count once, on a's side.
-SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces) const {
-  const Star& sa = stars_[e.a];
-  const Star& sb = stars_[e.b];
+SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces, const Star& sa,
+                                     const Star& sb) const {
   Vec3d normal_b(sb.normal[0], sb.normal[1], sb.normal[2]);
   Eigen::Matrix3d hessian_b;
   hessian_b << sb.hessian[0], sb.hessian[1], sb.hessian[2], sb.hessian[1], sb.hessian[3], sb.hessian[4], sb.hessian[2],
@@ -678,31 +693,34 @@ SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2
   return s;
 }
 
+// Position p's star from its live faces.
+Star Simplifier::star_of(uint32_t p) const {
+  Star star;
+  const Vec3d origin = positions_[p];
+  for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i) {
+    if (!triangle_alive_[adjacency_[i]]) continue;
+    const Triangle& t = triangles_[adjacency_[i]];
+    const Vec3d x0 = current(t[0]) - origin, x1 = current(t[1]) - origin, x2 = current(t[2]) - origin;
+    const Vec3d n = (x1 - x0).cross(x2 - x0);
+    const double h[6] = {n.x() * n.x(), n.x() * n.y(), n.x() * n.z(), n.y() * n.y(), n.y() * n.z(), n.z() * n.z()};
+    for (int k = 0; k < 3; ++k) star.normal[k] += float(n[k]);
+    for (int k = 0; k < 6; ++k) star.hessian[k] += float(h[k]);
+    const Vec3d others = x0 + x1 + x2;  // the corner at p is the origin
+    for (int k = 0; k < 3; ++k) star.neighbour[k] += float(others[k]);
+    star.area += float(0.5 * n.norm());
+    star.corners += 2;
+  }
+  return star;
+}
+
 void Simplifier::compute_stars() {
   reserve_on_huge_pages(stars_, positions_.size());
   stars_.resize(positions_.size());
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(positions_.size()), 4096),
                     [&](const tbb::blocked_range<uint32_t>& r) {
-                      for (uint32_t p = r.begin(); p < r.end(); ++p) {
-                        Star star;
-                        const Vec3d origin = positions_[p];
-                        for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i) {
-                          const Triangle& t = triangles_[adjacency_[i]];
-                          const Vec3d x0 = current(t[0]) - origin, x1 = current(t[1]) - origin,
-                                      x2 = current(t[2]) - origin;
-                          const Vec3d n = (x1 - x0).cross(x2 - x0);
-                          const double h[6] = {n.x() * n.x(), n.x() * n.y(), n.x() * n.z(),
-                                               n.y() * n.y(), n.y() * n.z(), n.z() * n.z()};
-                          for (int k = 0; k < 3; ++k) star.normal[k] += float(n[k]);
-                          for (int k = 0; k < 6; ++k) star.hessian[k] += float(h[k]);
-                          const Vec3d others = x0 + x1 + x2;  // the corner at p is the origin
-                          for (int k = 0; k < 3; ++k) star.neighbour[k] += float(others[k]);
-                          star.area += float(0.5 * n.norm());
-                          star.corners += 2;
-                        }
-                        stars_[p] = star;
-                      }
+                      for (uint32_t p = r.begin(); p < r.end(); ++p) stars_[p] = star_of(p);
                     });
+  star_stale_.assign(positions_.size(), 0);
 }
 
 // Area swept by the border edges at a and b (and by the edge itself) when they move to v.
@@ -710,6 +728,7 @@ double Simplifier::swept_border_area(const Edge& e, const Vec3d& v) const {
   double squared = 0;
   for (uint32_t p : {e.a, e.b}) {
     for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i) {
+      if (!triangle_alive_[adjacency_[i]]) continue;
       const Triangle& t = triangles_[adjacency_[i]];
       for (int k = 0; k < 3; ++k) {
         const uint32_t from = wedge_position_[t[k]], to = wedge_position_[t[(k + 1) % 3]];
@@ -717,6 +736,7 @@ double Simplifier::swept_border_area(const Edge& e, const Vec3d& v) const {
         // A border edge has no face running the other way.
         bool opposite = false;
         for (uint32_t j = adjacency_offset_[p]; j < adjacency_offset_[p + 1] && !opposite; ++j) {
+          if (!triangle_alive_[adjacency_[j]]) continue;
           const Triangle& u = triangles_[adjacency_[j]];
           for (int m = 0; m < 3; ++m)
             opposite |= wedge_position_[u[m]] == to && wedge_position_[u[(m + 1) % 3]] == from;
@@ -729,13 +749,26 @@ double Simplifier::swept_border_area(const Edge& e, const Vec3d& v) const {
   return std::sqrt(squared);
 }
 
-bool Simplifier::try_collapse(const Candidate& candidate) {
-  const Edge& e = candidate.edge;
+// Collapses e unless its cost, priced again, exceeds cost_limit or a check fails.
+bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   const uint32_t a = e.a, b = e.b;
-  const Vec3d v = candidate.point.cast<double>();
   auto triangles_of = [&](uint32_t p) {
     return std::pair(adjacency_.begin() + adjacency_offset_[p], adjacency_.begin() + adjacency_offset_[p + 1]);
   };
+  // Priced again on the surface as the pass's earlier collapses have left it: the stars of
+  // a and b as the pass began, unless a collapse next to them has changed their faces.
+  std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
+  size_t on_edge = 0;
+  for (auto [first, last] = triangles_of(a); first != last && on_edge < 2; ++first) {
+    const Triangle& t = triangles_[*first];
+    if (triangle_alive_[*first] &&
+        (wedge_position_[t[0]] == b || wedge_position_[t[1]] == b || wedge_position_[t[2]] == b))
+      faces[on_edge++] = *first;
+  }
+  const Placement placement =
+      price(e, faces, star_stale_[a] ? star_of(a) : stars_[a], star_stale_[b] ? star_of(b) : stars_[b]);
+  if (!(placement.cost <= cost_limit)) return false;
+  const Vec3d v = placement.point;
 
   // Wedge pairing: every face on the edge pairs its wedge at a with its wedge at b. A moving
   // position's wedges must all be paired, consistently, or a seam through it would be dragged.
@@ -893,6 +926,8 @@ bool Simplifier::try_collapse(const Candidate& candidate) {
     // A face keeping an unpaired wedge of a position that does not move stays at a.
     if (rewired) --face_count_[a], ++face_count_[b];
   }
+  for (uint32_t c : neighbours_a) star_stale_[c] = 1;
+  for (uint32_t c : neighbours_b) star_stale_[c] = 1;
   const Quadric merged = quadric_at(a, v) + quadric_at(b, v);  // centred on v
   quadrics_[b] = StoredQuadric(merged);
   positions_[b] = v;
@@ -1091,22 +1126,23 @@ bool Simplifier::run_pass() {
   face_count_.resize(positions_.size());
   for (size_t p = 0; p < positions_.size(); ++p) face_count_[p] = adjacency_offset_[p + 1] - adjacency_offset_[p];
   list_and_price_edges();
-  // Sort small (cost, index) keys rather than the candidates themselves.
-  std::vector<std::pair<float, uint32_t>>& order = order_;
-  order.clear();
-  reserve_on_huge_pages(order, candidates_.size());
-  for (uint32_t i = 0; i < candidates_.size(); ++i)
-    if (std::isfinite(candidates_[i].cost)) order.push_back({candidates_[i].cost, i});
+  // The edges that may collapse, in the order they were listed; ties in cost keep that order.
+  std::vector<Candidate>& order = candidates_;
+  order.erase(std::remove_if(order.begin(), order.end(), [](const Candidate& c) { return !std::isfinite(c.cost); }),
+              order.end());
   if (order.empty()) return false;
+  auto cheaper = [](const Candidate& x, const Candidate& y) {
+    return x.cost != y.cost ? x.cost < y.cost : x.a != y.a ? x.a < y.a : x.edge().b < y.edge().b;
+  };
   // Collapse the cheapest quarter of the list only, so that each pass stays close to the
   // greedy order a priority queue would follow (a half per pass costs 5-10% of RMS on the
   // scans, a tenth gains 1-3% and takes twice as long). Only the front of the list is ever
   // used: sort that, and more when a pass goes past it.
   const size_t quarter = (order.size() - 1) / 4;
-  std::nth_element(order.begin(), order.begin() + quarter, order.end());
-  std::sort(order.begin(), order.begin() + quarter + 1);
+  std::nth_element(order.begin(), order.begin() + quarter, order.end(), cheaper);
+  std::sort(order.begin(), order.begin() + quarter + 1, cheaper);
   size_t sorted = quarter + 1;
-  const float pass_limit = order[quarter].first;
+  const float pass_limit = order[quarter].cost;
   touched_.assign(positions_.size(), kFree);
   const size_t before = collapses_;
   // Cheap edges that fail their checks stay cheap: past the limit a pass goes on until it
@@ -1131,7 +1167,7 @@ bool Simplifier::run_pass() {
     // many fail, a pass does half the work and the order drifts from the greedy one (dragon:
     // twice the passes, RMS 40% higher).
     auto choose = [&](uint32_t index) {
-      const Edge& e = candidates_[index].edge;
+      const Edge e = order[index].edge();
       if (touched_[e.a] == kPending || touched_[e.b] == kPending) {
         if (touched_[e.a] != kCollapsed && touched_[e.b] != kCollapsed) deferred_next.push_back(index);
       } else if (touched_[e.a] == kFree && touched_[e.b] == kFree) {
@@ -1149,22 +1185,25 @@ bool Simplifier::run_pass() {
     for (; next < order.size() && batch.size() < needed; ++next) {
       if (next == sorted) {
         const size_t end = std::min(order.size(), sorted + sorted / 4 + 1024);
-        std::nth_element(order.begin() + sorted, order.begin() + (end - 1), order.end());
-        std::sort(order.begin() + sorted, order.begin() + end);
+        std::nth_element(order.begin() + sorted, order.begin() + (end - 1), order.end(), cheaper);
+        std::sort(order.begin() + sorted, order.begin() + end, cheaper);
         sorted = end;
       }
-      const auto& [cost, index] = order[next];
-      if (cost > pass_limit && collapses_ - before + batch.size() >= useful) break;
-      choose(index);
+      if (order[next].cost > pass_limit && collapses_ - before + batch.size() >= useful) break;
+      choose(static_cast<uint32_t>(next));
     }
     std::swap(deferred, deferred_next);
     if (batch.empty()) break;
-    std::sort(batch.begin(), batch.end());
+    std::sort(batch.begin(), batch.end(), [&](uint32_t x, uint32_t y) {
+      return order[x].a != order[y].a ? order[x].a < order[y].a : order[x].edge().b < order[y].edge().b;
+    });
     for (uint32_t index : batch) {
-      const Candidate& chosen = candidates_[index];
-      const Edge& e = chosen.edge;
+      const Edge e = order[index].edge();
       if (target > 0 && live_triangles_ <= target) break;
-      const bool collapsed = try_collapse(chosen);
+      // A collapse that the pass's earlier ones have made dearer than what the pass allows
+      // waits for the next pass, which orders it anew (on the scans at 1% and 10%: RMS 1-2%
+      // lower, and lower Hausdorff maxima in most cases).
+      const bool collapsed = try_collapse(e, std::max(pass_limit, order[index].cost));
       touched_[e.a] = touched_[e.b] = collapsed ? kCollapsed : kFree;
     }
   }
@@ -1239,7 +1278,6 @@ SimplifyResult Simplifier::run() {
     }
   // The passes' lists go before the output is built: they would add to its peak memory.
   std::vector<Candidate>().swap(candidates_);
-  std::vector<std::pair<float, uint32_t>>().swap(order_);
   std::vector<Star>().swap(stars_);
   return finish();
 }
@@ -1258,6 +1296,9 @@ SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options) {
     throw UsageError("", "the triangle-quality limit must be in [0, 1)");
   if (!(options.fit_iterations >= 0 && options.fit_iterations <= 100))
     throw UsageError("", "the fit iterations must be in [0, 100]");
+  if (mesh.positions.size() >= (size_t(1) << kPositionBits))
+    throw InputError("", fmt::format("{} positions: the simplifier takes fewer than {}", mesh.positions.size(),
+                                     size_t(1) << kPositionBits));
   SimplifyResult result = Simplifier(mesh, options).run();
   if (options.fit_iterations > 0) SurfaceFitter(mesh).fit(result.mesh, options.lock_border, options.fit_iterations);
   return result;
