@@ -334,6 +334,8 @@ class Simplifier {
   std::vector<PositionKind> kind_;
   std::vector<Star> stars_;
   std::vector<char> star_stale_;  // a collapse has changed the position's faces since its star
+  std::vector<uint32_t> mark_;     // per position, for try_collapse's neighbour lists
+  uint32_t mark_stamp_ = 0;
   std::vector<char> touched_;
   std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
   double max_error_internal_ = 0;
@@ -721,6 +723,7 @@ void Simplifier::compute_stars() {
                       for (uint32_t p = r.begin(); p < r.end(); ++p) stars_[p] = star_of(p);
                     });
   star_stale_.assign(positions_.size(), 0);
+  mark_.resize(positions_.size(), 0);
 }
 
 // Area swept by the border edges at a and b (and by the edge itself) when they move to v.
@@ -755,20 +758,6 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   auto triangles_of = [&](uint32_t p) {
     return std::pair(adjacency_.begin() + adjacency_offset_[p], adjacency_.begin() + adjacency_offset_[p + 1]);
   };
-  // Priced again on the surface as the pass's earlier collapses have left it: the stars of
-  // a and b as the pass began, unless a collapse next to them has changed their faces.
-  std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
-  size_t on_edge = 0;
-  for (auto [first, last] = triangles_of(a); first != last && on_edge < 2; ++first) {
-    const Triangle& t = triangles_[*first];
-    if (triangle_alive_[*first] &&
-        (wedge_position_[t[0]] == b || wedge_position_[t[1]] == b || wedge_position_[t[2]] == b))
-      faces[on_edge++] = *first;
-  }
-  const Placement placement =
-      price(e, faces, star_stale_[a] ? star_of(a) : stars_[a], star_stale_[b] ? star_of(b) : stars_[b]);
-  if (!(placement.cost <= cost_limit)) return false;
-  const Vec3d v = placement.point;
 
   // Wedge pairing: every face on the edge pairs its wedge at a with its wedge at b. A moving
   // position's wedges must all be paired, consistently, or a seam through it would be dragged.
@@ -781,6 +770,20 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   for (auto* list : {&a_wedges, &b_wedges, &neighbours_a, &neighbours_b, &common}) list->clear();
   pairs.clear();
   size_t shared_faces = 0;
+  std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};  // on the edge
+  // Neighbours listed once each, through marks: a's, b's, and both's (the common ones).
+  if (mark_stamp_ > UINT32_MAX - 4) std::fill(mark_.begin(), mark_.end(), 0u), mark_stamp_ = 0;
+  const uint32_t of_a = ++mark_stamp_, of_b = ++mark_stamp_, of_both = ++mark_stamp_;
+  auto add_neighbour = [&](uint32_t c, bool side_a) {
+    uint32_t& mark = mark_[c];
+    if (side_a) {
+      if (mark != of_a) mark = of_a, neighbours_a.push_back(c);
+    } else if (mark == of_a) {
+      mark = of_both, neighbours_b.push_back(c), common.push_back(c);
+    } else if (mark != of_b && mark != of_both) {
+      mark = of_b, neighbours_b.push_back(c);
+    }
+  };
   for (uint32_t p : {a, b}) {
     auto [first, last] = triangles_of(p);
     for (auto it = first; it != last; ++it) {
@@ -795,21 +798,22 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
         if (ka < 0) continue;  // stale entry
         a_wedges.push_back(t[ka]);
         for (int k = 0; k < 3; ++k)
-          if (k != ka) neighbours_a.push_back(wedge_position_[t[k]]);
+          if (k != ka) add_neighbour(wedge_position_[t[k]], true);
         if (kb >= 0) {
           pairs.push_back({t[ka], t[kb]});
+          if (shared_faces < 2) faces[shared_faces] = *it;
           ++shared_faces;
         }
       } else {
         if (kb < 0) continue;
         b_wedges.push_back(t[kb]);
         for (int k = 0; k < 3; ++k)
-          if (k != kb) neighbours_b.push_back(wedge_position_[t[k]]);
+          if (k != kb) add_neighbour(wedge_position_[t[k]], false);
       }
     }
   }
   if (shared_faces == 0 || shared_faces != e.faces) return false;
-  for (auto* list : {&a_wedges, &b_wedges, &neighbours_a, &neighbours_b}) {
+  for (auto* list : {&a_wedges, &b_wedges}) {
     std::sort(list->begin(), list->end());
     list->erase(std::unique(list->begin(), list->end()), list->end());
   }
@@ -834,15 +838,13 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
       if (pairs[i].second == pairs[j].second) return false;
 
   // Link condition: a and b may share only the neighbours opposite the edge, one per face.
-  std::set_intersection(neighbours_a.begin(), neighbours_a.end(), neighbours_b.begin(), neighbours_b.end(),
-                        std::back_inserter(common));
   if (common.size() != shared_faces) return false;
   // Merging an interior position into a border one must not join the border to itself
   // through the interior: that would pinch the surface at the border.
   const uint32_t moving = a_moves && !b_moves ? a : b_moves && !a_moves ? b : UINT32_MAX;
   if (moving != UINT32_MAX && kind_[moving == a ? b : a] != PositionKind::free)
     for (uint32_t c : moving == a ? neighbours_a : neighbours_b)
-      if (c != a && c != b && kind_[c] != PositionKind::free && !std::binary_search(common.begin(), common.end(), c))
+      if (c != a && c != b && kind_[c] != PositionKind::free && mark_[c] != of_both)
         return false;
   // Valence cap: a position that cannot move (a non-manifold spot) would otherwise swallow
   // its neighbours pass after pass and become a hub of slivers.
@@ -854,6 +856,14 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   // Collapsing an edge at the tip instead prices what it takes away.
   for (uint32_t c : common)
     if (face_count_[c] < 2) return false;
+
+  // Priced again on the surface as the pass's earlier collapses have left it: the stars of
+  // a and b as the pass began, unless a collapse next to them has changed their faces.
+  // After the checks of topology, which cost less.
+  const Placement placement =
+      price(e, faces, star_stale_[a] ? star_of(a) : stars_[a], star_stale_[b] ? star_of(b) : stars_[b]);
+  if (!(placement.cost <= cost_limit)) return false;
+  const Vec3d v = placement.point;
 
   // Geometry: no face may flip, turn too far, or become a sliver.
   const double cos_limit = std::cos(options_.max_normal_change_degrees * M_PI / 180.0);
