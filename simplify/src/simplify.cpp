@@ -238,7 +238,10 @@ struct SweptVolume {
   // Lindstrom & Turk's placement in order of priority: keep the volume, then minimise the
   // squared swept volumes, then stay near the neighbours' centroid for what is left
   // undetermined (flat spots). The priorities become weights far apart, each term first
-  // scaled to unit size.
+  // scaled to unit size. A point more than an edge length from the edge's middle falls back
+  // to the middle: keeping the volume of a thin tip (the armadillo's ears at 1%) would put
+  // the vertex beyond it, off the surface (Hausdorff maxima of up to 1.8% of the diagonal
+  // against 1.0% with the limit, where twice the edge length had been allowed).
   Vec3d placement(const Vec3d& a, const Vec3d& b) const {
     constexpr double kVolumeWeight = 1e-1, kShapeWeight = 1e-5;
     Eigen::Matrix3d m = Eigen::Matrix3d::Zero();
@@ -249,7 +252,7 @@ struct SweptVolume {
     if (neighbours > 0) m += kShapeWeight * Eigen::Matrix3d::Identity(), r += kShapeWeight / neighbours * neighbour_sum;
     const Vec3d v = solve_symmetric(m, r);
     const Vec3d middle = 0.5 * (a + b);
-    return v.allFinite() && (v - middle).norm() <= 2.0 * (b - a).norm() ? v : middle;
+    return v.allFinite() && (v - middle).norm() <= (b - a).norm() ? v : middle;
   }
 };
 
