@@ -74,10 +74,10 @@ TEST(Build, WritesMsftLodGlbAndReport) {
 
 // --fit: every level lies closer to the original. The fit lowers the squared distances both
 // ways, which the symmetric RMS measures (over the samples of both surfaces), and with them
-// the largest distance.
+// the largest distance; neither one-sided RMS may grow.
 TEST(Build, FitBringsEveryLevelCloser) {
   const std::string dir = test::make_temp_dir("build-fit");
-  double rms[2][2] = {}, max[2][2] = {};  // [fit][level]
+  double rms[2][2] = {}, max[2][2] = {}, one_sided[2][2][2] = {};  // [fit][level]([side])
   for (int fit : {0, 1}) {
     const std::string out = dir + "/head" + std::to_string(fit) + ".glb";
     const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + out +
@@ -89,11 +89,15 @@ TEST(Build, FitBringsEveryLevelCloser) {
       const auto& h = report["levels"][level]["hausdorff"]["symmetric"];
       rms[fit][level - 1] = h["rms"].get<double>();
       max[fit][level - 1] = h["max"].get<double>();
+      const auto& sides = report["levels"][level]["hausdorff"];
+      one_sided[fit][level - 1][0] = sides["a_to_b"]["rms"].get<double>();
+      one_sided[fit][level - 1][1] = sides["b_to_a"]["rms"].get<double>();
     }
   }
   for (int level : {0, 1}) {
     EXPECT_LT(rms[1][level], 0.98 * rms[0][level]) << "LOD" << level + 1;
     EXPECT_LT(max[1][level], max[0][level]) << "LOD" << level + 1;
+    for (int side : {0, 1}) EXPECT_LE(one_sided[1][level][side], one_sided[0][level][side]) << "LOD" << level + 1;
   }
   fs::remove_all(dir);
 }

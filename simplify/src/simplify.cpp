@@ -10,8 +10,8 @@
 //      preserving placement and swept-volume cost, plus the quadric distance and the
 //      attribute error), then choose the cheapest edges in cost order, at most one collapse
 //      per position and pass, and collapse them in batches in edge order, each priced again
-//      on the surface the pass has left so far and checked against the link condition, face
-//      flips, slivers and seam consistency;
+//      (from fresh stars where the pass has changed the surface around it) and checked
+//      against the link condition, face flips, slivers and seam consistency;
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
@@ -186,7 +186,8 @@ struct Edge {
 };
 
 // Sums over the live faces around one position, per pass, from which the swept volumes of
-// every edge at it are assembled without walking its faces again. They are taken in a frame
+// every edge at it are assembled without walking its faces again (a collapse next to it in
+// the same pass makes it stale: try_collapse then sums them anew). They are taken in a frame
 // centred on the position: every face through it has offset 0 there, so single precision
 // loses nothing to cancellation, and the faces of the other end shift by the edge vector.
 struct Star {
@@ -284,7 +285,6 @@ class Simplifier {
   SimplifyResult finish();
 
   Vec3d current(uint32_t wedge) const { return positions_[wedge_position_[wedge]]; }
-  size_t live_triangles() const { return live_triangles_; }
 
   SimplifyOptions options_;
   const Mesh& input_;
@@ -328,8 +328,9 @@ class Simplifier {
 
   // Per pass; kept between passes so that their memory is allocated once.
   std::vector<uint32_t> adjacency_fill_;
-  // Every edge with its candidate collapse, listed from its lower position; the list keeps
-  // its memory from pass to pass (the first pass has the most edges).
+  // Every edge with the cost of its collapse, listed from its lower position; run_pass then
+  // drops those that may not collapse and sorts the rest by cost. The list keeps its memory
+  // from pass to pass (the first pass has the most edges).
   std::vector<Candidate> candidates_;
   std::vector<std::vector<Candidate>> chunk_scratch_;
   std::vector<uint32_t> batch_, deferred_, deferred_next_;
@@ -337,7 +338,7 @@ class Simplifier {
   std::vector<PositionKind> kind_;
   std::vector<Star> stars_;
   std::vector<char> star_stale_;  // a collapse has changed the position's faces since its star
-  std::vector<uint32_t> mark_;     // per position, for try_collapse's neighbour lists
+  std::vector<uint32_t> mark_;    // per position, for try_collapse's neighbour lists
   uint32_t mark_stamp_ = 0;
   std::vector<char> touched_;
   std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
@@ -487,9 +488,10 @@ void Simplifier::build_adjacency() {
       for (uint32_t w : triangles_[t]) adjacency_[fill[wedge_position_[w]]++] = static_cast<uint32_t>(t);
 }
 
-// The neighbours of position a, sorted, each once per live face at a that has it as a corner,
-// with that face's slot in a's adjacency (a neighbour listed once is across a border edge,
-// three times or more across a non-manifold one).
+// The neighbours of position a, sorted, each once per face at a that has it as a corner, with
+// that face's slot in a's adjacency (a neighbour listed once is across a border edge, three
+// times or more across a non-manifold one). On an adjacency just built, where every face is
+// live.
 void Simplifier::sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring) const {
   ring.clear();
   const uint32_t begin = adjacency_offset_[a], end = adjacency_offset_[a + 1];
@@ -578,7 +580,8 @@ void Simplifier::list_and_price_edges() {
     // A surface has 3/2 edges per face, and a few more along borders: room for that much
     // on the first pass, more only where that was not enough, and no growth after.
     if (listed > candidates_.capacity())
-      reserve_on_huge_pages(candidates_, std::max(listed + listed / 4, live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024));
+      reserve_on_huge_pages(candidates_,
+                            std::max(listed + listed / 4, live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024));
     for (uint32_t c = first; c < last; ++c)
       candidates_.insert(candidates_.end(), chunk_scratch_[c - first].begin(), chunk_scratch_[c - first].end());
   }
@@ -606,7 +609,7 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
   if (!border_edge && kind_[e.a] != PositionKind::free && kind_[e.b] != PositionKind::free) return c;
   const Vec3d& pa = positions_[e.a];
   const Vec3d& pb = positions_[e.b];
-  const Quadric q = quadrics_[e.a].expand() + quadric_at(e.b, pa);  // centred on a
+  const Quadric q = quadrics_[e.a].expand() + quadric_at(e.b, pa);   // centred on a
   const SweptVolume swept = swept_volume(e, faces, star_a, star_b);  // centred on a
   Vec3d point;
   if (a_moves && b_moves) {
@@ -847,8 +850,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   const uint32_t moving = a_moves && !b_moves ? a : b_moves && !a_moves ? b : UINT32_MAX;
   if (moving != UINT32_MAX && kind_[moving == a ? b : a] != PositionKind::free)
     for (uint32_t c : moving == a ? neighbours_a : neighbours_b)
-      if (c != a && c != b && kind_[c] != PositionKind::free && mark_[c] != of_both)
-        return false;
+      if (c != a && c != b && kind_[c] != PositionKind::free && mark_[c] != of_both) return false;
   // Valence cap: a position that cannot move (a non-manifold spot) would otherwise swallow
   // its neighbours pass after pass and become a hub of slivers.
   if (neighbours_a.size() + neighbours_b.size() - common.size() - 2 > kMaxValence) return false;
@@ -861,11 +863,13 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
     if (face_count_[c] < 2) return false;
 
   // Priced again on the surface as the pass's earlier collapses have left it: the stars of
-  // a and b as the pass began, unless a collapse next to them has changed their faces.
-  // After the checks of topology, which cost less.
+  // a and b as the pass began, unless a collapse next to them has changed their faces (with
+  // neither changed the price is the listed one: no limit to check). After the checks of
+  // topology, which cost less.
+  const bool changed = star_stale_[a] || star_stale_[b];
   const Placement placement =
       price(e, faces, star_stale_[a] ? star_of(a) : stars_[a], star_stale_[b] ? star_of(b) : stars_[b]);
-  if (!(placement.cost <= cost_limit)) return false;
+  if (!std::isfinite(placement.cost) || (changed && !(placement.cost <= cost_limit))) return false;
   const Vec3d v = placement.point;
 
   // Geometry: no face may flip, turn too far, or become a sliver.

@@ -90,7 +90,7 @@ class SurfaceFitter {
 // Simplifies `mesh` until a stop condition of `options` holds or no collapse is allowed.
 // Faces with a repeated position are dropped first. Positions on non-manifold edges or with
 // more than one fan of faces never move. Deterministic: the same output for any thread count.
-// Throws UsageError for options out of range.
+// Throws UsageError for options out of range, InputError for 2^30 positions or more.
 SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options);
 
 }  // namespace meshlod
