@@ -1012,7 +1012,7 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
       << "Written by `benchmarks/bench_simplify.cpp` (`make bench`) on " << today() << " in " << fixed(minutes, 1)
       << " minutes. Machine: " << cpu_model() << ", " << std::thread::hardware_concurrency()
       << " cores, shared with other work (1-minute load average " << load_before << " before, " << load_after
-      << " after), RelWithDebInfo build (-O2). Libraries as Debian ships them: meshoptimizer "
+      << " after), RelWithDebInfo build (-O2; meshlod's simplifier library -O3). Libraries as Debian ships them: meshoptimizer "
       << MESHOPTIMIZER_VERSION / 1000 << "." << MESHOPTIMIZER_VERSION % 1000 / 10 << ", CGAL "
       << CGAL_STRINGIZE(CGAL_VERSION) << ", OpenMesh " << OM_GET_VER << "." << OM_GET_MAJ << ", VTK "
       << vtkVersion::GetVTKVersion() << ", oneTBB " << TBB_VERSION_STRING << ".\n\n"

@@ -418,9 +418,9 @@ TEST(Simplify, FitLowersTheDistanceAndKeepsTheSurface) {
   EXPECT_TRUE(info.is_closed_manifold());
   EXPECT_EQ(info.genus, 0);
   EXPECT_EQ(flipped_fraction(sphere, fitted.mesh), 0.0);
-  for (size_t t = 0; t < plain.mesh.triangles.size(); ++t)  // never past 60 degrees
+  for (size_t t = 0; t < plain.mesh.triangles.size(); ++t)  // never folded over: at most 90 degrees
     EXPECT_GE(triangle_area_vector(fitted.mesh, t).normalized().dot(triangle_area_vector(plain.mesh, t).normalized()),
-              0.5f - 1e-4f);
+              -1e-4f);
   const SurfaceDistance before = measure_distance(sphere, plain.mesh), after = measure_distance(sphere, fitted.mesh);
   // Measured: RMS 2% lower (the smooth bumps leave the collapses little to correct), the
   // maximum 32% lower.

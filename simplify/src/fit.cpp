@@ -12,8 +12,8 @@
 // small cost in RMS). A small term keeps each vertex near where it was, so that the system
 // stays well posed where few samples land; the equations are solved exactly (sparse
 // Cholesky) and the correspondences found again for the next round. A step that would turn
-// a face more than 60 degrees from its normal after the collapses is undone at its corners,
-// so that the fit never folds the surface; the triangles themselves are never changed.
+// a face more than 90 degrees from its normal after the collapses (fold it over) is undone at
+// its corners; the triangles themselves are never changed.
 #include "meshlod/simplify.h"
 
 #include <tbb/parallel_for.h>
@@ -246,9 +246,11 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
       const Vec3f moved = solution.row(p).transpose().cast<float>();
       if (movable[p] && moved.allFinite()) next[p] = moved;
     }
-    // Undo the step at the corners of any face it would turn more than 60 degrees from where
-    // the collapses left it, until none does (the last round's positions all pass).
-    constexpr float cos_limit = 0.5f;
+    // Undo the step at the corners of any face it would turn more than 90 degrees from where
+    // the collapses left it, until none does (the last round's positions all pass). A tighter
+    // limit holds back the steps that matter most: at 60 degrees a claw of the dragon at 1%
+    // stayed 1.38% of the diagonal off the scan, 0.36% with this one.
+    constexpr float cos_limit = 0.0f;
     std::vector<char> undone(n, 0);  // each vertex at most once: the loop ends
     for (bool changed = true; changed;) {
       changed = false;
