@@ -25,6 +25,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <numeric>
 
 namespace meshlod {
@@ -163,6 +165,24 @@ Vec3d solve_symmetric(const Eigen::Matrix3d& m, const Vec3d& r) {
          det;
 }
 
+// x^(1/3) for the costs, a few times faster than std::cbrt, which is a tenth of a price: an
+// estimate from the exponent bits (within 5%, as in fdlibm's cbrt) and two steps of Halley's
+// iteration, each of which cubes the relative error (to 1e-12, far below a float's step).
+double cube_root(double x) {
+  if (!(x > 0) || !std::isfinite(x)) return std::cbrt(x);
+  uint64_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  bits = (bits >> 32) / 3 + 715094163;  // fdlibm's B1: the exponent's bias, a third of it
+  bits <<= 32;
+  double y;
+  std::memcpy(&y, &bits, sizeof y);
+  for (int step = 0; step < 2; ++step) {
+    const double y3 = y * y * y;
+    y *= (y3 + 2 * x) / (2 * y3 + x);
+  }
+  return y;
+}
+
 double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2) {
   const double lengths = (p1 - p0).squaredNorm() + (p2 - p1).squaredNorm() + (p0 - p2).squaredNorm();
   const double area = 0.5 * (p1 - p0).cross(p2 - p0).norm();
@@ -173,6 +193,7 @@ double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2) {
 // edges only; `fixed` ones (non-manifold spots, locked borders) never move.
 constexpr size_t kMaxValence = 24;
 constexpr double kDistanceWeight = 4.0;
+constexpr size_t kPrefetchAhead = 4;
 
 enum class PositionKind : uint8_t { free, border, fixed };
 
@@ -268,7 +289,7 @@ class Simplifier {
   void compute_quadrics();
   bool run_pass();
   void build_adjacency();
-  void sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring) const;
+  void sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring, bool higher_only = false) const;
   void classify_positions();
   void list_and_price_edges();
   Placement price(const Edge& e, const std::array<uint32_t, 2>& faces, const Star& star_a, const Star& star_b) const;
@@ -327,7 +348,6 @@ class Simplifier {
   std::vector<double> attribute_weight_;              // per wedge
 
   // Per pass; kept between passes so that their memory is allocated once.
-  std::vector<uint32_t> adjacency_fill_;
   // Every edge with the cost of its collapse, listed from its lower position; run_pass then
   // drops those that may not collapse and sorts the rest by cost. The list keeps its memory
   // from pass to pass (the first pass has the most edges).
@@ -481,26 +501,28 @@ void Simplifier::build_adjacency() {
   std::partial_sum(adjacency_offset_.begin(), adjacency_offset_.end(), adjacency_offset_.begin());
   reserve_on_huge_pages(adjacency_, adjacency_offset_.back());
   adjacency_.resize(adjacency_offset_.back());
-  std::vector<uint32_t>& fill = adjacency_fill_;
-  fill.assign(adjacency_offset_.begin(), adjacency_offset_.end() - 1);
+  // Each position's start is its fill cursor, which ends at the next position's start: the
+  // starts are then shifted back by one, without a second array of cursors.
   for (size_t t = 0; t < triangles_.size(); ++t)
     if (triangle_alive_[t])
-      for (uint32_t w : triangles_[t]) adjacency_[fill[wedge_position_[w]]++] = static_cast<uint32_t>(t);
+      for (uint32_t w : triangles_[t]) adjacency_[adjacency_offset_[wedge_position_[w]]++] = static_cast<uint32_t>(t);
+  std::copy_backward(adjacency_offset_.begin(), adjacency_offset_.end() - 1, adjacency_offset_.end());
+  adjacency_offset_[0] = 0;
 }
 
 // The neighbours of position a, sorted, each once per face at a that has it as a corner, with
 // that face's slot in a's adjacency (a neighbour listed once is across a border edge, three
-// times or more across a non-manifold one). On an adjacency just built, where every face is
-// live.
-void Simplifier::sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring) const {
+// times or more across a non-manifold one). With `higher_only`, only the neighbours above a
+// (the edges listed from a). On an adjacency just built, where every face is live.
+void Simplifier::sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring, bool higher_only) const {
   ring.clear();
   const uint32_t begin = adjacency_offset_[a], end = adjacency_offset_[a + 1];
   for (uint32_t i = begin; i < end; ++i) {
     const Triangle& t = triangles_[adjacency_[i]];
     for (int k = 0; k < 3; ++k)
       if (wedge_position_[t[k]] == a) {
-        ring.push_back({wedge_position_[t[(k + 1) % 3]], i - begin});
-        ring.push_back({wedge_position_[t[(k + 2) % 3]], i - begin});
+        for (uint32_t c : {wedge_position_[t[(k + 1) % 3]], wedge_position_[t[(k + 2) % 3]]})
+          if (!higher_only || c > a) ring.push_back({c, i - begin});
       }
   }
   std::sort(ring.begin(), ring.end());
@@ -560,17 +582,23 @@ void Simplifier::list_and_price_edges() {
       std::vector<Candidate>& found = chunk_scratch_[c - first];
       found.clear();
       for (uint32_t a = c * chunk; a < std::min(n, (c + 1) * chunk); ++a) {
-        sorted_ring(a, ring);
+        sorted_ring(a, ring, true);
+        // The far ends' data lie anywhere in memory: ask for all of it before pricing any.
+        for (const auto& [b, slot] : ring) {
+          __builtin_prefetch(&quadrics_[b]);
+          __builtin_prefetch(reinterpret_cast<const char*>(&quadrics_[b]) + sizeof(StoredQuadric) - 1);
+          __builtin_prefetch(&positions_[b]);
+          __builtin_prefetch(&stars_[b]);
+          __builtin_prefetch(reinterpret_cast<const char*>(&stars_[b]) + sizeof(Star) - 1);
+        }
         for (size_t i = 0; i < ring.size();) {
           size_t j = i;
           while (j < ring.size() && ring[j].first == ring[i].first) ++j;
-          if (ring[i].first > a) {
-            const Edge e{a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(j - i, 3))};
-            std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
-            for (size_t k = i; k < std::min(j, i + 2); ++k)
-              faces[k - i] = adjacency_[adjacency_offset_[a] + ring[k].second];
-            found.push_back(Candidate::of(e, price(e, faces, stars_[a], stars_[e.b]).cost));
-          }
+          const Edge e{a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(j - i, 3))};
+          std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
+          for (size_t k = i; k < std::min(j, i + 2); ++k)
+            faces[k - i] = adjacency_[adjacency_offset_[a] + ring[k].second];
+          found.push_back(Candidate::of(e, price(e, faces, stars_[a], stars_[e.b]).cost));
           i = j;
         }
       }
@@ -653,7 +681,7 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
     }
     cost += swept.area * swept.area * squared;
   }
-  c.cost = static_cast<float>(std::cbrt(std::sqrt(cost)) + kDistanceWeight * distance);
+  c.cost = static_cast<float>(cube_root(std::sqrt(cost)) + kDistanceWeight * distance);
   return c;
 }
 
@@ -1214,9 +1242,19 @@ bool Simplifier::run_pass() {
     std::sort(batch.begin(), batch.end(), [&](uint32_t x, uint32_t y) {
       return order[x].a != order[y].a ? order[x].a < order[y].a : order[x].edge().b < order[y].edge().b;
     });
-    for (uint32_t index : batch) {
-      const Edge e = order[index].edge();
+    for (size_t i = 0; i < batch.size(); ++i) {
+      const Edge e = order[batch[i]].edge();
       if (target > 0 && live_triangles_ <= target) break;
+      // The collapses wait on memory more than on arithmetic: fetch the faces a few ahead.
+      if (i + kPrefetchAhead < batch.size()) {
+        const Edge ahead = order[batch[i + kPrefetchAhead]].edge();
+        for (uint32_t p : {ahead.a, ahead.b})
+          for (uint32_t k = adjacency_offset_[p]; k < adjacency_offset_[p + 1]; ++k) {
+            __builtin_prefetch(&triangles_[adjacency_[k]]);
+            __builtin_prefetch(&triangle_alive_[adjacency_[k]]);
+          }
+      }
+      const uint32_t index = batch[i];
       // A collapse that the pass's earlier ones have made dearer than what the pass allows
       // waits for the next pass, which orders it anew (on the scans at 1% and 10%: RMS 1-2%
       // lower, and lower Hausdorff maxima in most cases).
