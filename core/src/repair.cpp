@@ -46,11 +46,6 @@ void drop_degenerate_and_duplicates(Mesh& mesh, RepairReport& report) {
   keep_faces(mesh, keep);
 }
 
-bool needs_orienting(const Mesh& mesh) {
-  const TopologyInfo info = analyze_topology(mesh);
-  return info.non_manifold_edges > 0 || info.non_manifold_vertices > 0 || info.inconsistently_oriented_edges > 0;
-}
-
 // CGAL orients the soup of position triangles, duplicating positions where the surface is
 // not manifold; new positions are copies appended after the existing ones. Each corner's
 // wedge then moves to the corner's new position (a new wedge when the position changed).
@@ -115,7 +110,7 @@ std::vector<std::string> RepairReport::lines() const {
 RepairReport repair_mesh(Mesh& mesh) {
   RepairReport report;
   drop_degenerate_and_duplicates(mesh, report);
-  if (needs_orienting(mesh)) orient(mesh, report);
+  if (!is_oriented_manifold(mesh)) orient(mesh, report);
   return report;
 }
 

@@ -77,84 +77,11 @@ std::vector<HalfEdge> sorted_half_edges(const Mesh& mesh) {
   return half_edges;
 }
 
-}  // namespace
-
-std::vector<uint32_t> find_duplicate_faces(const Mesh& mesh) {
-  const size_t face_count = mesh.triangles.size();
-  auto sorted_positions = [&](size_t f) {
-    Triangle p = mesh.position_triangle(f);
-    std::sort(p.begin(), p.end());
-    return p;
-  };
-  // Grouped by lowest position (a counting sort), each group sorted by the other two and
-  // then by face: a face repeats its predecessor's positions exactly when it is a duplicate.
-  const std::vector<uint32_t> start =
-      bucket_starts(mesh.positions.size(), face_count, [&](size_t f) { return sorted_positions(f)[0]; });
-  // (second << 32 | third, face)
-  std::vector<std::pair<uint64_t, uint32_t>> keys = huge_page_vector<std::pair<uint64_t, uint32_t>>(face_count);
-  std::vector<uint32_t> fill(start.begin(), start.end() - 1);
-  for (size_t f = 0; f < face_count; ++f) {
-    const Triangle p = sorted_positions(f);
-    keys[fill[p[0]]++] = {(uint64_t{p[1]} << 32) | p[2], static_cast<uint32_t>(f)};
-  }
-  std::vector<uint32_t> duplicates;
-  for (size_t v = 0; v + 1 < start.size(); ++v) {
-    if (start[v + 1] - start[v] < 2) continue;
-    std::sort(keys.begin() + start[v], keys.begin() + start[v + 1]);
-    for (uint32_t i = start[v] + 1; i < start[v + 1]; ++i)
-      if (keys[i].first == keys[i - 1].first) duplicates.push_back(keys[i].second);
-  }
-  std::sort(duplicates.begin(), duplicates.end());
-  return duplicates;
-}
-
-std::vector<EdgeUse> count_edge_uses(const Mesh& mesh) {
-  const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
-  std::vector<EdgeUse> edges;
-  for (size_t i = 0; i < half_edges.size();) {
-    size_t j = i;
-    while (j < half_edges.size() && half_edges[j].key == half_edges[i].key) ++j;
-    edges.push_back({static_cast<uint32_t>(half_edges[i].key >> 32), static_cast<uint32_t>(half_edges[i].key),
-                     static_cast<uint32_t>(j - i)});
-    i = j;
-  }
-  return edges;
-}
-
-void check_no_new_non_manifold(const TopologyInfo& input, const Mesh& level, const std::string& what) {
-  const TopologyInfo t = analyze_topology(level);
-  if (t.non_manifold_edges > input.non_manifold_edges || t.non_manifold_vertices > input.non_manifold_vertices)
-    throw std::runtime_error(fmt::format("{} has {} non-manifold edges and {} vertices, its input {} and {}", what,
-                                         t.non_manifold_edges, t.non_manifold_vertices, input.non_manifold_edges,
-                                         input.non_manifold_vertices));
-}
-
-TopologyInfo analyze_topology(const Mesh& mesh) {
-  TopologyInfo info;
+// The edge statistics of `info`: edges, boundary edges and loops, non-manifold edges and
+// vertices, inconsistently oriented edges.
+void count_edges_and_fans(const Mesh& mesh, TopologyInfo& info) {
   const size_t face_count = mesh.triangles.size();
   const size_t position_count = mesh.positions.size();
-
-  // Degenerate and duplicate faces.
-  for (size_t f = 0; f < face_count; ++f)
-    if (index_degenerate(mesh.position_triangle(f)) || triangle_area_vector(mesh, f).squaredNorm() == 0.0f)
-      ++info.degenerate_faces;
-  info.duplicate_faces = find_duplicate_faces(mesh).size();
-
-  // Referenced positions and connected components.
-  std::vector<char> referenced(position_count, 0);
-  UnionFind components(position_count);
-  for (size_t f = 0; f < face_count; ++f) {
-    const Triangle p = mesh.position_triangle(f);
-    for (uint32_t v : p) referenced[v] = 1;
-    components.unite(p[0], p[1]);
-    components.unite(p[1], p[2]);
-  }
-  for (size_t v = 0; v < position_count; ++v) {
-    if (!referenced[v]) continue;
-    ++info.referenced_positions;
-    if (components.find(static_cast<uint32_t>(v)) == v) ++info.connected_components;
-  }
-
   // Edges: valence, orientation, and the corner fans they join.
   const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
   UnionFind fans(3 * face_count);
@@ -210,6 +137,93 @@ TopologyInfo analyze_topology(const Mesh& mesh) {
       }
     }
   }
+}
+
+}  // namespace
+
+std::vector<uint32_t> find_duplicate_faces(const Mesh& mesh) {
+  const size_t face_count = mesh.triangles.size();
+  auto sorted_positions = [&](size_t f) {
+    Triangle p = mesh.position_triangle(f);
+    std::sort(p.begin(), p.end());
+    return p;
+  };
+  // Grouped by lowest position (a counting sort), each group sorted by the other two and
+  // then by face: a face repeats its predecessor's positions exactly when it is a duplicate.
+  const std::vector<uint32_t> start =
+      bucket_starts(mesh.positions.size(), face_count, [&](size_t f) { return sorted_positions(f)[0]; });
+  // (second << 32 | third, face)
+  std::vector<std::pair<uint64_t, uint32_t>> keys = huge_page_vector<std::pair<uint64_t, uint32_t>>(face_count);
+  std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+  for (size_t f = 0; f < face_count; ++f) {
+    const Triangle p = sorted_positions(f);
+    keys[fill[p[0]]++] = {(uint64_t{p[1]} << 32) | p[2], static_cast<uint32_t>(f)};
+  }
+  std::vector<uint32_t> duplicates;
+  for (size_t v = 0; v + 1 < start.size(); ++v) {
+    if (start[v + 1] - start[v] < 2) continue;
+    std::sort(keys.begin() + start[v], keys.begin() + start[v + 1]);
+    for (uint32_t i = start[v] + 1; i < start[v + 1]; ++i)
+      if (keys[i].first == keys[i - 1].first) duplicates.push_back(keys[i].second);
+  }
+  std::sort(duplicates.begin(), duplicates.end());
+  return duplicates;
+}
+
+std::vector<EdgeUse> count_edge_uses(const Mesh& mesh) {
+  const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
+  std::vector<EdgeUse> edges;
+  for (size_t i = 0; i < half_edges.size();) {
+    size_t j = i;
+    while (j < half_edges.size() && half_edges[j].key == half_edges[i].key) ++j;
+    edges.push_back({static_cast<uint32_t>(half_edges[i].key >> 32), static_cast<uint32_t>(half_edges[i].key),
+                     static_cast<uint32_t>(j - i)});
+    i = j;
+  }
+  return edges;
+}
+
+void check_no_new_non_manifold(const TopologyInfo& input, const Mesh& level, const std::string& what) {
+  const TopologyInfo t = analyze_topology(level);
+  if (t.non_manifold_edges > input.non_manifold_edges || t.non_manifold_vertices > input.non_manifold_vertices)
+    throw std::runtime_error(fmt::format("{} has {} non-manifold edges and {} vertices, its input {} and {}", what,
+                                         t.non_manifold_edges, t.non_manifold_vertices, input.non_manifold_edges,
+                                         input.non_manifold_vertices));
+}
+
+bool is_oriented_manifold(const Mesh& mesh) {
+  TopologyInfo info;
+  count_edges_and_fans(mesh, info);
+  return info.non_manifold_edges == 0 && info.non_manifold_vertices == 0 && info.inconsistently_oriented_edges == 0;
+}
+
+TopologyInfo analyze_topology(const Mesh& mesh) {
+  TopologyInfo info;
+  const size_t face_count = mesh.triangles.size();
+  const size_t position_count = mesh.positions.size();
+
+  // Degenerate and duplicate faces.
+  for (size_t f = 0; f < face_count; ++f)
+    if (index_degenerate(mesh.position_triangle(f)) || triangle_area_vector(mesh, f).squaredNorm() == 0.0f)
+      ++info.degenerate_faces;
+  info.duplicate_faces = find_duplicate_faces(mesh).size();
+
+  // Referenced positions and connected components.
+  std::vector<char> referenced(position_count, 0);
+  UnionFind components(position_count);
+  for (size_t f = 0; f < face_count; ++f) {
+    const Triangle p = mesh.position_triangle(f);
+    for (uint32_t v : p) referenced[v] = 1;
+    components.unite(p[0], p[1]);
+    components.unite(p[1], p[2]);
+  }
+  for (size_t v = 0; v < position_count; ++v) {
+    if (!referenced[v]) continue;
+    ++info.referenced_positions;
+    if (components.find(static_cast<uint32_t>(v)) == v) ++info.connected_components;
+  }
+
+  count_edges_and_fans(mesh, info);
 
   if (info.non_manifold_edges == 0 && info.non_manifold_vertices == 0 && info.degenerate_faces == 0 &&
       info.inconsistently_oriented_edges == 0) {

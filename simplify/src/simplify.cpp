@@ -457,35 +457,42 @@ void Simplifier::compute_quadrics() {
   // Constraint planes through border and seam edges, perpendicular to their face, keep those
   // curves in place. A seam edge is one whose two faces use different wedges at an end.
   build_adjacency();
+  // Per position a, the edges of its faces that leave it and those that come into it: an edge
+  // a -> b is interior and no seam when exactly one face runs b -> a, with the same wedges.
+  struct Corner {
+    uint32_t other, wedge_other, wedge_a, wedge_third;  // the far end, the wedges, the face's third corner
+  };
+  std::vector<Corner> leaving, coming;
   for (uint32_t a = 0; a < positions_.size(); ++a) {
+    leaving.clear(), coming.clear();
     for (uint32_t i = adjacency_offset_[a]; i < adjacency_offset_[a + 1]; ++i) {
       const Triangle& t = triangles_[adjacency_[i]];
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t wa = t[k], wb = t[(k + 1) % 3];
-        if (wedge_position_[wa] != a) continue;
-        const uint32_t b = wedge_position_[wb];
-        // Find the face on the other side: it runs b -> a.
-        int others = 0;
-        bool seam = false;
-        for (uint32_t j = adjacency_offset_[a]; j < adjacency_offset_[a + 1]; ++j) {
-          const Triangle& u = triangles_[adjacency_[j]];
-          for (int m = 0; m < 3; ++m)
-            if (wedge_position_[u[m]] == b && wedge_position_[u[(m + 1) % 3]] == a) {
-              ++others;
-              seam |= u[m] != wb || u[(m + 1) % 3] != wa;
-            }
+      for (int k = 0; k < 3; ++k)
+        if (wedge_position_[t[k]] == a) {
+          const uint32_t next = t[(k + 1) % 3], previous = t[(k + 2) % 3];
+          leaving.push_back({wedge_position_[next], next, t[k], previous});
+          coming.push_back({wedge_position_[previous], previous, t[k], next});
         }
-        if (others == 1 && !seam) continue;
-        const Vec3d pa = positions_[a], pb = positions_[b], pc = current(t[(k + 2) % 3]);
-        const Vec3d face_normal = (pb - pa).cross(pc - pa);
-        const Vec3d n = (pb - pa).cross(face_normal).normalized();
-        if (!n.allFinite()) continue;
-        // Each side adds its own plane for a seam; a border has one side.
-        // The plane passes through a and, being perpendicular to the edge's face, through b.
-        const Quadric q = Quadric::plane(n, 0.0, options_.border_weight * (pb - pa).squaredNorm());
-        quadrics[a] += q;
-        quadrics[b] += q;
-      }
+    }
+    for (const Corner& edge : leaving) {
+      int others = 0;
+      bool seam = false;
+      for (const Corner& back : coming)
+        if (back.other == edge.other) {
+          ++others;
+          seam |= back.wedge_other != edge.wedge_other || back.wedge_a != edge.wedge_a;
+        }
+      if (others == 1 && !seam) continue;
+      const uint32_t b = edge.other;
+      const Vec3d pa = positions_[a], pb = positions_[b], pc = current(edge.wedge_third);
+      const Vec3d face_normal = (pb - pa).cross(pc - pa);
+      const Vec3d n = (pb - pa).cross(face_normal).normalized();
+      if (!n.allFinite()) continue;
+      // Each side adds its own plane for a seam; a border has one side.
+      // The plane passes through a and, being perpendicular to the edge's face, through b.
+      const Quadric q = Quadric::plane(n, 0.0, options_.border_weight * (pb - pa).squaredNorm());
+      quadrics[a] += q;
+      quadrics[b] += q;
     }
   }
   quadrics_.clear();

@@ -30,6 +30,10 @@ struct TopologyInfo {
 
 TopologyInfo analyze_topology(const Mesh& mesh);
 
+// No edge with three or more faces, no vertex with more than one fan of faces, every edge
+// traversed both ways: analyze_topology's answer to that alone, in less than half its time.
+bool is_oriented_manifold(const Mesh& mesh);
+
 // Faces that use the same three positions, in any order, as an earlier face; ascending.
 std::vector<uint32_t> find_duplicate_faces(const Mesh& mesh);
 
