@@ -75,8 +75,10 @@ struct SurfaceQuery::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   std::string last_error;
-  std::vector<Vec3d> positions;     // double copies for the exact closest-point math
-  std::vector<Triangle> triangles;  // position indices
+  // Embree's own buffers, which the scene keeps: the closest-point math reads its corners from
+  // there, in double (exactly the floats it was given), without a second copy of the mesh.
+  const float* vertices = nullptr;
+  const uint32_t* indices = nullptr;  // three position indices per triangle
 
   void check(const char* step) {
     if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !last_error.empty())
@@ -91,8 +93,8 @@ struct SurfaceQuery::Impl {
 namespace {
 
 struct PointQueryState {
-  const std::vector<Vec3d>* positions;
-  const std::vector<Triangle>* triangles;
+  const float* vertices;
+  const uint32_t* indices;
   Vec3d query;
   SurfacePoint* result;
   double best_distance2;
@@ -100,10 +102,12 @@ struct PointQueryState {
 
 bool point_query_callback(RTCPointQueryFunctionArguments* args) {
   auto* state = static_cast<PointQueryState*>(args->userPtr);
-  const Triangle& t = (*state->triangles)[args->primID];
-  const Vec3d& a = (*state->positions)[t[0]];
-  const Vec3d& b = (*state->positions)[t[1]];
-  const Vec3d& c = (*state->positions)[t[2]];
+  const uint32_t* t = state->indices + 3 * size_t(args->primID);
+  auto corner = [&](int k) {
+    const float* v = state->vertices + 3 * size_t(t[k]);
+    return Vec3d(v[0], v[1], v[2]);
+  };
+  const Vec3d a = corner(0), b = corner(1), c = corner(2);
   const Eigen::Vector2d bc = closest_on_triangle(state->query, a, b, c);
   const Vec3d point = a + bc[0] * (b - a) + bc[1] * (c - a);
   const double d2 = (point - state->query).squaredNorm();
@@ -121,33 +125,33 @@ bool point_query_callback(RTCPointQueryFunctionArguments* args) {
 
 }  // namespace
 
-SurfaceQuery::SurfaceQuery(const Mesh& mesh) : impl_(std::make_unique<Impl>()) {
+SurfaceQuery::SurfaceQuery(const Mesh& mesh, Layout layout) : impl_(std::make_unique<Impl>()) {
   Impl& s = *impl_;
   s.device = rtcNewDevice(nullptr);
   if (!s.device) throw std::runtime_error("Embree: cannot create a device");
   rtcSetDeviceErrorFunction(s.device, record_error, &s.last_error);
   s.scene = rtcNewScene(s.device);
-  rtcSetSceneFlags(s.scene, RTC_SCENE_FLAG_ROBUST);
+  rtcSetSceneFlags(s.scene,
+                   layout == Layout::compact ? RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT : RTC_SCENE_FLAG_ROBUST);
   rtcSetSceneBuildQuality(s.scene, RTC_BUILD_QUALITY_HIGH);
-
-  reserve_on_huge_pages(s.positions, mesh.positions.size());
-  for (const Vec3f& p : mesh.positions) s.positions.push_back(p.cast<double>());
-  reserve_on_huge_pages(s.triangles, mesh.triangles.size());
-  for (size_t f = 0; f < mesh.triangles.size(); ++f) s.triangles.push_back(mesh.position_triangle(f));
 
   RTCGeometry geometry = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_TRIANGLE);
   // Embree allocates these buffers itself, with the padding its SIMD loads need.
   auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                                3 * sizeof(float), mesh.positions.size()));
   auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                                 3 * sizeof(uint32_t), s.triangles.size()));
+                                                                 3 * sizeof(uint32_t), mesh.triangles.size()));
   s.check("buffer allocation");
   advise_huge_pages(vertices, 3 * sizeof(float) * mesh.positions.size());
-  advise_huge_pages(indices, 3 * sizeof(uint32_t) * s.triangles.size());
+  advise_huge_pages(indices, 3 * sizeof(uint32_t) * mesh.triangles.size());
   for (size_t v = 0; v < mesh.positions.size(); ++v)
     for (int k = 0; k < 3; ++k) vertices[3 * v + k] = mesh.positions[v][k];
-  for (size_t f = 0; f < s.triangles.size(); ++f)
-    for (int k = 0; k < 3; ++k) indices[3 * f + k] = s.triangles[f][k];
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+    const Triangle t = mesh.position_triangle(f);
+    for (int k = 0; k < 3; ++k) indices[3 * f + k] = t[k];
+  }
+  s.vertices = vertices;
+  s.indices = indices;
   rtcCommitGeometry(geometry);
   rtcAttachGeometry(s.scene, geometry);
   rtcReleaseGeometry(geometry);
@@ -159,7 +163,7 @@ SurfaceQuery::~SurfaceQuery() = default;
 
 SurfacePoint SurfaceQuery::closest_point(const Vec3f& query, float max_distance) const {
   SurfacePoint result;
-  PointQueryState state{&impl_->positions, &impl_->triangles, query.cast<double>(), &result,
+  PointQueryState state{impl_->vertices, impl_->indices, query.cast<double>(), &result,
                         std::isfinite(max_distance) ? double(max_distance) * max_distance : INFINITY};
   RTCPointQuery point_query;
   point_query.x = query.x();

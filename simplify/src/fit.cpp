@@ -128,7 +128,8 @@ Vec3f barycentric(const SurfacePoint& s) {
 
 }  // namespace
 
-SurfaceFitter::SurfaceFitter(const Mesh& original) : original_(original), query_(original) {
+SurfaceFitter::SurfaceFitter(const Mesh& original)
+    : original_(original), query_(original, SurfaceQuery::Layout::compact) {
   position_normals_and_areas(original, normals_, areas_);
 }
 

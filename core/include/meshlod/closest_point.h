@@ -27,8 +27,13 @@ struct Ray {
 
 class SurfaceQuery {
  public:
+  // How Embree lays out the tree: `fast` for rays; `compact` keeps triangles as indices into
+  // the one copy of the corners, for a fraction of the memory at a few per cent of the speed
+  // of closest-point queries (where the tree is held for long, as the fit holds the original's).
+  enum class Layout { fast, compact };
+
   // Keeps a copy of the mesh's positions and position triangles (padded as Embree requires).
-  explicit SurfaceQuery(const Mesh& mesh);
+  explicit SurfaceQuery(const Mesh& mesh, Layout layout = Layout::fast);
   ~SurfaceQuery();
   SurfaceQuery(const SurfaceQuery&) = delete;
   SurfaceQuery& operator=(const SurfaceQuery&) = delete;
