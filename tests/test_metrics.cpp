@@ -1,19 +1,45 @@
 // The Metro-style distance against cases with known answers, against CGAL's own Hausdorff
-// approximation on a real scan, and for determinism across thread counts.
+// approximation on a real scan, and for determinism across thread counts; the closest-point
+// queries under it, in both tree layouts.
 #include "fixtures.h"
+#include "meshlod/closest_point.h"
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Polygon_mesh_processing/distance.h>
 #include <CGAL/Surface_mesh.h>
-#include <CGAL/Surface_mesh_simplification/edge_collapse.h>
 #include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/Count_ratio_stop_predicate.h>
+#include <CGAL/Surface_mesh_simplification/edge_collapse.h>
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <random>
+
 namespace meshlod {
 namespace {
+
+// Both tree layouts give the exact closest point: at the distance the torus's own formula
+// gives, within the sag of its facets, and at the same distance as each other.
+TEST(ClosestPoint, BothLayoutsFindTheExactDistance) {
+  const float R = 1.0f, r = 0.3f;
+  const Mesh torus = test::make_torus(96, 48, R, r);
+  const SurfaceQuery fast(torus), compact(torus, SurfaceQuery::Layout::compact);
+  // Chords inside the surface: (R + r)(1 - cos(pi / 96)) around, r (1 - cos(pi / 48)) across.
+  const double sag = (R + r) * (1 - std::cos(M_PI / 96)) + r * (1 - std::cos(M_PI / 48));
+  std::mt19937 random(7);
+  std::uniform_real_distribution<float> across(-1.6f, 1.6f), up(-0.6f, 0.6f);
+  for (int i = 0; i < 500; ++i) {
+    const Vec3f p(across(random), across(random), up(random));
+    const SurfacePoint a = fast.closest_point(p), b = compact.closest_point(p);
+    ASSERT_TRUE(a.valid() && b.valid());
+    const double exact = std::abs(std::hypot(std::hypot(p.x(), p.y()) - R, p.z()) - r);
+    EXPECT_NEAR(a.distance, exact, sag + 1e-6) << p.transpose();
+    EXPECT_NEAR(b.distance, a.distance, 1e-6) << p.transpose();
+    EXPECT_NEAR((a.point - p).norm(), a.distance, 1e-5);
+    EXPECT_NEAR((b.point - p).norm(), b.distance, 1e-5);
+  }
+}
 
 TEST(Measure, IdenticalMeshesAreZeroApart) {
   const Mesh sphere = test::make_icosphere(3);

@@ -58,6 +58,35 @@ TEST(Topology, DetectsNonManifoldEdgesAndVertices) {
   EXPECT_EQ(info.non_manifold_edges, 0u);
 }
 
+// What repair_mesh asks before it orients: clean surfaces, open or closed, need nothing; a
+// non-manifold edge or vertex, or a face turned the other way, does. The same answer as the
+// counts of analyze_topology.
+TEST(Topology, OrientedManifoldIsWhatRepairAsks) {
+  Mesh book;
+  book.positions = {{0, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {-1, 0, 0}};
+  for (uint32_t p = 0; p < 5; ++p) book.wedge_position.push_back(p);
+  book.triangles = {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}};
+  Mesh bowtie;
+  bowtie.positions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {-1, 0, 0}, {-1, -1, 0}};
+  for (uint32_t p = 0; p < 5; ++p) bowtie.wedge_position.push_back(p);
+  bowtie.triangles = {{0, 1, 2}, {0, 3, 4}};
+  Mesh flipped = test::make_grid(3);
+  std::swap(flipped.triangles[4][1], flipped.triangles[4][2]);
+  const std::vector<std::pair<Mesh, bool>> cases = {{test::make_cube(), true},
+                                                    {test::make_torus(24, 12), true},
+                                                    {test::make_grid(4), true},
+                                                    {book, false},
+                                                    {bowtie, false},
+                                                    {flipped, false}};
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const TopologyInfo info = analyze_topology(cases[i].first);
+    const bool clean =
+        info.non_manifold_edges == 0 && info.non_manifold_vertices == 0 && info.inconsistently_oriented_edges == 0;
+    EXPECT_EQ(is_oriented_manifold(cases[i].first), cases[i].second) << "case " << i;
+    EXPECT_EQ(clean, cases[i].second) << "case " << i;
+  }
+}
+
 // The output-integrity check every command runs before writing a level: more non-manifold
 // elements than the input had is an error naming the file; as many (a dirty LOD0) is not.
 TEST(Topology, IntegrityCheckRejectsNewNonManifoldElements) {

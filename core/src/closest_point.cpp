@@ -141,7 +141,12 @@ SurfaceQuery::SurfaceQuery(const Mesh& mesh, Layout layout) : impl_(std::make_un
                                                                3 * sizeof(float), mesh.positions.size()));
   auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
                                                                  3 * sizeof(uint32_t), mesh.triangles.size()));
-  s.check("buffer allocation");
+  try {
+    s.check("buffer allocation");
+  } catch (...) {
+    rtcReleaseGeometry(geometry);
+    throw;
+  }
   advise_huge_pages(vertices, 3 * sizeof(float) * mesh.positions.size());
   advise_huge_pages(indices, 3 * sizeof(uint32_t) * mesh.triangles.size());
   for (size_t v = 0; v < mesh.positions.size(); ++v)

@@ -77,8 +77,8 @@ std::vector<HalfEdge> sorted_half_edges(const Mesh& mesh) {
   return half_edges;
 }
 
-// The edge statistics of `info`: edges, boundary edges and loops, non-manifold edges and
-// vertices, inconsistently oriented edges.
+// Adds the edge statistics to `info`'s counts: edges, boundary edges and loops, non-manifold
+// edges and vertices, inconsistently oriented edges.
 void count_edges_and_fans(const Mesh& mesh, TopologyInfo& info) {
   const size_t face_count = mesh.triangles.size();
   const size_t position_count = mesh.positions.size();

@@ -165,11 +165,14 @@ Vec3d solve_symmetric(const Eigen::Matrix3d& m, const Vec3d& r) {
          det;
 }
 
-// x^(1/3) for the costs, a few times faster than std::cbrt, which is a tenth of a price: an
+// x^(1/3) for the costs, a few times faster than std::cbrt, which took a tenth of a price: an
 // estimate from the exponent bits (within 5%, as in fdlibm's cbrt) and two steps of Halley's
-// iteration, each of which cubes the relative error (to 1e-12, far below a float's step).
+// iteration, each of which cubes the relative error (to below 1e-12). The float cost it goes
+// into then rounds as it did with std::cbrt except within 1e-12 of a rounding midpoint (the
+// outputs of every scan tried were identical). Normal numbers up to 2^1000 only, where the
+// estimate and the steps hold: others, which no cost reaches, go to std::cbrt.
 double cube_root(double x) {
-  if (!(x > 0) || !std::isfinite(x)) return std::cbrt(x);
+  if (!(x >= std::numeric_limits<double>::min() && x <= 0x1p1000)) return std::cbrt(x);
   uint64_t bits;
   std::memcpy(&bits, &x, sizeof bits);
   bits = (bits >> 32) / 3 + 715094163;  // fdlibm's B1: the exponent's bias, a third of it
@@ -193,13 +196,14 @@ double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2) {
 // edges only; `fixed` ones (non-manifold spots, locked borders) never move.
 constexpr size_t kMaxValence = 24;
 constexpr double kDistanceWeight = 4.0;
-constexpr size_t kPrefetchAhead = 4;
 
 enum class PositionKind : uint8_t { free, border, fixed };
 
 // A position's state within a pass: untouched, held by a chosen collapse not yet tried, or
 // merged (at most one collapse per position and pass).
 constexpr char kFree = 0, kPending = 1, kCollapsed = 2;
+// How many collapses ahead in a batch their faces are fetched (2 and 4 measured the same).
+constexpr size_t kPrefetchAhead = 4;
 
 struct Edge {
   uint32_t a, b;  // positions, a < b
@@ -459,10 +463,10 @@ void Simplifier::compute_quadrics() {
   build_adjacency();
   // Per position a, the edges of its faces that leave it and those that come into it: an edge
   // a -> b is interior and no seam when exactly one face runs b -> a, with the same wedges.
-  struct Corner {
+  struct HalfEdge {
     uint32_t other, wedge_other, wedge_a, wedge_third;  // the far end, the wedges, the face's third corner
   };
-  std::vector<Corner> leaving, coming;
+  std::vector<HalfEdge> leaving, coming;
   for (uint32_t a = 0; a < positions_.size(); ++a) {
     leaving.clear(), coming.clear();
     for (uint32_t i = adjacency_offset_[a]; i < adjacency_offset_[a + 1]; ++i) {
@@ -474,10 +478,10 @@ void Simplifier::compute_quadrics() {
           coming.push_back({wedge_position_[previous], previous, t[k], next});
         }
     }
-    for (const Corner& edge : leaving) {
+    for (const HalfEdge& edge : leaving) {
       int others = 0;
       bool seam = false;
-      for (const Corner& back : coming)
+      for (const HalfEdge& back : coming)
         if (back.other == edge.other) {
           ++others;
           seam |= back.wedge_other != edge.wedge_other || back.wedge_a != edge.wedge_a;
@@ -509,7 +513,7 @@ void Simplifier::build_adjacency() {
   reserve_on_huge_pages(adjacency_, adjacency_offset_.back());
   adjacency_.resize(adjacency_offset_.back());
   // Each position's start is its fill cursor, which ends at the next position's start: the
-  // starts are then shifted back by one, without a second array of cursors.
+  // starts then move up one slot, without a second array of cursors.
   for (size_t t = 0; t < triangles_.size(); ++t)
     if (triangle_alive_[t])
       for (uint32_t w : triangles_[t]) adjacency_[adjacency_offset_[wedge_position_[w]]++] = static_cast<uint32_t>(t);
@@ -589,14 +593,16 @@ void Simplifier::list_and_price_edges() {
       std::vector<Candidate>& found = chunk_scratch_[c - first];
       found.clear();
       for (uint32_t a = c * chunk; a < std::min(n, (c + 1) * chunk); ++a) {
-        sorted_ring(a, ring, true);
+        sorted_ring(a, ring, /*higher_only=*/true);
         // The far ends' data lie anywhere in memory: ask for all of it before pricing any.
-        for (const auto& [b, slot] : ring) {
-          __builtin_prefetch(&quadrics_[b]);
-          __builtin_prefetch(reinterpret_cast<const char*>(&quadrics_[b]) + sizeof(StoredQuadric) - 1);
-          __builtin_prefetch(&positions_[b]);
-          __builtin_prefetch(&stars_[b]);
-          __builtin_prefetch(reinterpret_cast<const char*>(&stars_[b]) + sizeof(Star) - 1);
+        auto prefetch = [](const auto& item) {
+          __builtin_prefetch(&item);
+          __builtin_prefetch(reinterpret_cast<const char*>(&item) + sizeof(item) - 1);
+        };
+        for (size_t k = 0; k < ring.size(); ++k) {
+          const uint32_t b = ring[k].first;
+          if (k > 0 && b == ring[k - 1].first) continue;
+          prefetch(quadrics_[b]), prefetch(positions_[b]), prefetch(stars_[b]);
         }
         for (size_t i = 0; i < ring.size();) {
           size_t j = i;
@@ -1250,7 +1256,8 @@ bool Simplifier::run_pass() {
       return order[x].a != order[y].a ? order[x].a < order[y].a : order[x].edge().b < order[y].edge().b;
     });
     for (size_t i = 0; i < batch.size(); ++i) {
-      const Edge e = order[batch[i]].edge();
+      const uint32_t index = batch[i];
+      const Edge e = order[index].edge();
       if (target > 0 && live_triangles_ <= target) break;
       // The collapses wait on memory more than on arithmetic: fetch the faces a few ahead.
       if (i + kPrefetchAhead < batch.size()) {
@@ -1261,7 +1268,6 @@ bool Simplifier::run_pass() {
             __builtin_prefetch(&triangle_alive_[adjacency_[k]]);
           }
       }
-      const uint32_t index = batch[i];
       // A collapse that the pass's earlier ones have made dearer than what the pass allows
       // waits for the next pass, which orders it anew (on the scans at 1% and 10%: RMS 1-2%
       // lower, and lower Hausdorff maxima in most cases).

@@ -27,9 +27,11 @@ struct Ray {
 
 class SurfaceQuery {
  public:
-  // How Embree lays out the tree: `fast` for rays; `compact` keeps triangles as indices into
-  // the one copy of the corners, for a fraction of the memory at a few per cent of the speed
-  // of closest-point queries (where the tree is held for long, as the fit holds the original's).
+  // How Embree lays out the tree. `compact` keeps triangles as indices into the one copy of
+  // the corners: on the dragon it saves about 60 B per vertex for a few per cent of query
+  // time, worth it where the tree is held for long (the fit holds the original's). Both
+  // answer every query; on ties (a point as close to two triangles) they may name different
+  // triangles at the same distance.
   enum class Layout { fast, compact };
 
   // Keeps a copy of the mesh's positions and position triangles (padded as Embree requires).

@@ -30,8 +30,9 @@ struct TopologyInfo {
 
 TopologyInfo analyze_topology(const Mesh& mesh);
 
-// No edge with three or more faces, no vertex with more than one fan of faces, every edge
-// traversed both ways: analyze_topology's answer to that alone, in less than half its time.
+// No edge with three or more faces, no vertex with more than one fan of faces, and no two
+// faces traversing an edge the same way (borders allowed): what repair_mesh needs to know of
+// analyze_topology, without its face and component counts.
 bool is_oriented_manifold(const Mesh& mesh);
 
 // Faces that use the same three positions, in any order, as an earlier face; ascending.
