@@ -426,6 +426,12 @@ TEST(Simplify, FitLowersTheDistanceAndKeepsTheSurface) {
   // maximum 32% lower.
   EXPECT_LT(after.symmetric.rms, 0.99 * before.symmetric.rms);
   EXPECT_LT(after.symmetric.max, 0.8 * before.symmetric.max);
+  // A round never takes a vertex farther from the original than the two surfaces were apart
+  // (5% for the correspondences that the measure's samples may miss).
+  Mesh one_round = plain.mesh;
+  SurfaceFitter(sphere).fit(one_round, false, 1);
+  const SurfaceQuery query(sphere);
+  for (const Vec3f& p : one_round.positions) EXPECT_LE(query.closest_point(p).distance, 1.05 * before.symmetric.max);
 }
 
 TEST(Simplify, FitKeepsLockedBordersAndIsDeterministic) {

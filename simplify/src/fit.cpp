@@ -152,6 +152,10 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
   // search radius that lets Embree cull most of the tree.
   float largest_step = std::numeric_limits<float>::infinity();
   auto radius = [&](const Equation& last) { return last.distance + largest_step + 1e-6f * last.distance; };
+  // Each LOD vertex's distance to the original, as the last round left it.
+  std::vector<float> vertex_distance(n);
+  tbb::parallel_for(size_t(0), n,
+                    [&](size_t p) { vertex_distance[p] = query_.closest_point(lod.positions[p]).distance; });
   for (int iteration = 0; iteration < iterations; ++iteration) {
     const SurfaceQuery lod_query(lod);
     tbb::parallel_for(size_t(0), original.positions.size(), [&](size_t p) {
@@ -191,9 +195,12 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
 
     // Normal equations, assembled in a fixed order: the same result for any thread count.
     double weight_sum = 0, squared_sum = 0;
+    float apart = 0;  // the largest distance found either way
     for (const std::vector<Equation>* list : {&from_original, &from_lod})
-      for (const Equation& e : *list)
+      for (const Equation& e : *list) {
+        if (std::isfinite(e.distance)) apart = std::max(apart, e.distance);
         if (e.weight > 0) weight_sum += e.weight, squared_sum += double(e.weight) * e.distance * e.distance;
+      }
     const double rms2 = weight_sum > 0 ? squared_sum / weight_sum : 0;
     // Straight into the compressed rows: a triangle's corners are edge neighbours.
     std::vector<double> values(layout.columns.size(), 0.0);
@@ -247,6 +254,21 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
       const Vec3f moved = solution.row(p).transpose().cast<float>();
       if (movable[p] && moved.allFinite()) next[p] = moved;
     }
+    // Undo the step of any vertex it would take farther from the original than the two
+    // surfaces are apart (the farthest correspondence either way this round, or the farthest
+    // vertex): a few vertices with poor correspondences (ties at the original's edges choose
+    // which faces pull them) can leap off the surface, and the Hausdorff maximum with them (a
+    // subdivided dragon at 1%: 0.40% of the diagonal after the fit, 0.34% before it).
+    const float farthest = std::max(apart, *std::max_element(vertex_distance.begin(), vertex_distance.end()));
+    std::vector<float> next_distance(vertex_distance);
+    tbb::parallel_for(size_t(0), n, [&](size_t p) {
+      if (next[p] == lod.positions[p]) return;
+      const SurfacePoint s = query_.closest_point(next[p], farthest);
+      if (s.valid())
+        next_distance[p] = s.distance;
+      else
+        next[p] = lod.positions[p];
+    });
     // Undo the step at the corners of any face it would turn more than 90 degrees from where
     // the collapses left it, until none does (the last round's positions all pass). A tighter
     // limit holds back the steps that matter most: at 60 degrees a claw of the dragon at 1%
@@ -265,7 +287,10 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
       }
     }
     largest_step = 0;
-    for (uint32_t p = 0; p < n; ++p) largest_step = std::max(largest_step, (next[p] - lod.positions[p]).norm());
+    for (uint32_t p = 0; p < n; ++p) {
+      largest_step = std::max(largest_step, (next[p] - lod.positions[p]).norm());
+      if (next[p] != lod.positions[p]) vertex_distance[p] = next_distance[p];
+    }
     lod.positions = std::move(next);
     if (largest_step == 0) break;  // nothing moved: the next round would find the same
   }
