@@ -8,10 +8,10 @@
 //      positions (once), sum each position's faces once (its "star"), list the edges and
 //      price each in parallel from the stars of its ends (Lindstrom & Turk's volume-
 //      preserving placement and swept-volume cost, plus the quadric distance and the
-//      attribute error), then choose the cheapest edges in cost order, at most one collapse
-//      per position and pass, and collapse them in batches in edge order, each priced again
-//      (from fresh stars where the pass has changed the surface around it) and checked
-//      against the link condition, face flips, slivers and seam consistency;
+//      attribute error), keeping the cheap end of the list only, then choose the cheapest edges in cost order, at most
+//      one collapse per position and pass, and collapse them in batches in edge order, each priced again (from fresh
+//      stars where the pass has changed the surface around it) and checked against the link condition, face flips,
+//      slivers and seam consistency;
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
@@ -116,7 +116,7 @@ Vec3d optimal_point(const Quadric& q, const Vec3d& a, const Vec3d& b) {
   if (trace > 0 && det > 1e-6 * trace * trace * trace) {
     const Vec3d v = m.inverse() * -q.vector();
     const double reach = 2.0 * (b - a).norm();
-    if (v.allFinite() && (v - 0.5 * (a + b)).norm() <= reach) return v;
+    if (v.allFinite() && (v - 0.5 * (a + b)).squaredNorm() <= reach * reach) return v;
   }
   // Along the segment: minimise q(a + t (b - a)), a quadratic in t.
   const Vec3d d = b - a;
@@ -204,6 +204,9 @@ enum class PositionKind : uint8_t { free, border, fixed };
 constexpr char kFree = 0, kPending = 1, kCollapsed = 2;
 // How many collapses ahead in a batch their faces are fetched (2 and 4 measured the same).
 constexpr size_t kPrefetchAhead = 4;
+// The share of each pass's collapsible edges it keeps, the cheapest: a pass uses the first
+// quarter and goes past it only where many of those fail their checks.
+constexpr double kKeptShare = 0.4;
 
 struct Edge {
   uint32_t a, b;  // positions, a < b
@@ -215,12 +218,12 @@ struct Edge {
 // the same pass makes it stale: try_collapse then sums them anew). They are taken in a frame
 // centred on the position: every face through it has offset 0 there, so single precision
 // loses nothing to cancellation, and the faces of the other end shift by the edge vector.
+// The faces' area, which only the attribute error needs, is kept apart (star_area_), and the
+// number of corners `neighbour` sums is twice the position's live faces (face_count_).
 struct Star {
   float normal[3] = {0, 0, 0};            // sum n, n = (x1 - x0) x (x2 - x0)
   float hessian[6] = {0, 0, 0, 0, 0, 0};  // sum n n^T: xx xy xz yy yz zz
   float neighbour[3] = {0, 0, 0};         // sum of the faces' other corners, relative to the position
-  float area = 0;
-  float corners = 0;  // how many corners `neighbour` sums
 };
 
 // An edge as a pass lists it, in 12 bytes (the passes' largest list): its ends, its face
@@ -278,7 +281,7 @@ struct SweptVolume {
     if (neighbours > 0) m += kShapeWeight * Eigen::Matrix3d::Identity(), r += kShapeWeight / neighbours * neighbour_sum;
     const Vec3d v = solve_symmetric(m, r);
     const Vec3d middle = 0.5 * (a + b);
-    return v.allFinite() && (v - middle).norm() <= (b - a).norm() ? v : middle;
+    return v.allFinite() && (v - middle).squaredNorm() <= (b - a).squaredNorm() ? v : middle;
   }
 };
 
@@ -295,11 +298,21 @@ class Simplifier {
   void build_adjacency();
   void sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring, bool higher_only = false) const;
   void classify_positions();
-  void list_and_price_edges();
-  Placement price(const Edge& e, const std::array<uint32_t, 2>& faces, const Star& star_a, const Star& star_b) const;
+  size_t price_edges_at(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring, std::vector<Candidate>& found,
+                        float keep_up_to) const;
+  float estimate_cost_quantile(double share) const;
+  size_t list_and_price_edges(float keep_up_to);
+  // A star and the area of its faces (0 without attribute channels, where nothing uses it).
+  struct StarArea {
+    Star star;
+    float area = 0;
+  };
+  Placement price(const Edge& e, const std::array<uint32_t, 2>& faces, const StarArea& a, const StarArea& b) const;
   std::pair<bool, bool> movable_ends(const Edge& e) const;
-  SweptVolume swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces, const Star& sa, const Star& sb) const;
-  Star star_of(uint32_t p) const;
+  SweptVolume swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces, const StarArea& a,
+                           const StarArea& b) const;
+  StarArea star_of(uint32_t p) const;
+  StarArea stored_star(uint32_t p) const { return {stars_[p], star_area_.empty() ? 0.0f : star_area_[p]}; }
   void compute_stars();
   double swept_border_area(const Edge& e, const Vec3d& v) const;
   bool try_collapse(const Edge& e, float cost_limit);
@@ -361,6 +374,7 @@ class Simplifier {
   std::vector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
   std::vector<PositionKind> kind_;
   std::vector<Star> stars_;
+  std::vector<float> star_area_;  // with attribute channels only
   std::vector<char> star_stale_;  // a collapse has changed the position's faces since its star
   std::vector<uint32_t> mark_;    // per position, for try_collapse's neighbour lists
   uint32_t mark_stamp_ = 0;
@@ -422,44 +436,17 @@ void Simplifier::prepare() {
 }
 
 void Simplifier::compute_quadrics() {
-  std::vector<Quadric> quadrics = huge_page_vector<Quadric>(positions_.size());  // double while summing
-  attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), AttributeChannel{});
-  attribute_weight_.assign(channels_.empty() ? 0 : wedge_position_.size(), 0.0);
-  for (const Triangle& t : triangles_) {
-    const Vec3d p0 = current(t[0]), p1 = current(t[1]), p2 = current(t[2]);
-    const Vec3d cross = (p1 - p0).cross(p2 - p0);
-    const double area = 0.5 * cross.norm();
-    if (!(area > 0)) continue;
-    const Vec3d n = cross.normalized();
-    const Quadric q = Quadric::plane(n, 0.0, area);  // the plane passes through every corner
-    for (uint32_t w : t) quadrics[wedge_position_[w]] += q;
-    if (channels_.empty()) continue;
-    // Gradient of each channel within the face: g.(p1-p0) = s1-s0, g.(p2-p0) = s2-s0, g.n = 0.
-    Eigen::Matrix3d frame;
-    frame.row(0) = p1 - p0;
-    frame.row(1) = p2 - p0;
-    frame.row(2) = n;
-    const Eigen::Matrix3d inverse = frame.inverse();
-    if (!inverse.allFinite()) continue;
-    for (size_t j = 0; j < channels_.size(); ++j) {
-      const Channel& ch = channels_[j];
-      const double s0 = ch.weight * ch.get(t[0]), s1 = ch.weight * ch.get(t[1]), s2 = ch.weight * ch.get(t[2]);
-      const Vec3d g = inverse * Vec3d(s1 - s0, s2 - s0, 0.0);
-      const double d = s0 - g.dot(p0);
-      for (uint32_t w : t) {
-        AttributeChannel& c = attribute_quadrics_[w * channels_.size() + j];
-        c.m00 += area * g.x() * g.x(), c.m01 += area * g.x() * g.y(), c.m02 += area * g.x() * g.z();
-        c.m11 += area * g.y() * g.y(), c.m12 += area * g.y() * g.z(), c.m22 += area * g.z() * g.z();
-        c.gd += area * d * g;
-        c.e += area * g;
-        c.dd += area * d * d;
-        c.f += area * d;
-      }
-    }
-    for (uint32_t w : t) attribute_weight_[w] += area;
-  }
   // Constraint planes through border and seam edges, perpendicular to their face, keep those
-  // curves in place. A seam edge is one whose two faces use different wedges at an end.
+  // curves in place. A seam edge is one whose two faces use different wedges at an end. They
+  // are found first, from the adjacency, which goes before the faces' quadrics are summed in
+  // double precision (the largest arrays of the run are not held at once), and they are
+  // added after the faces' planes.
+  struct Constraint {
+    uint32_t a, b;
+    Vec3d normal;
+    double weight;
+  };
+  std::vector<Constraint> constraints;
   build_adjacency();
   // Per position a, the edges of its faces that leave it and those that come into it: an edge
   // a -> b is interior and no seam when exactly one face runs b -> a, with the same wedges.
@@ -494,14 +481,76 @@ void Simplifier::compute_quadrics() {
       if (!n.allFinite()) continue;
       // Each side adds its own plane for a seam; a border has one side.
       // The plane passes through a and, being perpendicular to the edge's face, through b.
-      const Quadric q = Quadric::plane(n, 0.0, options_.border_weight * (pb - pa).squaredNorm());
-      quadrics[a] += q;
-      quadrics[b] += q;
+      constraints.push_back({a, b, n, options_.border_weight * (pb - pa).squaredNorm()});
     }
   }
+  // Each position's constraints, in the order they were found.
+  std::vector<std::pair<uint32_t, uint32_t>> constraints_at;  // (position, constraint)
+  for (uint32_t i = 0; i < constraints.size(); ++i)
+    constraints_at.push_back({constraints[i].a, i}), constraints_at.push_back({constraints[i].b, i});
+  std::sort(constraints_at.begin(), constraints_at.end());
+  // Each position sums the planes of its faces in double precision, in face order, then its
+  // constraints, and keeps the sum in single precision: no array of double quadrics.
+  auto face_plane = [&](const Triangle& t, double& area) {
+    const Vec3d p0 = current(t[0]), p1 = current(t[1]), p2 = current(t[2]);
+    const Vec3d cross = (p1 - p0).cross(p2 - p0);
+    area = 0.5 * cross.norm();
+    return cross.normalized();
+  };
   quadrics_.clear();
-  reserve_on_huge_pages(quadrics_, quadrics.size());
-  for (const Quadric& q : quadrics) quadrics_.emplace_back(q);
+  reserve_on_huge_pages(quadrics_, positions_.size());
+  quadrics_.resize(positions_.size());
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(positions_.size()), 4096),
+                    [&](const tbb::blocked_range<uint32_t>& r) {
+                      auto constraint = std::lower_bound(constraints_at.begin(), constraints_at.end(),
+                                                         std::pair<uint32_t, uint32_t>{r.begin(), 0});
+                      for (uint32_t p = r.begin(); p < r.end(); ++p) {
+                        Quadric sum;
+                        for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i) {
+                          double area;
+                          const Vec3d n = face_plane(triangles_[adjacency_[i]], area);
+                          // The plane passes through every corner: offset 0 in p's frame.
+                          if (area > 0) sum += Quadric::plane(n, 0.0, area);
+                        }
+                        for (; constraint != constraints_at.end() && constraint->first == p; ++constraint) {
+                          const Constraint& c = constraints[constraint->second];
+                          sum += Quadric::plane(c.normal, 0.0, c.weight);
+                        }
+                        quadrics_[p] = StoredQuadric(sum);
+                      }
+                    });
+  if (channels_.empty()) return;
+  attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), AttributeChannel{});
+  attribute_weight_.assign(channels_.empty() ? 0 : wedge_position_.size(), 0.0);
+  for (const Triangle& t : triangles_) {
+    double area;
+    const Vec3d n = face_plane(t, area);
+    if (!(area > 0)) continue;
+    const Vec3d p0 = current(t[0]), p1 = current(t[1]), p2 = current(t[2]);
+    // Gradient of each channel within the face: g.(p1-p0) = s1-s0, g.(p2-p0) = s2-s0, g.n = 0.
+    Eigen::Matrix3d frame;
+    frame.row(0) = p1 - p0;
+    frame.row(1) = p2 - p0;
+    frame.row(2) = n;
+    const Eigen::Matrix3d inverse = frame.inverse();
+    if (!inverse.allFinite()) continue;
+    for (size_t j = 0; j < channels_.size(); ++j) {
+      const Channel& ch = channels_[j];
+      const double s0 = ch.weight * ch.get(t[0]), s1 = ch.weight * ch.get(t[1]), s2 = ch.weight * ch.get(t[2]);
+      const Vec3d g = inverse * Vec3d(s1 - s0, s2 - s0, 0.0);
+      const double d = s0 - g.dot(p0);
+      for (uint32_t w : t) {
+        AttributeChannel& c = attribute_quadrics_[w * channels_.size() + j];
+        c.m00 += area * g.x() * g.x(), c.m01 += area * g.x() * g.y(), c.m02 += area * g.x() * g.z();
+        c.m11 += area * g.y() * g.y(), c.m12 += area * g.y() * g.z(), c.m22 += area * g.z() * g.z();
+        c.gd += area * d * g;
+        c.e += area * g;
+        c.dd += area * d * d;
+        c.f += area * d;
+      }
+    }
+    for (uint32_t w : t) attribute_weight_[w] += area;
+  }
 }
 
 void Simplifier::build_adjacency() {
@@ -576,15 +625,73 @@ void Simplifier::classify_positions() {
   });
 }
 
-// Lists every edge once, from its lower position, with its face count, and prices it while
-// its faces are at hand. Blocks of chunks of positions are listed in parallel, each chunk
-// into a scratch list, and appended in chunk order: the same list for any thread count,
-// without a second copy of it.
-void Simplifier::list_and_price_edges() {
+// Prices the edges listed from position a (to its higher neighbours), while its faces are at
+// hand, into `found`: those that cost at most `keep_up_to`. Returns how many have a finite cost.
+size_t Simplifier::price_edges_at(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring,
+                                  std::vector<Candidate>& found, float keep_up_to) const {
+  sorted_ring(a, ring, /*higher_only=*/true);
+  const StarArea star_a = stored_star(a);
+  // The far ends' data lie anywhere in memory: ask for all of it before pricing any.
+  auto prefetch = [](const auto& item) {
+    __builtin_prefetch(&item);
+    __builtin_prefetch(reinterpret_cast<const char*>(&item) + sizeof(item) - 1);
+  };
+  for (size_t k = 0; k < ring.size(); ++k) {
+    const uint32_t b = ring[k].first;
+    if (k > 0 && b == ring[k - 1].first) continue;
+    prefetch(quadrics_[b]), prefetch(positions_[b]), prefetch(stars_[b]), prefetch(face_count_[b]);
+  }
+  size_t finite = 0;
+  for (size_t i = 0; i < ring.size();) {
+    size_t j = i;
+    while (j < ring.size() && ring[j].first == ring[i].first) ++j;
+    const Edge e{a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(j - i, 3))};
+    std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
+    for (size_t k = i; k < std::min(j, i + 2); ++k) faces[k - i] = adjacency_[adjacency_offset_[a] + ring[k].second];
+    const float cost = price(e, faces, star_a, stored_star(e.b)).cost;
+    if (std::isfinite(cost)) {
+      ++finite;
+      if (cost <= keep_up_to) found.push_back(Candidate::of(e, cost));
+    }
+    i = j;
+  }
+  return finite;
+}
+
+// The cost below which about `share` of the collapsible edges lie, from the edges of the
+// first 64 positions of every 2048 (a thirty-second more pricing, in runs that keep the cache
+// as the full listing does); infinite when that sample is too small to tell.
+float Simplifier::estimate_cost_quantile(double share) const {
+  constexpr uint32_t run = 64, period = 2048;
+  constexpr size_t kMinSample = 4096;
+  const uint32_t runs = static_cast<uint32_t>((positions_.size() + period - 1) / period);
+  std::vector<std::vector<Candidate>> found(runs);
+  tbb::parallel_for(uint32_t(0), runs, [&](uint32_t r) {
+    std::vector<std::pair<uint32_t, uint32_t>> ring;
+    const uint32_t end = static_cast<uint32_t>(std::min<size_t>(positions_.size(), r * period + run));
+    for (uint32_t a = r * period; a < end; ++a)
+      price_edges_at(a, ring, found[r], std::numeric_limits<float>::infinity());
+  });
+  std::vector<float> costs;
+  for (const auto& list : found)
+    for (const Candidate& candidate : list) costs.push_back(candidate.cost);
+  if (costs.size() < kMinSample) return std::numeric_limits<float>::infinity();
+  const size_t rank = std::min(costs.size() - 1, static_cast<size_t>(share * double(costs.size())));
+  std::nth_element(costs.begin(), costs.begin() + rank, costs.end());
+  return costs[rank];
+}
+
+// Lists every edge once, from its lower position, with its face count and its price, keeping
+// those that may collapse at a cost of at most `keep_up_to`; returns how many may collapse.
+// Blocks of chunks of positions are listed in parallel, each chunk into a scratch list, and
+// appended in chunk order: the same list for any thread count, without a second copy of it.
+size_t Simplifier::list_and_price_edges(float keep_up_to) {
   const uint32_t n = static_cast<uint32_t>(positions_.size());
   constexpr uint32_t chunk = 1024, chunks_per_block = 8;
   const uint32_t chunks = (n + chunk - 1) / chunk;
   chunk_scratch_.resize(chunks_per_block);
+  std::array<size_t, chunks_per_block> finite{};
+  size_t collapsible = 0;
   candidates_.clear();
   for (uint32_t first = 0; first < chunks; first += chunks_per_block) {
     const uint32_t last = std::min(chunks, first + chunks_per_block);
@@ -592,40 +699,24 @@ void Simplifier::list_and_price_edges() {
       std::vector<std::pair<uint32_t, uint32_t>> ring;
       std::vector<Candidate>& found = chunk_scratch_[c - first];
       found.clear();
-      for (uint32_t a = c * chunk; a < std::min(n, (c + 1) * chunk); ++a) {
-        sorted_ring(a, ring, /*higher_only=*/true);
-        // The far ends' data lie anywhere in memory: ask for all of it before pricing any.
-        auto prefetch = [](const auto& item) {
-          __builtin_prefetch(&item);
-          __builtin_prefetch(reinterpret_cast<const char*>(&item) + sizeof(item) - 1);
-        };
-        for (size_t k = 0; k < ring.size(); ++k) {
-          const uint32_t b = ring[k].first;
-          if (k > 0 && b == ring[k - 1].first) continue;
-          prefetch(quadrics_[b]), prefetch(positions_[b]), prefetch(stars_[b]);
-        }
-        for (size_t i = 0; i < ring.size();) {
-          size_t j = i;
-          while (j < ring.size() && ring[j].first == ring[i].first) ++j;
-          const Edge e{a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(j - i, 3))};
-          std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
-          for (size_t k = i; k < std::min(j, i + 2); ++k)
-            faces[k - i] = adjacency_[adjacency_offset_[a] + ring[k].second];
-          found.push_back(Candidate::of(e, price(e, faces, stars_[a], stars_[e.b]).cost));
-          i = j;
-        }
-      }
+      finite[c - first] = 0;
+      for (uint32_t a = c * chunk; a < std::min(n, (c + 1) * chunk); ++a)
+        finite[c - first] += price_edges_at(a, ring, found, keep_up_to);
     });
     size_t listed = candidates_.size();
-    for (uint32_t c = first; c < last; ++c) listed += chunk_scratch_[c - first].size();
+    for (uint32_t c = first; c < last; ++c)
+      listed += chunk_scratch_[c - first].size(), collapsible += finite[c - first];
     // A surface has 3/2 edges per face, and a few more along borders: room for that much
-    // on the first pass, more only where that was not enough, and no growth after.
-    if (listed > candidates_.capacity())
-      reserve_on_huge_pages(candidates_,
-                            std::max(listed + listed / 4, live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024));
+    // (or for the share kept) on the first pass, more only where that was not enough.
+    if (listed > candidates_.capacity()) {
+      const size_t edges = live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024;
+      const size_t expected = std::isfinite(keep_up_to) ? edges / 2 : edges;
+      reserve_on_huge_pages(candidates_, std::max(listed + listed / 4, expected));
+    }
     for (uint32_t c = first; c < last; ++c)
       candidates_.insert(candidates_.end(), chunk_scratch_[c - first].begin(), chunk_scratch_[c - first].end());
   }
+  return collapsible;
 }
 
 // Which ends of an edge may move: free positions anywhere, border ones only along a border.
@@ -639,8 +730,8 @@ std::pair<bool, bool> Simplifier::movable_ends(const Edge& e) const {
 // Where the merged vertex goes and what it costs. A border position may only slide along a
 // border edge, so an interior edge with one border end keeps that end in place.
 // `faces` are the live triangles on the edge when it has at most two (UINT32_MAX for none).
-Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces, const Star& star_a,
-                            const Star& star_b) const {
+Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces, const StarArea& star_a,
+                            const StarArea& star_b) const {
   Placement c{Vec3d::Zero(), std::numeric_limits<float>::infinity()};
   const bool border_edge = e.faces == 1;
   if (e.faces > 2) return c;
@@ -702,14 +793,15 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
 // each of its faces (x0 = a, x1, x2), the tetrahedron (v, x0, x1, x2) of signed volume
 // n.(v - x0) / 6 with n = (x1 - x0) x (x2 - x0). Assembled from the two stars in a frame
 // centred on a; the faces on the edge belong to both stars and count once, on a's side.
-SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces, const Star& sa,
-                                     const Star& sb) const {
+SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces, const StarArea& a,
+                                     const StarArea& b) const {
+  const Star &sa = a.star, &sb = b.star;
   Vec3d normal_b(sb.normal[0], sb.normal[1], sb.normal[2]);
   Eigen::Matrix3d hessian_b;
   hessian_b << sb.hessian[0], sb.hessian[1], sb.hessian[2], sb.hessian[1], sb.hessian[3], sb.hessian[4], sb.hessian[2],
       sb.hessian[4], sb.hessian[5];
   Vec3d neighbour_b(sb.neighbour[0], sb.neighbour[1], sb.neighbour[2]);
-  double area_b = sb.area, corners_b = sb.corners;
+  double area_b = b.area, corners_b = 2.0 * face_count_[e.b];
   const Vec3d& pa = positions_[e.a];
   const Vec3d& pb = positions_[e.b];
   int shared = 0;
@@ -720,7 +812,7 @@ SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2
     const Vec3d n = (x1 - x0).cross(x2 - x0);
     normal_b -= n;
     hessian_b -= n * n.transpose();
-    area_b -= 0.5 * n.norm();
+    if (!channels_.empty()) area_b -= 0.5 * n.norm();
     neighbour_b -= x0 + x1 + x2 - 3 * pb;  // its corners other than b, relative to b
     corners_b -= 2;
     ++shared;
@@ -734,17 +826,18 @@ SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2
   s.hessian += hessian_b;
   s.linear = hessian_b * delta;
   s.constant = delta.dot(hessian_b * delta);
-  s.area = sa.area + area_b;
+  s.area = a.area + area_b;
   // Neighbours other than a and b: a's star counts b once per shared face.
   s.neighbour_sum =
       Vec3d(sa.neighbour[0], sa.neighbour[1], sa.neighbour[2]) - shared * delta + neighbour_b + corners_b * delta;
-  s.neighbours = sa.corners - shared + corners_b;
+  s.neighbours = 2.0 * face_count_[e.a] - shared + corners_b;
   return s;
 }
 
 // Position p's star from its live faces.
-Star Simplifier::star_of(uint32_t p) const {
+Simplifier::StarArea Simplifier::star_of(uint32_t p) const {
   Star star;
+  float area = 0;
   const Vec3d origin = positions_[p];
   for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i) {
     if (!triangle_alive_[adjacency_[i]]) continue;
@@ -756,18 +849,22 @@ Star Simplifier::star_of(uint32_t p) const {
     for (int k = 0; k < 6; ++k) star.hessian[k] += float(h[k]);
     const Vec3d others = x0 + x1 + x2;  // the corner at p is the origin
     for (int k = 0; k < 3; ++k) star.neighbour[k] += float(others[k]);
-    star.area += float(0.5 * n.norm());
-    star.corners += 2;
+    if (!channels_.empty()) area += float(0.5 * n.norm());
   }
-  return star;
+  return {star, area};
 }
 
 void Simplifier::compute_stars() {
   reserve_on_huge_pages(stars_, positions_.size());
   stars_.resize(positions_.size());
+  star_area_.resize(channels_.empty() ? 0 : positions_.size());
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(positions_.size()), 4096),
                     [&](const tbb::blocked_range<uint32_t>& r) {
-                      for (uint32_t p = r.begin(); p < r.end(); ++p) stars_[p] = star_of(p);
+                      for (uint32_t p = r.begin(); p < r.end(); ++p) {
+                        const StarArea star = star_of(p);
+                        stars_[p] = star.star;
+                        if (!star_area_.empty()) star_area_[p] = star.area;
+                      }
                     });
   star_stale_.assign(positions_.size(), 0);
   mark_.resize(positions_.size(), 0);
@@ -909,7 +1006,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   // topology, which cost less.
   const bool changed = star_stale_[a] || star_stale_[b];
   const Placement placement =
-      price(e, faces, star_stale_[a] ? star_of(a) : stars_[a], star_stale_[b] ? star_of(b) : stars_[b]);
+      price(e, faces, star_stale_[a] ? star_of(a) : stored_star(a), star_stale_[b] ? star_of(b) : stored_star(b));
   if (!std::isfinite(placement.cost) || (changed && !(placement.cost <= cost_limit))) return false;
   const Vec3d v = placement.point;
 
@@ -1183,12 +1280,16 @@ bool Simplifier::run_pass() {
   compute_stars();
   face_count_.resize(positions_.size());
   for (size_t p = 0; p < positions_.size(); ++p) face_count_[p] = adjacency_offset_[p + 1] - adjacency_offset_[p];
-  list_and_price_edges();
-  // The edges that may collapse, in the order they were listed; ties in cost keep that order.
+  // Only the cheap end of the list is used (see below): the edges dearer than the cheapest
+  // 40% or so (an estimate from a sample) are counted but not kept, and all are kept again
+  // when the estimate falls short of the quarter a pass needs. The first pass's list is the
+  // largest structure of the run. A pass that would walk past the kept edges (where most of
+  // the cheap ones fail their checks) ends there: the next one lists every edge anew.
+  const float estimate = estimate_cost_quantile(kKeptShare);
+  size_t collapsible = list_and_price_edges(estimate);
+  if (collapsible == 0) return false;
   std::vector<Candidate>& order = candidates_;
-  order.erase(std::remove_if(order.begin(), order.end(), [](const Candidate& c) { return !std::isfinite(c.cost); }),
-              order.end());
-  if (order.empty()) return false;
+  if (order.size() <= (collapsible - 1) / 4) collapsible = list_and_price_edges(std::numeric_limits<float>::infinity());
   auto cheaper = [](const Candidate& x, const Candidate& y) {
     return x.cost != y.cost ? x.cost < y.cost : x.a != y.a ? x.a < y.a : x.edge().b < y.edge().b;
   };
@@ -1196,7 +1297,7 @@ bool Simplifier::run_pass() {
   // greedy order a priority queue would follow (a half per pass costs 5-10% of RMS on the
   // scans, a tenth gains 1-3% and takes twice as long). Only the front of the list is ever
   // used: sort that, and more when a pass goes past it.
-  const size_t quarter = (order.size() - 1) / 4;
+  const size_t quarter = (collapsible - 1) / 4;
   std::nth_element(order.begin(), order.begin() + quarter, order.end(), cheaper);
   std::sort(order.begin(), order.begin() + quarter + 1, cheaper);
   size_t sorted = quarter + 1;
@@ -1205,7 +1306,7 @@ bool Simplifier::run_pass() {
   const size_t before = collapses_;
   // Cheap edges that fail their checks stay cheap: past the limit a pass goes on until it
   // has done a useful share of work, or the same blocked edges would end every pass.
-  const size_t useful = order.size() / 32 + 1;
+  const size_t useful = collapsible / 32 + 1;
   const size_t target = options_.target_triangles;
   std::vector<uint32_t>& batch = batch_;
   std::vector<uint32_t>& deferred = deferred_;
@@ -1347,6 +1448,7 @@ SimplifyResult Simplifier::run() {
   // The passes' lists go before the output is built: they would add to its peak memory.
   std::vector<Candidate>().swap(candidates_);
   std::vector<Star>().swap(stars_);
+  std::vector<float>().swap(star_area_);
   return finish();
 }
 
