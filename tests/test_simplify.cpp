@@ -69,6 +69,36 @@ TEST(Simplify, ReachesTheTargetWithinOnePercent) {
   }
 }
 
+// A pass keeps only the edges below a cost estimated from a sample: the first 64 positions of
+// every 2048. Here those lie on flat strips (cost 0) of an otherwise rough sheet, so the
+// estimate falls far short of the quarter of the edges a pass needs and every edge has to be
+// listed again; the target must still be reached, the same way for any thread count.
+TEST(Simplify, ReachesTheTargetWhereTheSampledCostsMislead) {
+  constexpr int n = 255;  // 256 x 256 positions, numbered by rows: a sampled run is the start of every 8th row
+  Mesh sheet = test::make_grid(n);
+  for (uint32_t p = 0; p < sheet.positions.size(); ++p) {
+    const uint32_t x = p % (n + 1), y = p / (n + 1);
+    const bool near_sample = x < 66 && (y % 8 == 7 || y % 8 <= 1);
+    const uint32_t hash = p * 2654435761u;
+    sheet.positions[p].z() = near_sample ? 0.0f : 0.02f * float(hash >> 24) / 255.0f;
+  }
+  const size_t target = sheet.triangles.size() / 10;
+  SimplifyOptions o;
+  o.target_triangles = target;
+  const SimplifyResult one = [&] {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    return simplify(sheet, o);
+  }();
+  const SimplifyResult all = simplify(sheet, o);
+  EXPECT_LE(one.mesh.triangles.size(), target);
+  EXPECT_GE(one.mesh.triangles.size(), target * 0.99);
+  EXPECT_EQ(one.mesh.positions, all.mesh.positions);
+  EXPECT_EQ(one.mesh.triangles, all.mesh.triangles);
+  const TopologyInfo after = analyze_topology(one.mesh);
+  EXPECT_EQ(after.non_manifold_edges, 0u);
+  EXPECT_EQ(after.connected_components, 1u);
+}
+
 // Seams: welding by position (which is what topology does) must find no border anywhere.
 TEST(Simplify, SeamsStayClosedOnTexturedCubeAndUvSphere) {
   const Mesh cube = test::make_textured_cube(16);
