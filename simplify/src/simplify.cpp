@@ -322,15 +322,21 @@ class Simplifier {
   bool drop_components(Removal which);
   SimplifyResult finish();
 
-  Vec3d current(uint32_t wedge) const { return positions_[wedge_position_[wedge]]; }
+  // Positions are kept in model units and single precision, as the output holds them (so that
+  // those that never move stay exact), and worked on in the internal frame in double.
+  Vec3d to_internal(const Vec3f& model) const { return (model.cast<double>() - centre_) * inverse_scale_; }
+  Vec3f to_model(const Vec3d& internal) const { return (internal * scale_ + centre_).cast<float>(); }
+  Vec3d position(uint32_t p) const { return to_internal(positions_[p]); }
+  Vec3d current(uint32_t wedge) const { return position(wedge_position_[wedge]); }
 
   SimplifyOptions options_;
   const Mesh& input_;
   Vec3d centre_{0, 0, 0};
   double scale_ = 1;  // model units per internal unit
+  double inverse_scale_ = 1;
 
   // Working state, all indexed by the input's numbering.
-  std::vector<Vec3d> positions_;
+  std::vector<Vec3f> positions_;  // model units (see to_internal())
   std::vector<uint32_t> wedge_position_;
   std::vector<Triangle> triangles_;  // wedge indices
   std::vector<uint32_t> triangle_origin_;
@@ -339,7 +345,7 @@ class Simplifier {
   std::vector<StoredQuadric> quadrics_;  // each centred on its position
   // Position p's quadric for coordinates relative to `origin`.
   Quadric quadric_at(uint32_t p, const Vec3d& origin) const {
-    return quadrics_[p].expand().shifted(origin - positions_[p]);
+    return quadrics_[p].expand().shifted(origin - position(p));
   }
   std::vector<uint32_t> position_forward_;  // merged positions point to their survivor
   std::vector<char> on_seam_;               // positions with more than one wedge
@@ -393,10 +399,9 @@ void Simplifier::prepare() {
   const BoundingBox box = bounding_box(input_);
   centre_ = (0.5 * (box.min + box.max)).cast<double>();
   scale_ = std::max<double>(box.diagonal(), 1e-30);
+  inverse_scale_ = 1.0 / scale_;
   reserve_on_huge_pages(positions_, input_.positions.size());
-  positions_.resize(input_.positions.size());
-  for (size_t p = 0; p < positions_.size(); ++p)
-    positions_[p] = (input_.positions[p].cast<double>() - centre_) / scale_;
+  positions_.assign(input_.positions.begin(), input_.positions.end());
   wedge_position_ = input_.wedge_position;
   attributes_.normals = input_.normals;
   attributes_.uvs = input_.uvs;
@@ -475,7 +480,7 @@ void Simplifier::compute_quadrics() {
         }
       if (others == 1 && !seam) continue;
       const uint32_t b = edge.other;
-      const Vec3d pa = positions_[a], pb = positions_[b], pc = current(edge.wedge_third);
+      const Vec3d pa = position(a), pb = position(b), pc = current(edge.wedge_third);
       const Vec3d face_normal = (pb - pa).cross(pc - pa);
       const Vec3d n = (pb - pa).cross(face_normal).normalized();
       if (!n.allFinite()) continue;
@@ -739,8 +744,8 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
   if (!a_moves && !b_moves) return c;
   // An interior edge joining two border positions would pinch the surface.
   if (!border_edge && kind_[e.a] != PositionKind::free && kind_[e.b] != PositionKind::free) return c;
-  const Vec3d& pa = positions_[e.a];
-  const Vec3d& pb = positions_[e.b];
+  const Vec3d pa = position(e.a);
+  const Vec3d pb = position(e.b);
   const Quadric q = quadrics_[e.a].expand() + quadric_at(e.b, pa);   // centred on a
   const SweptVolume swept = swept_volume(e, faces, star_a, star_b);  // centred on a
   Vec3d point;
@@ -802,8 +807,8 @@ SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2
       sb.hessian[4], sb.hessian[5];
   Vec3d neighbour_b(sb.neighbour[0], sb.neighbour[1], sb.neighbour[2]);
   double area_b = b.area, corners_b = 2.0 * face_count_[e.b];
-  const Vec3d& pa = positions_[e.a];
-  const Vec3d& pb = positions_[e.b];
+  const Vec3d pa = position(e.a);
+  const Vec3d pb = position(e.b);
   int shared = 0;
   for (uint32_t t : faces) {
     if (t == UINT32_MAX) continue;
@@ -838,7 +843,7 @@ SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2
 Simplifier::StarArea Simplifier::star_of(uint32_t p) const {
   Star star;
   float area = 0;
-  const Vec3d origin = positions_[p];
+  const Vec3d origin = position(p);
   for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i) {
     if (!triangle_alive_[adjacency_[i]]) continue;
     const Triangle& t = triangles_[adjacency_[i]];
@@ -889,7 +894,7 @@ double Simplifier::swept_border_area(const Edge& e, const Vec3d& v) const {
             opposite |= wedge_position_[u[m]] == to && wedge_position_[u[(m + 1) % 3]] == from;
         }
         if (opposite || (p == e.b && (from == e.a || to == e.a))) continue;  // the edge itself once
-        squared += 0.25 * (positions_[from] - v).cross(positions_[to] - v).squaredNorm();
+        squared += 0.25 * (position(from) - v).cross(position(to) - v).squaredNorm();
       }
     }
   }
@@ -1023,7 +1028,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
         const uint32_t q = wedge_position_[t[k]];
         has_a |= q == a;
         has_b |= q == b;
-        before[k] = positions_[q];
+        before[k] = position(q);
         after[k] = (q == a || q == b) ? v : before[k];
       }
       if ((has_a && has_b) || (!has_a && !has_b)) continue;  // removed, or stale entry
@@ -1083,9 +1088,11 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   }
   for (uint32_t c : neighbours_a) star_stale_[c] = 1;
   for (uint32_t c : neighbours_b) star_stale_[c] = 1;
-  const Quadric merged = quadric_at(a, v) + quadric_at(b, v);  // centred on v
+  // The merged position as it is stored, and its quadric centred there.
+  const Vec3f stored = to_model(v);
+  const Quadric merged = quadric_at(a, to_internal(stored)) + quadric_at(b, to_internal(stored));
   quadrics_[b] = StoredQuadric(merged);
-  positions_[b] = v;
+  positions_[b] = stored;
   position_forward_[a] = b;
   on_seam_[b] |= on_seam_[a];
   kind_[b] = std::max(kind_[a], kind_[b]);
@@ -1233,7 +1240,7 @@ bool Simplifier::drop_components(Removal which) {
   std::vector<std::pair<uint64_t, uint32_t>> grid;  // (cell, position) of the components that stay
   for (uint32_t p = 0; p < n; ++p)
     if (component_of[p] != UINT32_MAX && position_forward_[p] == p && !candidate[component_of[p]])
-      grid.push_back({cell_of(positions_[p]), p});
+      grid.push_back({cell_of(position(p)), p});
   std::sort(grid.begin(), grid.end());
   std::vector<std::vector<uint32_t>> members(components.size());
   for (uint32_t p = 0; p < n; ++p)
@@ -1245,10 +1252,10 @@ bool Simplifier::drop_components(Removal which) {
       for (int dx = -1; dx <= 1; ++dx)
         for (int dy = -1; dy <= 1; ++dy)
           for (int dz = -1; dz <= 1; ++dz) {
-            const uint64_t key = cell_of(positions_[p] + radius * Vec3d(dx, dy, dz));
+            const uint64_t key = cell_of(position(p) + radius * Vec3d(dx, dy, dz));
             auto it = std::lower_bound(grid.begin(), grid.end(), std::pair<uint64_t, uint32_t>{key, 0});
             for (; it != grid.end() && it->first == key; ++it)
-              nearest = std::min(nearest, (positions_[it->second] - positions_[p]).norm());
+              nearest = std::min(nearest, (position(it->second) - position(p)).norm());
           }
     // Debris lies near what stays. The last resort takes any small component, the nearest
     // first: what stays may by then be too coarse for a vertex to lie within the radius.
@@ -1405,7 +1412,7 @@ SimplifyResult Simplifier::finish() {
       const uint32_t p = wedge_position_[w];
       if (new_position[p] == UINT32_MAX) {
         new_position[p] = static_cast<uint32_t>(out.positions.size());
-        out.positions.push_back((positions_[p] * scale_ + centre_).cast<float>());
+        out.positions.push_back(positions_[p]);
       }
       if (new_wedge[w] == UINT32_MAX) {
         new_wedge[w] = static_cast<uint32_t>(out.wedge_position.size());
