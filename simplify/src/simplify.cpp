@@ -206,7 +206,7 @@ constexpr char kFree = 0, kPending = 1, kCollapsed = 2;
 constexpr size_t kPrefetchAhead = 4;
 // The share of each pass's collapsible edges it keeps, the cheapest: a pass uses the first
 // quarter and goes past it only where many of those fail their checks.
-constexpr double kKeptShare = 0.4;
+constexpr double kKeptShare = 0.3;
 
 struct Edge {
   uint32_t a, b;  // positions, a < b
@@ -287,7 +287,8 @@ struct SweptVolume {
 
 class Simplifier {
  public:
-  Simplifier(const Mesh& input, const SimplifyOptions& options) : options_(options), input_(input) {}
+  Simplifier(const Mesh& input, const SimplifyOptions& options)
+      : options_(options), input_(input), wedge_position_(input.wedge_position) {}
 
   SimplifyResult run();
 
@@ -336,9 +337,9 @@ class Simplifier {
   double inverse_scale_ = 1;
 
   // Working state, all indexed by the input's numbering.
-  std::vector<Vec3f> positions_;  // model units (see to_internal())
-  std::vector<uint32_t> wedge_position_;
-  std::vector<Triangle> triangles_;  // wedge indices
+  std::vector<Vec3f> positions_;                 // model units (see to_internal())
+  const std::vector<uint32_t>& wedge_position_;  // the input's: wedges never change position
+  std::vector<Triangle> triangles_;              // wedge indices
   std::vector<uint32_t> triangle_origin_;
   std::vector<char> triangle_alive_;
   size_t live_triangles_ = 0;
@@ -402,7 +403,6 @@ void Simplifier::prepare() {
   inverse_scale_ = 1.0 / scale_;
   reserve_on_huge_pages(positions_, input_.positions.size());
   positions_.assign(input_.positions.begin(), input_.positions.end());
-  wedge_position_ = input_.wedge_position;
   attributes_.normals = input_.normals;
   attributes_.uvs = input_.uvs;
   attributes_.colors = input_.colors;
@@ -715,7 +715,7 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
     // (or for the share kept) on the first pass, more only where that was not enough.
     if (listed > candidates_.capacity()) {
       const size_t edges = live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024;
-      const size_t expected = std::isfinite(keep_up_to) ? edges / 2 : edges;
+      const size_t expected = std::isfinite(keep_up_to) ? size_t(double(edges) * (kKeptShare + 0.1)) : edges;
       reserve_on_huge_pages(candidates_, std::max(listed + listed / 4, expected));
     }
     for (uint32_t c = first; c < last; ++c)
@@ -1288,7 +1288,7 @@ bool Simplifier::run_pass() {
   face_count_.resize(positions_.size());
   for (size_t p = 0; p < positions_.size(); ++p) face_count_[p] = adjacency_offset_[p + 1] - adjacency_offset_[p];
   // Only the cheap end of the list is used (see below): the edges dearer than the cheapest
-  // 40% or so (an estimate from a sample) are counted but not kept, and all are kept again
+  // 30% or so (an estimate from a sample) are counted but not kept, and all are kept again
   // when the estimate falls short of the quarter a pass needs. The first pass's list is the
   // largest structure of the run. A pass that would walk past the kept edges (where most of
   // the cheap ones fail their checks) ends there: the next one lists every edge anew.
