@@ -70,16 +70,19 @@ TEST(Simplify, ReachesTheTargetWithinOnePercent) {
 }
 
 // A pass keeps only the edges below a cost estimated from a sample: the first 64 positions of
-// every 2048. Here those lie on flat strips (cost 0) of an otherwise rough sheet, so the
-// estimate falls far short of the quarter of the edges a pass needs and every edge has to be
-// listed again; the target must still be reached, the same way for any thread count.
+// every 2039 (simplify.cpp, estimate_cost_quantile). Here those and their neighbours lie on
+// flat patches (cost 0) of an otherwise rough sheet, so the estimate falls far short of the
+// quarter of the edges a pass needs and every edge has to be listed again; the target must
+// still be reached, the same way for any thread count.
 TEST(Simplify, ReachesTheTargetWhereTheSampledCostsMislead) {
-  constexpr int n = 255;  // 256 x 256 positions, numbered by rows: a sampled run is the start of every 8th row
+  constexpr int n = 255;  // 256 x 256 positions, numbered by rows
   Mesh sheet = test::make_grid(n);
-  for (uint32_t p = 0; p < sheet.positions.size(); ++p) {
-    const uint32_t x = p % (n + 1), y = p / (n + 1);
-    const bool near_sample = x < 66 && (y % 8 == 7 || y % 8 <= 1);
-    const uint32_t hash = p * 2654435761u;
+  auto sampled = [](int p) { return p >= 0 && p % 2039 < 64; };
+  for (int p = 0; p < int(sheet.positions.size()); ++p) {
+    bool near_sample = false;
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) near_sample |= sampled(p + dy * (n + 1) + dx);
+    const uint32_t hash = uint32_t(p) * 2654435761u;
     sheet.positions[p].z() = near_sample ? 0.0f : 0.02f * float(hash >> 24) / 255.0f;
   }
   const size_t target = sheet.triangles.size() / 10;
@@ -97,6 +100,35 @@ TEST(Simplify, ReachesTheTargetWhereTheSampledCostsMislead) {
   const TopologyInfo after = analyze_topology(one.mesh);
   EXPECT_EQ(after.non_manifold_edges, 0u);
   EXPECT_EQ(after.connected_components, 1u);
+}
+
+// The cheapest edges of this mesh are those of 12,000 tiny closed tetrahedra, which may not
+// collapse (a closed component keeps at least a tetrahedron): they fill the cut list a pass
+// keeps (its cheapest 30%). The pass that finds only those must not end the run: the sphere
+// still reaches its target, and every tetrahedron stays.
+TEST(Simplify, CheapEdgesThatMayNotCollapseDoNotEndTheRun) {
+  Mesh mesh = test::make_icosphere(6);  // 81,920 triangles of radius 1
+  const size_t sphere_triangles = mesh.triangles.size();
+  constexpr int tetrahedra = 12000;
+  const float size = 1e-5f;
+  for (int i = 0; i < tetrahedra; ++i) {
+    const Vec3f at(0.5f * float(i % 20) / 20 - 0.25f, 0.5f * float(i / 20 % 30) / 30 - 0.25f,
+                   0.5f * float(i / 600) / 20 - 0.25f);
+    Mesh tetrahedron;
+    for (const Vec3f& corner : {Vec3f(1, 1, 1), Vec3f(1, -1, -1), Vec3f(-1, 1, -1), Vec3f(-1, -1, 1)}) {
+      tetrahedron.positions.push_back(at + size * corner);
+      tetrahedron.wedge_position.push_back(uint32_t(tetrahedron.positions.size() - 1));
+    }
+    tetrahedron.triangles = {{0, 1, 2}, {0, 3, 1}, {0, 2, 3}, {1, 3, 2}};
+    test::append(mesh, tetrahedron);
+  }
+  const size_t target = sphere_triangles / 10 + 4 * tetrahedra;
+  SimplifyOptions o;
+  o.target_triangles = target;
+  const SimplifyResult r = simplify(mesh, o);
+  EXPECT_LE(r.mesh.triangles.size(), target);
+  EXPECT_GE(r.mesh.triangles.size(), target * 0.99);
+  EXPECT_EQ(analyze_topology(r.mesh).connected_components, size_t(tetrahedra) + 1);
 }
 
 // Seams: welding by position (which is what topology does) must find no border anywhere.

@@ -1,6 +1,7 @@
 // Edge-collapse simplification, in the order it runs:
-//   1. prepare: centre and scale positions to a unit box (float inputs, double quadrics);
-//      drop faces with a repeated position;
+//   1. prepare: the centre and scale of a unit internal frame (positions stay in model units
+//      and single precision, and are worked on in that frame in double); drop faces with a
+//      repeated position;
 //   2. quadrics: area-weighted face planes, plus constraint planes along open borders and
 //      attribute seams (Garland & Heckbert 1997): they measure the distance to the original
 //      that error bounds and reports speak of, and place vertices along borders;
@@ -8,10 +9,11 @@
 //      positions (once), sum each position's faces once (its "star"), list the edges and
 //      price each in parallel from the stars of its ends (Lindstrom & Turk's volume-
 //      preserving placement and swept-volume cost, plus the quadric distance and the
-//      attribute error), keeping the cheap end of the list only, then choose the cheapest edges in cost order, at most
-//      one collapse per position and pass, and collapse them in batches in edge order, each priced again (from fresh
-//      stars where the pass has changed the surface around it) and checked against the link condition, face flips,
-//      slivers and seam consistency;
+//      attribute error), keeping the cheap end of the list only, then choose the cheapest
+//      edges in cost order, at most one collapse per position and pass, and collapse them in
+//      batches in edge order, each priced again (from fresh stars where the pass has changed
+//      the surface around it) and checked against the link condition, face flips, slivers
+//      and seam consistency;
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
@@ -234,7 +236,7 @@ constexpr uint32_t kPositionBits = 30;  // the face count takes the top two bits
 struct Candidate {
   uint32_t a = 0;
   uint32_t b_and_faces = 0;
-  float cost = 0;  // infinite: not allowed, or past the error bound
+  float cost = 0;  // finite: the list holds only edges that may collapse
   Edge edge() const {
     return {a, b_and_faces & ((1u << kPositionBits) - 1), static_cast<uint8_t>(b_and_faces >> kPositionBits)};
   }
@@ -372,9 +374,9 @@ class Simplifier {
   std::vector<double> attribute_weight_;              // per wedge
 
   // Per pass; kept between passes so that their memory is allocated once.
-  // Every edge with the cost of its collapse, listed from its lower position; run_pass then
-  // drops those that may not collapse and sorts the rest by cost. The list keeps its memory
-  // from pass to pass (the first pass has the most edges).
+  // The cheap edges that may collapse, with their costs, listed from their lower positions;
+  // run_pass sorts them by cost. The list keeps its memory from pass to pass (the first pass
+  // has the most edges).
   std::vector<Candidate> candidates_;
   std::vector<std::vector<Candidate>> chunk_scratch_;
   std::vector<uint32_t> batch_, deferred_, deferred_next_;
@@ -388,6 +390,7 @@ class Simplifier {
   std::vector<char> touched_;
   std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
   double max_error_internal_ = 0;
+  double kept_share_ = kKeptShare;  // of the edges each pass lists; 1 once a cut list ran out
   double reached_error_ = 0;
   size_t collapses_ = 0, passes_ = 0;
   struct Scratch {  // reused by every try_collapse: no allocation per collapse
@@ -443,9 +446,7 @@ void Simplifier::prepare() {
 void Simplifier::compute_quadrics() {
   // Constraint planes through border and seam edges, perpendicular to their face, keep those
   // curves in place. A seam edge is one whose two faces use different wedges at an end. They
-  // are found first, from the adjacency, which goes before the faces' quadrics are summed in
-  // double precision (the largest arrays of the run are not held at once), and they are
-  // added after the faces' planes.
+  // are found first and added after the faces' planes.
   struct Constraint {
     uint32_t a, b;
     Vec3d normal;
@@ -524,9 +525,11 @@ void Simplifier::compute_quadrics() {
                         quadrics_[p] = StoredQuadric(sum);
                       }
                     });
+  std::vector<Constraint>().swap(constraints);
+  std::vector<std::pair<uint32_t, uint32_t>>().swap(constraints_at);
   if (channels_.empty()) return;
   attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), AttributeChannel{});
-  attribute_weight_.assign(channels_.empty() ? 0 : wedge_position_.size(), 0.0);
+  attribute_weight_.assign(wedge_position_.size(), 0.0);
   for (const Triangle& t : triangles_) {
     double area;
     const Vec3d n = face_plane(t, area);
@@ -664,10 +667,11 @@ size_t Simplifier::price_edges_at(uint32_t a, std::vector<std::pair<uint32_t, ui
 }
 
 // The cost below which about `share` of the collapsible edges lie, from the edges of the
-// first 64 positions of every 2048 (a thirty-second more pricing, in runs that keep the cache
-// as the full listing does); infinite when that sample is too small to tell.
+// first 64 positions of every 2039 (a thirty-second more pricing, in runs that keep the cache
+// as the full listing does; a prime period, which no grid's row width lines up with a column);
+// infinite when that sample is too small to tell.
 float Simplifier::estimate_cost_quantile(double share) const {
-  constexpr uint32_t run = 64, period = 2048;
+  constexpr uint32_t run = 64, period = 2039;
   constexpr size_t kMinSample = 4096;
   const uint32_t runs = static_cast<uint32_t>((positions_.size() + period - 1) / period);
   std::vector<std::vector<Candidate>> found(runs);
@@ -1013,7 +1017,10 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   const Placement placement =
       price(e, faces, star_stale_[a] ? star_of(a) : stored_star(a), star_stale_[b] ? star_of(b) : stored_star(b));
   if (!std::isfinite(placement.cost) || (changed && !(placement.cost <= cost_limit))) return false;
-  const Vec3d v = placement.point;
+  // The merged position as it will be stored, in model units: an end that does not move keeps
+  // its exact place, and the checks and the quadric see the point as stored.
+  const Vec3f stored = !b_moves ? positions_[b] : !a_moves ? positions_[a] : to_model(placement.point);
+  const Vec3d v = to_internal(stored);
 
   // Geometry: no face may flip, turn too far, or become a sliver.
   const double cos_limit = std::cos(options_.max_normal_change_degrees * M_PI / 180.0);
@@ -1088,9 +1095,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   }
   for (uint32_t c : neighbours_a) star_stale_[c] = 1;
   for (uint32_t c : neighbours_b) star_stale_[c] = 1;
-  // The merged position as it is stored, and its quadric centred there.
-  const Vec3f stored = to_model(v);
-  const Quadric merged = quadric_at(a, to_internal(stored)) + quadric_at(b, to_internal(stored));
+  const Quadric merged = quadric_at(a, v) + quadric_at(b, v);  // centred on v
   quadrics_[b] = StoredQuadric(merged);
   positions_[b] = stored;
   position_forward_[a] = b;
@@ -1290,9 +1295,8 @@ bool Simplifier::run_pass() {
   // Only the cheap end of the list is used (see below): the edges dearer than the cheapest
   // 30% or so (an estimate from a sample) are counted but not kept, and all are kept again
   // when the estimate falls short of the quarter a pass needs. The first pass's list is the
-  // largest structure of the run. A pass that would walk past the kept edges (where most of
-  // the cheap ones fail their checks) ends there: the next one lists every edge anew.
-  const float estimate = estimate_cost_quantile(kKeptShare);
+  // largest structure of the run.
+  const float estimate = kept_share_ < 1 ? estimate_cost_quantile(kept_share_) : std::numeric_limits<float>::infinity();
   size_t collapsible = list_and_price_edges(estimate);
   if (collapsible == 0) return false;
   std::vector<Candidate>& order = candidates_;
@@ -1383,9 +1387,14 @@ bool Simplifier::run_pass() {
       touched_[e.a] = touched_[e.b] = collapsed ? kCollapsed : kFree;
     }
   }
+  // A cut list that ran out before the pass did a useful share of work leaves the dearer
+  // edges untried: the cheap ones fail their checks (closed tetrahedra, say, which may not
+  // collapse), and would crowd every cut list. From the next pass on, every edge is kept.
+  const bool ran_out = order.size() < collapsible && next == order.size() && collapses_ - before < useful;
+  if (ran_out) kept_share_ = 1;
   ++passes_;
   compact_triangles();
-  return collapses_ > before;
+  return collapses_ > before || ran_out;
 }
 
 // Drops the dead triangles, for the next pass and for the output.
