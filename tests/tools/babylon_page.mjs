@@ -50,7 +50,11 @@ function coveredFraction() {
 
 const loads = [];  // in loading order: index 0 is the coarsest level
 let usesMsftLod = false;
+// AppendSceneAsync resolves once the coarsest level is shown; the finer ones stream on after
+// it. The final frame is taken when the loader reports every level complete.
+let complete = null;
 SceneLoader.OnPluginActivatedObservable.add((plugin) => {
+  complete = new Promise((resolve) => plugin.onCompleteObservable.addOnce(() => resolve()));
   plugin.onExtensionLoadedObservable.add((extension) => {
     if (extension.name !== 'MSFT_lod') return;
     usesMsftLod = true;
@@ -60,6 +64,7 @@ SceneLoader.OnPluginActivatedObservable.add((plugin) => {
 
 try {
   await AppendSceneAsync(glb, scene, { pluginOptions: { gltf: { useRangeRequests: true } } });
+  await complete;
   await scene.whenReadyAsync();
   scene.createDefaultCamera(true, true, true);
   scene.activeCamera.alpha += Math.PI;  // the default camera looks at glTF's back (-Z): face the front
