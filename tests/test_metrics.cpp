@@ -109,7 +109,11 @@ TEST(Measure, SameNumbersForAnyThreadCount) {
 
 // CGAL's approximate_Hausdorff_distance (one-sided, A to B) on the bunny against a
 // CGAL-simplified bunny must agree with meshlod's one-sided maximum within 2%. CGAL samples
-// randomly without refinement, so it needs a dense sampling (about 8M points) to find the peak.
+// randomly without refinement, so it needs a dense sampling (about 8M points) to find the peak,
+// and even then one run falls up to 2% short of it (0.00115-0.00118 over six seeds, meshlod
+// 0.00117): the test takes the largest of two runs. Its random_seed picks only the triangles;
+// the point inside each comes from CGAL's default generator, seeded from the clock unless seeded
+// here.
 TEST(Measure, AgreesWithCgalOnARealScan) {
   MESHLOD_REQUIRE_SHARED(path, "stanford_bunny/bun_zipper.ply");
   using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
@@ -147,8 +151,13 @@ TEST(Measure, AgreesWithCgalOnARealScan) {
   }
 
   namespace PMP = CGAL::Polygon_mesh_processing;
-  const double cgal = PMP::approximate_Hausdorff_distance<CGAL::Sequential_tag>(
-      original, simplified, CGAL::parameters::number_of_points_per_area_unit(1.5e8).random_seed(7));
+  double cgal = 0;
+  for (unsigned seed : {7u, 8u}) {
+    CGAL::get_default_random() = CGAL::Random(seed);
+    cgal = std::max(
+        cgal, PMP::approximate_Hausdorff_distance<CGAL::Sequential_tag>(
+                  original, simplified, CGAL::parameters::number_of_points_per_area_unit(1.5e8).random_seed(seed)));
+  }
   const SurfaceDistance ours = measure_distance(bunny, lod);  // default density
   EXPECT_NEAR(ours.a_to_b.stats.max, cgal, 0.02 * cgal) << "CGAL " << cgal << " meshlod " << ours.a_to_b.stats.max;
 }
