@@ -321,6 +321,7 @@ class Simplifier {
   bool try_collapse(const Edge& e, float cost_limit);
   bool fill_triangle_holes();
   void compact_triangles();
+  void list_triangle_origins();  // writes out the identity the empty list stands for
   enum class Removal { debris, until_target };
   bool drop_components(Removal which);
   SimplifyResult finish();
@@ -342,6 +343,8 @@ class Simplifier {
   std::vector<Vec3f> positions_;                 // model units (see to_internal())
   const std::vector<uint32_t>& wedge_position_;  // the input's: wedges never change position
   std::vector<Triangle> triangles_;              // wedge indices
+  // The input triangle each one comes from; empty while that is the identity (until the
+  // first triangle goes), which spares the first pass, the run's peak, 4 bytes per triangle.
   std::vector<uint32_t> triangle_origin_;
   std::vector<char> triangle_alive_;
   size_t live_triangles_ = 0;
@@ -421,12 +424,17 @@ void Simplifier::prepare() {
       channel.low = std::min(channel.low, channel.get(w)), channel.high = std::max(channel.high, channel.get(w));
   }
   reserve_on_huge_pages(triangles_, input_.triangles.size());
-  reserve_on_huge_pages(triangle_origin_, input_.triangles.size());
   for (size_t t = 0; t < input_.triangles.size(); ++t) {
     const Triangle p = input_.position_triangle(t);
-    if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) continue;
+    if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) {
+      if (triangle_origin_.empty()) {
+        triangle_origin_.resize(triangles_.size());
+        std::iota(triangle_origin_.begin(), triangle_origin_.end(), 0u);
+      }
+      continue;
+    }
+    if (!triangle_origin_.empty()) triangle_origin_.push_back(static_cast<uint32_t>(t));
     triangles_.push_back(input_.triangles[t]);
-    triangle_origin_.push_back(static_cast<uint32_t>(t));
   }
   triangle_alive_.assign(triangles_.size(), 1);
   live_triangles_ = triangles_.size();
@@ -667,12 +675,21 @@ size_t Simplifier::price_edges_at(uint32_t a, std::vector<std::pair<uint32_t, ui
 }
 
 // The cost below which about `share` of the collapsible edges lie, from the edges of the
-// first 64 positions of every 2039 (a thirty-second more pricing, in runs that keep the cache
-// as the full listing does; a prime period, which no grid's row width lines up with a column);
-// infinite when that sample is too small to tell.
+// first 64 positions of every `period` (in runs that keep the cache as the full listing does;
+// a prime period, which no grid's row width lines up with a column). The period is the
+// longest that still gives a sample of twice kMinSample edges from the positions left: a
+// thirty-second more pricing on the dragon's first pass, an eighth on the bunny's, where
+// 2039 would have left the sample too small and the pass keeping every edge. Infinite when
+// even the densest sample is too small to tell.
 float Simplifier::estimate_cost_quantile(double share) const {
-  constexpr uint32_t run = 64, period = 2039;
+  constexpr uint32_t run = 64;
   constexpr size_t kMinSample = 4096;
+  size_t live_positions = 0;
+  for (size_t p = 0; p < positions_.size(); ++p) live_positions += adjacency_offset_[p + 1] > adjacency_offset_[p];
+  uint32_t period = 2039;
+  // About three edges per position listed.
+  for (uint32_t denser : {1021u, 509u, 251u, 127u})
+    if (live_positions * run * 3 / period < 2 * kMinSample) period = denser;
   const uint32_t runs = static_cast<uint32_t>((positions_.size() + period - 1) / period);
   std::vector<std::vector<Candidate>> found(runs);
   tbb::parallel_for(uint32_t(0), runs, [&](uint32_t r) {
@@ -1145,6 +1162,7 @@ bool Simplifier::fill_triangle_holes() {
     // Three faces, or the loop is a lone triangle's own border.
     if (face_of[a] == face_of[b] || face_of[b] == face_of[c] || face_of[a] == face_of[c]) continue;
     // The new face runs each loop edge the other way: b -> a -> c.
+    list_triangle_origins();
     triangles_.push_back({wedge_of[b], wedge_of[a], wedge_of[c]});
     triangle_origin_.push_back(triangle_origin_[face_of[a]]);
     triangle_alive_.push_back(1);
@@ -1399,6 +1417,8 @@ bool Simplifier::run_pass() {
 
 // Drops the dead triangles, for the next pass and for the output.
 void Simplifier::compact_triangles() {
+  if (live_triangles_ == triangles_.size()) return;
+  list_triangle_origins();
   size_t kept = 0;
   for (size_t t = 0; t < triangles_.size(); ++t)
     if (triangle_alive_[t]) {
@@ -1411,8 +1431,15 @@ void Simplifier::compact_triangles() {
   triangle_alive_.assign(kept, 1);
 }
 
+void Simplifier::list_triangle_origins() {
+  if (!triangle_origin_.empty() || triangles_.empty()) return;
+  triangle_origin_.resize(triangles_.size());
+  std::iota(triangle_origin_.begin(), triangle_origin_.end(), 0u);
+}
+
 SimplifyResult Simplifier::finish() {
   compact_triangles();  // components removed after the last pass
+  list_triangle_origins();
   SimplifyResult result;
   Mesh& out = result.mesh;
   std::vector<uint32_t> new_wedge(wedge_position_.size(), UINT32_MAX), new_position(positions_.size(), UINT32_MAX);
