@@ -10,6 +10,10 @@
 #include <numeric>
 #include <unordered_map>
 
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
+
 namespace meshlod {
 
 namespace {
@@ -111,6 +115,12 @@ RepairReport repair_mesh(Mesh& mesh) {
   RepairReport report;
   drop_degenerate_and_duplicates(mesh, report);
   if (!is_oriented_manifold(mesh)) orient(mesh, report);
+#ifdef __GLIBC__
+  // The checks' tables (about 130 bytes per vertex, freed by now) stay resident in glibc's
+  // heap, where what comes next, the simplifier's arrays, does not reuse them: the two peaks
+  // would add up (the armadillo: 223 bytes per vertex against 171 with the memory returned).
+  malloc_trim(0);
+#endif
   return report;
 }
 

@@ -215,13 +215,11 @@ struct Edge {
   uint8_t faces;  // live triangles on the edge (1 = border, 3 = "3 or more")
 };
 
-// Sums over the live faces around one position, per pass, from which the swept volumes of
-// every edge at it are assembled without walking its faces again (a collapse next to it in
-// the same pass makes it stale: try_collapse then sums them anew). They are taken in a frame
-// centred on the position: every face through it has offset 0 there, so single precision
-// loses nothing to cancellation, and the faces of the other end shift by the edge vector.
-// The faces' area, which only the attribute error needs, is kept apart (star_area_), and the
-// number of corners `neighbour` sums is twice the position's live faces (face_count_).
+// Sums over the live faces around one position, from which the swept volumes of every edge
+// at it are assembled without walking its faces again. They are taken in a frame centred on
+// the position: every face through it has offset 0 there, so single precision loses nothing
+// to cancellation, and the faces of the other end shift by the edge vector. The number of
+// corners `neighbour` sums is twice the position's live faces (face_count_).
 struct Star {
   float normal[3] = {0, 0, 0};            // sum n, n = (x1 - x0) x (x2 - x0)
   float hessian[6] = {0, 0, 0, 0, 0, 0};  // sum n n^T: xx xy xz yy yz zz
@@ -301,22 +299,30 @@ class Simplifier {
   void build_adjacency();
   void sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring, bool higher_only = false) const;
   void classify_positions();
-  size_t price_edges_at(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring, std::vector<Candidate>& found,
-                        float keep_up_to) const;
-  float estimate_cost_quantile(double share) const;
-  size_t list_and_price_edges(float keep_up_to);
   // A star and the area of its faces (0 without attribute channels, where nothing uses it).
   struct StarArea {
     Star star;
     float area = 0;
   };
+  // The stars of the positions [first, first + stars.size()), summed once each for the edges
+  // listed from them and from the positions just below; others are summed when asked for.
+  struct StarWindow {
+    uint32_t first = 0;
+    std::vector<StarArea> stars;
+  };
+  StarArea listing_star(const StarWindow& window, uint32_t p) const {
+    return p - window.first < window.stars.size() ? window.stars[p - window.first] : star_of(p);
+  }
+  size_t price_edges_at(uint32_t a, const StarWindow& window, std::vector<std::pair<uint32_t, uint32_t>>& ring,
+                        std::vector<Candidate>& found, float keep_up_to) const;
+  float estimate_cost_quantile(double share) const;
+  size_t list_and_price_edges(float keep_up_to);
   Placement price(const Edge& e, const std::array<uint32_t, 2>& faces, const StarArea& a, const StarArea& b) const;
   std::pair<bool, bool> movable_ends(const Edge& e) const;
   SweptVolume swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces, const StarArea& a,
                            const StarArea& b) const;
   StarArea star_of(uint32_t p) const;
-  StarArea stored_star(uint32_t p) const { return {stars_[p], star_area_.empty() ? 0.0f : star_area_[p]}; }
-  void compute_stars();
+  void reset_pass_marks();
   double swept_border_area(const Edge& e, const Vec3d& v) const;
   bool try_collapse(const Edge& e, float cost_limit);
   bool fill_triangle_holes();
@@ -385,10 +391,9 @@ class Simplifier {
   std::vector<uint32_t> batch_, deferred_, deferred_next_;
   std::vector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
   std::vector<PositionKind> kind_;
-  std::vector<Star> stars_;
-  std::vector<float> star_area_;  // with attribute channels only
-  std::vector<char> star_stale_;  // a collapse has changed the position's faces since its star
-  std::vector<uint32_t> mark_;    // per position, for try_collapse's neighbour lists
+  StarWindow star_window_;           // list_and_price_edges'
+  std::vector<char> faces_changed_;  // a collapse has changed the position's faces this pass
+  std::vector<uint32_t> mark_;       // per position, for try_collapse's neighbour lists
   uint32_t mark_stamp_ = 0;
   std::vector<char> touched_;
   std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
@@ -643,10 +648,11 @@ void Simplifier::classify_positions() {
 
 // Prices the edges listed from position a (to its higher neighbours), while its faces are at
 // hand, into `found`: those that cost at most `keep_up_to`. Returns how many have a finite cost.
-size_t Simplifier::price_edges_at(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring,
-                                  std::vector<Candidate>& found, float keep_up_to) const {
+size_t Simplifier::price_edges_at(uint32_t a, const StarWindow& window,
+                                  std::vector<std::pair<uint32_t, uint32_t>>& ring, std::vector<Candidate>& found,
+                                  float keep_up_to) const {
   sorted_ring(a, ring, /*higher_only=*/true);
-  const StarArea star_a = stored_star(a);
+  const StarArea star_a = listing_star(window, a);
   // The far ends' data lie anywhere in memory: ask for all of it before pricing any.
   auto prefetch = [](const auto& item) {
     __builtin_prefetch(&item);
@@ -655,7 +661,7 @@ size_t Simplifier::price_edges_at(uint32_t a, std::vector<std::pair<uint32_t, ui
   for (size_t k = 0; k < ring.size(); ++k) {
     const uint32_t b = ring[k].first;
     if (k > 0 && b == ring[k - 1].first) continue;
-    prefetch(quadrics_[b]), prefetch(positions_[b]), prefetch(stars_[b]), prefetch(face_count_[b]);
+    prefetch(quadrics_[b]), prefetch(positions_[b]), prefetch(face_count_[b]);
   }
   size_t finite = 0;
   for (size_t i = 0; i < ring.size();) {
@@ -664,7 +670,7 @@ size_t Simplifier::price_edges_at(uint32_t a, std::vector<std::pair<uint32_t, ui
     const Edge e{a, ring[i].first, static_cast<uint8_t>(std::min<size_t>(j - i, 3))};
     std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};
     for (size_t k = i; k < std::min(j, i + 2); ++k) faces[k - i] = adjacency_[adjacency_offset_[a] + ring[k].second];
-    const float cost = price(e, faces, star_a, stored_star(e.b)).cost;
+    const float cost = price(e, faces, star_a, listing_star(window, e.b)).cost;
     if (std::isfinite(cost)) {
       ++finite;
       if (cost <= keep_up_to) found.push_back(Candidate::of(e, cost));
@@ -694,9 +700,10 @@ float Simplifier::estimate_cost_quantile(double share) const {
   std::vector<std::vector<Candidate>> found(runs);
   tbb::parallel_for(uint32_t(0), runs, [&](uint32_t r) {
     std::vector<std::pair<uint32_t, uint32_t>> ring;
+    const StarWindow none;
     const uint32_t end = static_cast<uint32_t>(std::min<size_t>(positions_.size(), r * period + run));
     for (uint32_t a = r * period; a < end; ++a)
-      price_edges_at(a, ring, found[r], std::numeric_limits<float>::infinity());
+      price_edges_at(a, none, ring, found[r], std::numeric_limits<float>::infinity());
   });
   std::vector<float> costs;
   for (const auto& list : found)
@@ -709,29 +716,51 @@ float Simplifier::estimate_cost_quantile(double share) const {
 
 // Lists every edge once, from its lower position, with its face count and its price, keeping
 // those that may collapse at a cost of at most `keep_up_to`; returns how many may collapse.
-// Blocks of chunks of positions are listed in parallel, each chunk into a scratch list, and
-// appended in chunk order: the same list for any thread count, without a second copy of it.
+// Blocks of positions are listed one after the other, their chunks in parallel, each chunk
+// into a scratch list, and appended in chunk order: the same list for any thread count,
+// without a second copy of it. The stars a block needs are summed first, in parallel: its
+// own and those of the block's reach beyond it, where most edges from it end on a scan
+// (the dragon's all but 0.1% within 16,384 positions, the bunny's 96%). They slide on with
+// the blocks, so each is summed once, and the window stays a few MB where a star per
+// position would take 48 bytes per vertex at the run's peak.
 size_t Simplifier::list_and_price_edges(float keep_up_to) {
   const uint32_t n = static_cast<uint32_t>(positions_.size());
-  constexpr uint32_t chunk = 1024, chunks_per_block = 8;
+  constexpr uint32_t chunk = 1024;
+  // Smaller meshes get a smaller window: a sixteenth of the positions each for the block and
+  // its reach, but whole chunks.
+  const uint32_t chunks_per_block = std::clamp<uint32_t>(n / 16 / chunk, 1, 16);
+  const uint32_t block = chunk * chunks_per_block, reach = block;
   const uint32_t chunks = (n + chunk - 1) / chunk;
   chunk_scratch_.resize(chunks_per_block);
-  std::array<size_t, chunks_per_block> finite{};
+  std::vector<size_t> finite(chunks_per_block);
+  StarWindow& window = star_window_;
+  window.first = 0;
+  window.stars.clear();
   size_t collapsible = 0;
   candidates_.clear();
-  for (uint32_t first = 0; first < chunks; first += chunks_per_block) {
-    const uint32_t last = std::min(chunks, first + chunks_per_block);
-    tbb::parallel_for(first, last, [&](uint32_t c) {
+  for (uint32_t first = 0; first < n; first += block) {
+    // Slide the window to [first, first + block + reach), keeping the stars it already has.
+    const uint32_t kept = window.stars.size() > block ? uint32_t(window.stars.size() - block) : 0;
+    std::copy(window.stars.end() - kept, window.stars.end(), window.stars.begin());
+    const uint32_t end = static_cast<uint32_t>(std::min<size_t>(n, size_t(first) + block + reach));
+    window.first = first;
+    window.stars.resize(end - first);
+    tbb::parallel_for(tbb::blocked_range<uint32_t>(first + kept, end, chunk),
+                      [&](const tbb::blocked_range<uint32_t>& r) {
+                        for (uint32_t p = r.begin(); p < r.end(); ++p) window.stars[p - first] = star_of(p);
+                      });
+    const uint32_t first_chunk = first / chunk, last_chunk = std::min(chunks, first_chunk + chunks_per_block);
+    tbb::parallel_for(first_chunk, last_chunk, [&](uint32_t c) {
       std::vector<std::pair<uint32_t, uint32_t>> ring;
-      std::vector<Candidate>& found = chunk_scratch_[c - first];
+      std::vector<Candidate>& found = chunk_scratch_[c - first_chunk];
       found.clear();
-      finite[c - first] = 0;
+      finite[c - first_chunk] = 0;
       for (uint32_t a = c * chunk; a < std::min(n, (c + 1) * chunk); ++a)
-        finite[c - first] += price_edges_at(a, ring, found, keep_up_to);
+        finite[c - first_chunk] += price_edges_at(a, window, ring, found, keep_up_to);
     });
     size_t listed = candidates_.size();
-    for (uint32_t c = first; c < last; ++c)
-      listed += chunk_scratch_[c - first].size(), collapsible += finite[c - first];
+    for (uint32_t c = first_chunk; c < last_chunk; ++c)
+      listed += chunk_scratch_[c - first_chunk].size(), collapsible += finite[c - first_chunk];
     // A surface has 3/2 edges per face, and a few more along borders: room for that much
     // (or for the share kept) on the first pass, more only where that was not enough.
     if (listed > candidates_.capacity()) {
@@ -739,8 +768,9 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
       const size_t expected = std::isfinite(keep_up_to) ? size_t(double(edges) * (kKeptShare + 0.1)) : edges;
       reserve_on_huge_pages(candidates_, std::max(listed + listed / 4, expected));
     }
-    for (uint32_t c = first; c < last; ++c)
-      candidates_.insert(candidates_.end(), chunk_scratch_[c - first].begin(), chunk_scratch_[c - first].end());
+    for (uint32_t c = first_chunk; c < last_chunk; ++c)
+      candidates_.insert(candidates_.end(), chunk_scratch_[c - first_chunk].begin(),
+                         chunk_scratch_[c - first_chunk].end());
   }
   return collapsible;
 }
@@ -880,19 +910,8 @@ Simplifier::StarArea Simplifier::star_of(uint32_t p) const {
   return {star, area};
 }
 
-void Simplifier::compute_stars() {
-  reserve_on_huge_pages(stars_, positions_.size());
-  stars_.resize(positions_.size());
-  star_area_.resize(channels_.empty() ? 0 : positions_.size());
-  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(positions_.size()), 4096),
-                    [&](const tbb::blocked_range<uint32_t>& r) {
-                      for (uint32_t p = r.begin(); p < r.end(); ++p) {
-                        const StarArea star = star_of(p);
-                        stars_[p] = star.star;
-                        if (!star_area_.empty()) star_area_[p] = star.area;
-                      }
-                    });
-  star_stale_.assign(positions_.size(), 0);
+void Simplifier::reset_pass_marks() {
+  faces_changed_.assign(positions_.size(), 0);
   mark_.resize(positions_.size(), 0);
 }
 
@@ -1026,13 +1045,11 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   for (uint32_t c : common)
     if (face_count_[c] < 2) return false;
 
-  // Priced again on the surface as the pass's earlier collapses have left it: the stars of
-  // a and b as the pass began, unless a collapse next to them has changed their faces (with
-  // neither changed the price is the listed one: no limit to check). After the checks of
-  // topology, which cost less.
-  const bool changed = star_stale_[a] || star_stale_[b];
-  const Placement placement =
-      price(e, faces, star_stale_[a] ? star_of(a) : stored_star(a), star_stale_[b] ? star_of(b) : stored_star(b));
+  // Priced again on the surface as the pass's earlier collapses have left it, after the
+  // checks of topology, which cost less. Unless a collapse next to a or b has changed their
+  // faces, the price is the listed one: no limit to check.
+  const bool changed = faces_changed_[a] || faces_changed_[b];
+  const Placement placement = price(e, faces, star_of(a), star_of(b));
   if (!std::isfinite(placement.cost) || (changed && !(placement.cost <= cost_limit))) return false;
   // The merged position as it will be stored, in model units: an end that does not move keeps
   // its exact place, and the checks and the quadric see the point as stored.
@@ -1110,8 +1127,8 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
     // A face keeping an unpaired wedge of a position that does not move stays at a.
     if (rewired) --face_count_[a], ++face_count_[b];
   }
-  for (uint32_t c : neighbours_a) star_stale_[c] = 1;
-  for (uint32_t c : neighbours_b) star_stale_[c] = 1;
+  for (uint32_t c : neighbours_a) faces_changed_[c] = 1;
+  for (uint32_t c : neighbours_b) faces_changed_[c] = 1;
   const Quadric merged = quadric_at(a, v) + quadric_at(b, v);  // centred on v
   quadrics_[b] = StoredQuadric(merged);
   positions_[b] = stored;
@@ -1307,7 +1324,7 @@ bool Simplifier::run_pass() {
   build_adjacency();
   if (passes_ == 0) classify_positions();
   if (options_.allow_topology_change && fill_triangle_holes()) build_adjacency();
-  compute_stars();
+  reset_pass_marks();
   face_count_.resize(positions_.size());
   for (size_t p = 0; p < positions_.size(); ++p) face_count_[p] = adjacency_offset_[p + 1] - adjacency_offset_[p];
   // Only the cheap end of the list is used (see below): the edges dearer than the cheapest
@@ -1415,15 +1432,24 @@ bool Simplifier::run_pass() {
   return collapses_ > before || ran_out;
 }
 
-// Drops the dead triangles, for the next pass and for the output.
+// Drops the dead triangles, for the next pass and for the output. The pass's edge list and
+// adjacency go first: the next pass builds them anew, smaller, and the memory they return
+// makes room for the origins, which would otherwise raise the run's peak above the first
+// pass's (the dragon: by 8 bytes per vertex).
 void Simplifier::compact_triangles() {
   if (live_triangles_ == triangles_.size()) return;
-  list_triangle_origins();
+  std::vector<Candidate>().swap(candidates_);
+  std::vector<uint32_t>().swap(adjacency_);
+  const bool identity = triangle_origin_.empty();
+  if (identity) reserve_on_huge_pages(triangle_origin_, live_triangles_);
   size_t kept = 0;
   for (size_t t = 0; t < triangles_.size(); ++t)
     if (triangle_alive_[t]) {
       triangles_[kept] = triangles_[t];
-      triangle_origin_[kept] = triangle_origin_[t];
+      if (identity)
+        triangle_origin_.push_back(static_cast<uint32_t>(t));
+      else
+        triangle_origin_[kept] = triangle_origin_[t];
       ++kept;
     }
   triangles_.resize(kept);
@@ -1490,8 +1516,7 @@ SimplifyResult Simplifier::run() {
     }
   // The passes' lists go before the output is built: they would add to its peak memory.
   std::vector<Candidate>().swap(candidates_);
-  std::vector<Star>().swap(stars_);
-  std::vector<float>().swap(star_area_);
+  std::vector<StarArea>().swap(star_window_.stars);
   return finish();
 }
 
