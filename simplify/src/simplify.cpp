@@ -382,10 +382,10 @@ class Simplifier {
   std::vector<AttributeChannel> attribute_quadrics_;  // wedge * channels + channel
   std::vector<double> attribute_weight_;              // per wedge
 
-  // Per pass; kept between passes so that their memory is allocated once.
+  // Per pass. Most keep their memory from pass to pass; the edge list and the adjacency are
+  // returned when the triangles are compacted (see compact_triangles).
   // The cheap edges that may collapse, with their costs, listed from their lower positions;
-  // run_pass sorts them by cost. The list keeps its memory from pass to pass (the first pass
-  // has the most edges).
+  // run_pass sorts them by cost.
   std::vector<Candidate> candidates_;
   std::vector<std::vector<Candidate>> chunk_scratch_;
   std::vector<uint32_t> batch_, deferred_, deferred_next_;
@@ -393,8 +393,10 @@ class Simplifier {
   std::vector<PositionKind> kind_;
   StarWindow star_window_;           // list_and_price_edges'
   std::vector<char> faces_changed_;  // a collapse has changed the position's faces this pass
-  std::vector<uint32_t> mark_;       // per position, for try_collapse's neighbour lists
-  uint32_t mark_stamp_ = 0;
+  // Per position, for try_collapse's neighbour lists: three stamps per try, all cleared
+  // when they run out (every 21,845 tries).
+  std::vector<uint16_t> mark_;
+  uint16_t mark_stamp_ = 0;
   std::vector<char> touched_;
   std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
   double max_error_internal_ = 0;
@@ -720,15 +722,15 @@ float Simplifier::estimate_cost_quantile(double share) const {
 // into a scratch list, and appended in chunk order: the same list for any thread count,
 // without a second copy of it. The stars a block needs are summed first, in parallel: its
 // own and those of the block's reach beyond it, where most edges from it end on a scan
-// (the dragon's all but 0.1% within 16,384 positions, the bunny's 96%). They slide on with
-// the blocks, so each is summed once, and the window stays a few MB where a star per
+// (the dragon's 91% within 4,096 positions, the bunny's 66% within 1,024). They slide on with
+// the blocks, so each is summed once, and the window stays under 1 MB where a star per
 // position would take 48 bytes per vertex at the run's peak.
 size_t Simplifier::list_and_price_edges(float keep_up_to) {
   const uint32_t n = static_cast<uint32_t>(positions_.size());
   constexpr uint32_t chunk = 1024;
-  // Smaller meshes get a smaller window: a sixteenth of the positions each for the block and
-  // its reach, but whole chunks.
-  const uint32_t chunks_per_block = std::clamp<uint32_t>(n / 16 / chunk, 1, 16);
+  // Smaller meshes get a smaller window: a thirty-second of the positions each for the block
+  // and its reach, in whole chunks.
+  const uint32_t chunks_per_block = std::clamp<uint32_t>(n / 32 / chunk, 1, 8);
   const uint32_t block = chunk * chunks_per_block, reach = block;
   const uint32_t chunks = (n + chunk - 1) / chunk;
   chunk_scratch_.resize(chunks_per_block);
@@ -961,10 +963,10 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   size_t shared_faces = 0;
   std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};  // on the edge
   // Neighbours listed once each, through marks: a's, b's, and both's (the common ones).
-  if (mark_stamp_ > UINT32_MAX - 4) std::fill(mark_.begin(), mark_.end(), 0u), mark_stamp_ = 0;
-  const uint32_t of_a = ++mark_stamp_, of_b = ++mark_stamp_, of_both = ++mark_stamp_;
+  if (mark_stamp_ > UINT16_MAX - 4) std::fill(mark_.begin(), mark_.end(), uint16_t(0)), mark_stamp_ = 0;
+  const uint16_t of_a = ++mark_stamp_, of_b = ++mark_stamp_, of_both = ++mark_stamp_;
   auto add_neighbour = [&](uint32_t c, bool side_a) {
-    uint32_t& mark = mark_[c];
+    uint16_t& mark = mark_[c];
     if (side_a) {
       if (mark != of_a) mark = of_a, neighbours_a.push_back(c);
     } else if (mark == of_a) {
