@@ -6,13 +6,13 @@
 //      attribute seams (Garland & Heckbert 1997): they measure the distance to the original
 //      that error bounds and reports speak of, and place vertices along borders;
 //   3. passes until a stop condition holds: build position -> triangle adjacency, classify
-//      positions (once), sum each position's faces once (its "star"), list the edges and
-//      price each in parallel from the stars of its ends (Lindstrom & Turk's volume-
-//      preserving placement and swept-volume cost, plus the quadric distance and the
-//      attribute error), keeping the cheap end of the list only, then choose the cheapest
-//      edges in cost order, at most one collapse per position and pass, and collapse them in
-//      batches in edge order, each priced again (from fresh stars where the pass has changed
-//      the surface around it) and checked against the link condition, face flips, slivers
+//      positions (once), list the edges and price each in parallel from the sums over its
+//      ends' faces (their "stars", summed in a window that slides with the listing:
+//      Lindstrom & Turk's volume-preserving placement and swept-volume cost, plus the
+//      quadric distance and the attribute error), keeping the cheap end of the list only,
+//      then choose the cheapest edges in cost order, at most one collapse per position and
+//      pass, and collapse them in batches in edge order, each priced again (on the surface
+//      as the pass has left it) and checked against the link condition, face flips, slivers
 //      and seam consistency;
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
@@ -188,10 +188,11 @@ double cube_root(double x) {
   return y;
 }
 
-double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2) {
+// 1 for an equilateral triangle, 0 for a degenerate one; `normal_length` is
+// |(p1 - p0) x (p2 - p0)|, twice the area, which the caller has at hand.
+double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2, double normal_length) {
   const double lengths = (p1 - p0).squaredNorm() + (p2 - p1).squaredNorm() + (p0 - p2).squaredNorm();
-  const double area = 0.5 * (p1 - p0).cross(p2 - p0).norm();
-  return lengths > 0 ? 4.0 * std::sqrt(3.0) * area / lengths : 0.0;
+  return lengths > 0 ? 4.0 * std::sqrt(3.0) * (0.5 * normal_length) / lengths : 0.0;
 }
 
 // Position classes. Only `free` positions move freely; `border` ones move along their border
@@ -400,6 +401,7 @@ class Simplifier {
   std::vector<char> touched_;
   std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
   double max_error_internal_ = 0;
+  double cos_normal_change_ = 1;  // of options_.max_normal_change_degrees
   double kept_share_ = kKeptShare;  // of the edges each pass lists; 1 once a cut list ran out
   double reached_error_ = 0;
   size_t collapses_ = 0, passes_ = 0;
@@ -456,6 +458,7 @@ void Simplifier::prepare() {
   position_forward_.resize(positions_.size());
   std::iota(position_forward_.begin(), position_forward_.end(), 0u);
   max_error_internal_ = options_.max_error / scale_;
+  cos_normal_change_ = std::cos(options_.max_normal_change_degrees * M_PI / 180.0);
 }
 
 void Simplifier::compute_quadrics() {
@@ -1059,7 +1062,6 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   const Vec3d v = to_internal(stored);
 
   // Geometry: no face may flip, turn too far, or become a sliver.
-  const double cos_limit = std::cos(options_.max_normal_change_degrees * M_PI / 180.0);
   for (uint32_t p : {a, b}) {
     auto [first, last] = triangles_of(p);
     for (auto it = first; it != last; ++it) {
@@ -1079,9 +1081,9 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
       const Vec3d n1 = (after[1] - after[0]).cross(after[2] - after[0]);
       const double l0 = n0.norm(), l1 = n1.norm();
       if (!(l1 > 0)) return false;
-      if (l0 > 0 && n0.dot(n1) < cos_limit * l0 * l1) return false;
-      const double q1 = triangle_quality(after[0], after[1], after[2]);
-      if (q1 < options_.min_triangle_quality && q1 < 0.5 * triangle_quality(before[0], before[1], before[2]))
+      if (l0 > 0 && n0.dot(n1) < cos_normal_change_ * l0 * l1) return false;
+      const double q1 = triangle_quality(after[0], after[1], after[2], l1);
+      if (q1 < options_.min_triangle_quality && q1 < 0.5 * triangle_quality(before[0], before[1], before[2], l0))
         return false;
     }
   }
