@@ -401,7 +401,7 @@ class Simplifier {
   std::vector<char> touched_;
   std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
   double max_error_internal_ = 0;
-  double cos_normal_change_ = 1;  // of options_.max_normal_change_degrees
+  double cos_normal_change_ = 1;    // of options_.max_normal_change_degrees
   double kept_share_ = kKeptShare;  // of the edges each pass lists; 1 once a cut list ran out
   double reached_error_ = 0;
   size_t collapses_ = 0, passes_ = 0;
