@@ -460,6 +460,35 @@ TEST(Simplify, ProvenanceMapsEveryInputPosition) {
   for (uint32_t t : r.triangle_origin) EXPECT_LT(t, torus.triangles.size());
 }
 
+// Faces that repeat a position are dropped before anything else; the origins of the others
+// still count them, wherever they were: first, in the middle or last.
+TEST(Simplify, TriangleOriginsCountTheDroppedFaces) {
+  const Mesh torus = test::make_torus(48, 24);
+  Mesh input = torus;
+  input.triangles.clear();
+  std::vector<uint32_t> kept;  // each torus face's index in the input
+  const Triangle repeats{0, 0, 1};
+  input.triangles = {repeats, repeats};
+  for (size_t t = 0; t < torus.triangles.size(); ++t) {
+    if (t == torus.triangles.size() / 2) input.triangles.push_back(repeats);
+    kept.push_back(static_cast<uint32_t>(input.triangles.size()));
+    input.triangles.push_back(torus.triangles[t]);
+  }
+  input.triangles.push_back(repeats);
+  SimplifyOptions every_face;
+  every_face.target_triangles = torus.triangles.size();
+  const SimplifyResult whole = simplify(input, every_face);
+  EXPECT_EQ(whole.mesh.triangles.size(), torus.triangles.size());
+  EXPECT_EQ(whole.triangle_origin, kept);
+  SimplifyOptions a_tenth;
+  a_tenth.target_triangles = torus.triangles.size() / 10;
+  const SimplifyResult tenth = simplify(torus, a_tenth), tenth_of_input = simplify(input, a_tenth);
+  // The same collapses: each origin is the torus face's, moved by the faces before it.
+  ASSERT_EQ(tenth_of_input.triangle_origin.size(), tenth.triangle_origin.size());
+  for (size_t t = 0; t < tenth.triangle_origin.size(); ++t)
+    EXPECT_EQ(tenth_of_input.triangle_origin[t], kept[tenth.triangle_origin[t]]);
+}
+
 // A bumpy sphere: detail at several scales, which a coarse level can only approximate.
 Mesh bumpy_sphere() {
   Mesh m = test::make_icosphere(5);

@@ -394,10 +394,8 @@ class Simplifier {
   std::vector<PositionKind> kind_;
   StarWindow star_window_;           // list_and_price_edges'
   std::vector<char> faces_changed_;  // a collapse has changed the position's faces this pass
-  // Per position, for try_collapse's neighbour lists: three stamps per try, all cleared
-  // when they run out (every 21,845 tries).
-  std::vector<uint16_t> mark_;
-  uint16_t mark_stamp_ = 0;
+  // Per position, for try_collapse's neighbour lists; 0 outside it.
+  std::vector<uint8_t> mark_;
   std::vector<char> touched_;
   std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
   double max_error_internal_ = 0;
@@ -433,16 +431,16 @@ void Simplifier::prepare() {
       channel.low = std::min(channel.low, channel.get(w)), channel.high = std::max(channel.high, channel.get(w));
   }
   reserve_on_huge_pages(triangles_, input_.triangles.size());
+  bool identity = true;  // no face dropped so far
   for (size_t t = 0; t < input_.triangles.size(); ++t) {
     const Triangle p = input_.position_triangle(t);
-    if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) {
-      if (triangle_origin_.empty()) {
-        triangle_origin_.resize(triangles_.size());
-        std::iota(triangle_origin_.begin(), triangle_origin_.end(), 0u);
-      }
-      continue;
+    if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) continue;
+    if (identity && triangles_.size() != t) {
+      identity = false;
+      triangle_origin_.resize(triangles_.size());
+      std::iota(triangle_origin_.begin(), triangle_origin_.end(), 0u);
     }
-    if (!triangle_origin_.empty()) triangle_origin_.push_back(static_cast<uint32_t>(t));
+    if (!identity) triangle_origin_.push_back(static_cast<uint32_t>(t));
     triangles_.push_back(input_.triangles[t]);
   }
   triangle_alive_.assign(triangles_.size(), 1);
@@ -966,10 +964,19 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   size_t shared_faces = 0;
   std::array<uint32_t, 2> faces{UINT32_MAX, UINT32_MAX};  // on the edge
   // Neighbours listed once each, through marks: a's, b's, and both's (the common ones).
-  if (mark_stamp_ > UINT16_MAX - 4) std::fill(mark_.begin(), mark_.end(), uint16_t(0)), mark_stamp_ = 0;
-  const uint16_t of_a = ++mark_stamp_, of_b = ++mark_stamp_, of_both = ++mark_stamp_;
+  // Every marked position is on one of the two lists: they are cleared on the way out, by
+  // whichever return, so that no stamp is ever needed.
+  constexpr uint8_t of_a = 1, of_b = 2, of_both = 3;
+  struct ClearMarks {
+    std::vector<uint8_t>& mark;
+    const std::vector<uint32_t>&a, &b;
+    ~ClearMarks() {
+      for (uint32_t c : a) mark[c] = 0;
+      for (uint32_t c : b) mark[c] = 0;
+    }
+  } clear_marks{mark_, neighbours_a, neighbours_b};
   auto add_neighbour = [&](uint32_t c, bool side_a) {
-    uint16_t& mark = mark_[c];
+    uint8_t& mark = mark_[c];
     if (side_a) {
       if (mark != of_a) mark = of_a, neighbours_a.push_back(c);
     } else if (mark == of_a) {
