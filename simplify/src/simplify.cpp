@@ -723,7 +723,7 @@ float Simplifier::estimate_cost_quantile(double share) const {
 // into a scratch list, and appended in chunk order: the same list for any thread count,
 // without a second copy of it. The stars a block needs are summed first, in parallel: its
 // own and those of the block's reach beyond it, where most edges from it end on a scan
-// (the dragon's 91% within 4,096 positions, the bunny's 66% within 1,024). They slide on with
+// (the dragon's 99% within 8,192 positions, the bunny's 66% within 1,024). They slide on with
 // the blocks, so each is summed once, and the window stays under 1 MB where a star per
 // position would take 48 bytes per vertex at the run's peak.
 size_t Simplifier::list_and_price_edges(float keep_up_to) {
