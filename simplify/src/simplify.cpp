@@ -437,8 +437,7 @@ void Simplifier::prepare() {
     if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) continue;
     if (identity && triangles_.size() != t) {
       identity = false;
-      triangle_origin_.resize(triangles_.size());
-      std::iota(triangle_origin_.begin(), triangle_origin_.end(), 0u);
+      list_triangle_origins();
     }
     if (!identity) triangle_origin_.push_back(static_cast<uint32_t>(t));
     triangles_.push_back(input_.triangles[t]);
@@ -1469,7 +1468,7 @@ void Simplifier::compact_triangles() {
 }
 
 void Simplifier::list_triangle_origins() {
-  if (!triangle_origin_.empty() || triangles_.empty()) return;
+  if (!triangle_origin_.empty()) return;
   triangle_origin_.resize(triangles_.size());
   std::iota(triangle_origin_.begin(), triangle_origin_.end(), 0u);
 }
