@@ -1,5 +1,6 @@
 #include "meshlod/repair.h"
 
+#include "meshlod/huge_pages.h"
 #include "meshlod/topology.h"
 
 #include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
@@ -9,10 +10,6 @@
 #include <algorithm>
 #include <numeric>
 #include <unordered_map>
-
-#ifdef __GLIBC__
-#include <malloc.h>
-#endif
 
 namespace meshlod {
 
@@ -115,12 +112,9 @@ RepairReport repair_mesh(Mesh& mesh) {
   RepairReport report;
   drop_degenerate_and_duplicates(mesh, report);
   if (!is_oriented_manifold(mesh)) orient(mesh, report);
-#ifdef __GLIBC__
-  // The checks' tables (about 130 bytes per vertex, freed by now) stay resident in glibc's
-  // heap, where what comes next, the simplifier's arrays, does not reuse them: the two peaks
-  // would add up (the armadillo: 223 bytes per vertex against 171 with the memory returned).
-  malloc_trim(0);
-#endif
+  // The checks' tables (about 130 bytes per vertex, freed by now) would stay resident, and the
+  // simplifier's peak would stack on them (the armadillo: 223 bytes per vertex against 171).
+  return_free_memory();
   return report;
 }
 

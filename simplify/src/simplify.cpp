@@ -1450,6 +1450,10 @@ void Simplifier::compact_triangles() {
   if (live_triangles_ == triangles_.size()) return;
   std::vector<Candidate>().swap(candidates_);
   std::vector<uint32_t>().swap(adjacency_);
+  // Back to the system, not kept in the heap: the next pass's arrays come in other sizes and
+  // would not all fit where these were, so its peak would stack on them (the dragon: 155 ->
+  // 147 bytes per vertex, the bunny 157 -> 148).
+  return_free_memory();
   const bool identity = triangle_origin_.empty();
   if (identity) reserve_on_huge_pages(triangle_origin_, live_triangles_);
   size_t kept = 0;
