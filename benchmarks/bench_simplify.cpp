@@ -559,7 +559,12 @@ struct Outcome {
   bool counts_varied = false;  // the runs did not all give the same triangle count
   int runs = 0;
   double ms[kRuns] = {};
-  double peak_bytes = 0;                    // the largest over the runs
+  // The largest over the calls after the first. The first call pages in the tool's code from
+  // its binary, which is not working memory: its figures are kept apart, and its peak counts
+  // only when the tool ran once.
+  double peak_bytes = 0;
+  double first_call_peak_bytes = 0, first_call_paged_in_bytes = 0;
+  bool peak_from_first_call = false;
   double hausdorff = 0, mean = 0, rms = 0;  // % of the original's diagonal
   uint64_t output_hash = 0;
   bool errors_reused = false;  // the output equals an earlier row's, whose errors it takes
@@ -577,8 +582,15 @@ bool within_tolerance(size_t count, size_t target) {
   return std::abs(double(count) - double(target)) <= kCountTolerance * double(target);
 }
 
+struct CallMemory {
+  double peak_bytes = 0;
+  double paged_in_bytes = 0;  // file-backed pages brought in, within peak_bytes
+};
+
 struct Attempt {
-  double ms = 0, peak_bytes = 0;
+  double ms = 0;
+  CallMemory memory;
+  bool first_call = false;  // the child's first call of the tool
   meshlod::Mesh output;
   size_t tool_input_triangles = 0;
 };
@@ -604,7 +616,7 @@ Attempt attempt(const Tool& tool, const meshlod::Mesh& input, size_t request) {
     const Stopwatch watch;
     run->simplify();
     a.ms = watch.ms();
-    a.peak_bytes = memory.increase();
+    a.memory = {memory.increase(), memory.files_paged_in()};
   }
   a.output = run->output();
   return a;
@@ -613,11 +625,15 @@ Attempt attempt(const Tool& tool, const meshlod::Mesh& input, size_t request) {
 // Peers are asked again until their output is within the tolerance of the target: first with
 // the request scaled by how far they landed, then by bisection once one request is known to give
 // too few triangles and another too many. meshlod is asked for the target once, as a user would.
-// Returns the attempt closest to the target and sets `request` to what produced it.
-Attempt calibrated_attempt(const Tool& tool, const meshlod::Mesh& input, size_t target, size_t& request) {
+// Returns the attempt closest to the target, sets `request` to what produced it and
+// `first_call` to the memory of the first attempt.
+Attempt calibrated_attempt(const Tool& tool, const meshlod::Mesh& input, size_t target, size_t& request,
+                           CallMemory& first_call) {
   const auto miss = [target](const Attempt& a) { return std::abs(double(a.output.triangles.size()) - double(target)); };
   request = target;
   Attempt best = attempt(tool, input, request);
+  best.first_call = true;
+  first_call = best.memory;
   if (is_meshlod(tool.role)) return best;
   size_t last_request = request, last_count = best.output.triangles.size();
   size_t too_few = 0, too_many = SIZE_MAX;  // requests known to undershoot and overshoot
@@ -664,18 +680,22 @@ void measure_errors(Outcome& out, const Job& job, const meshlod::Mesh& output) {
 void fill_outcome(Outcome& out, const Job& job) {
   const Tool& tool = *job.tool;
   const meshlod::Mesh& input = tool.uses_loaded_mesh ? *job.loaded : *job.original;
-  Attempt first = calibrated_attempt(tool, input, job.target, out.request);
+  CallMemory first_call;
+  Attempt first = calibrated_attempt(tool, input, job.target, out.request, first_call);
   out.tool_input_triangles = first.tool_input_triangles;
   out.ms[0] = first.ms;
-  out.peak_bytes = first.peak_bytes;
+  out.first_call_peak_bytes = first_call.peak_bytes;
+  out.first_call_paged_in_bytes = first_call.paged_in_bytes;
+  out.peak_bytes = first.first_call ? 0 : first.memory.peak_bytes;
   out.runs = 1;
   meshlod::Mesh output = std::move(first.output);
   for (; out.runs < kRuns && out.ms[0] <= kSlowMs; ++out.runs) {
     Attempt a = attempt(tool, input, out.request);
     out.ms[out.runs] = a.ms;
-    out.peak_bytes = std::max(out.peak_bytes, a.peak_bytes);
+    out.peak_bytes = std::max(out.peak_bytes, a.memory.peak_bytes);
     if (a.output.triangles.size() != output.triangles.size()) out.counts_varied = true;
   }
+  if (first.first_call && out.runs == 1) out.peak_bytes = first_call.peak_bytes, out.peak_from_first_call = true;
   out.output_triangles = output.triangles.size();
   out.output_hash = geometry_hash(output);
   measure_errors(out, job, output);
@@ -899,6 +919,11 @@ std::string notes(const Case& c, const Row& row) {
     parts.push_back("its structure holds " + with_commas(o.tool_input_triangles) + " input triangles");
   if (o.counts_varied) parts.push_back("**the runs gave different counts**");
   if (o.errors_reused) parts.push_back("output identical to an earlier row's: errors taken from it");
+  if (o.peak_from_first_call)
+    parts.push_back("peak of its only call, " + fixed(o.first_call_paged_in_bytes / 1e6, 1) + " MB of code paged in");
+  else
+    parts.push_back("first call " + fixed(o.first_call_peak_bytes / 1e6, 1) + " MB, " +
+                    fixed(o.first_call_paged_in_bytes / 1e6, 1) + " MB of it code paged in");
   return joined(parts, "; ");
 }
 
@@ -1031,7 +1056,10 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
       << fixed(kSlowMs / 1000, 0) << " s); `input Mtri/s` = input triangles / ms. Each tool runs in a forked child: "
       << "`peak MB` is the child's peak resident memory during the call above its resident memory just before "
       << "(freed heap returned with malloc_trim, VmHWM reset through /proc/self/clear_refs), the largest over the "
-      << "runs; `B/vertex` divides it by the input vertices. meshopt's destination buffer is allocated in the call "
+      << "calls after the child's first; `B/vertex` divides it by the input vertices. The first call also pages in "
+      << "the tool's code from its binary (`RssFile` grows by 0.4-1 MB on the first call and not after), which is "
+      << "not working memory; its peak and what it paged in are in the notes, and it is the peak only of a tool run "
+      << "once. meshopt's destination buffer is allocated in the call "
       << "and counted. Errors: `meshlod::measure_distance(original, simplified)` with default options "
       << "(all vertices + 10 × faces area samples per surface, exact closest points): `H max` = symmetric "
       << "Hausdorff, `H mean` = symmetric mean, `RMS` = the larger one-sided RMS, all in % of the original's "

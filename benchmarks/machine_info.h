@@ -61,11 +61,15 @@ class PeakMemory {
     malloc_trim(0);
     std::ofstream("/proc/self/clear_refs") << "5";  // VmHWM restarts from the current VmRSS
     baseline_ = status_bytes("VmRSS");
+    file_baseline_ = status_bytes("RssFile");
   }
   double increase() const { return std::max(0.0, status_bytes("VmHWM") - baseline_); }
+  // File-backed pages the call brought in: code and data read from binaries and libraries on
+  // their first use, which a first call pays and a second does not.
+  double files_paged_in() const { return std::max(0.0, status_bytes("RssFile") - file_baseline_); }
 
  private:
-  double baseline_ = 0;
+  double baseline_ = 0, file_baseline_ = 0;
 };
 
 }  // namespace meshlod::bench
