@@ -5,7 +5,11 @@
 #include "meshlod/repair.h"
 #include "meshlod/topology.h"
 
+#include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
+#include <CGAL/Simple_cartesian.h>
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 namespace meshlod {
 namespace {
@@ -195,6 +199,113 @@ TEST(Repair, OrientsAFlippedFaceAndLeavesCleanMeshesAlone) {
   const Mesh before = torus;
   EXPECT_FALSE(repair_mesh(torus).changed());
   EXPECT_EQ(torus.triangles, before.triangles);
+}
+
+// Every face of `repaired` keeps the points and normals of the same face of `before` (the
+// corners of a reversed face in another order).
+void expect_corners_kept(const Mesh& before, const Mesh& repaired) {
+  ASSERT_EQ(repaired.triangles.size(), before.triangles.size());
+  size_t lost = 0;
+  for (size_t f = 0; f < before.triangles.size(); ++f)
+    for (uint32_t w : repaired.triangles[f]) {
+      bool found = false;
+      for (uint32_t v : before.triangles[f])
+        found |= repaired.positions[repaired.wedge_position[w]] == before.positions[before.wedge_position[v]] &&
+                 (!before.has_normals() || repaired.normals[w] == before.normals[v]);
+      lost += !found;
+    }
+  EXPECT_EQ(lost, 0u);
+}
+
+// Two thirds of a grid's faces reversed: the repair reverses the other third, the fewest.
+TEST(Repair, KeepsTheOrientationMostFacesHave) {
+  Mesh grid = test::make_grid(3);
+  for (size_t f = 0; f < grid.triangles.size(); ++f)
+    if (f % 3 != 0) std::swap(grid.triangles[f][1], grid.triangles[f][2]);
+  const Mesh before = grid;
+  const RepairReport report = repair_mesh(grid);
+  EXPECT_EQ(report.flipped_faces, grid.triangles.size() / 3);
+  EXPECT_TRUE(is_oriented_manifold(grid));
+  for (size_t f = 1; f < grid.triangles.size(); f += 3) EXPECT_EQ(grid.triangles[f], before.triangles[f]);
+  expect_corners_kept(before, grid);
+}
+
+// A Moebius strip has no orientation: the fan split gives up and CGAL cuts the strip open.
+TEST(Repair, CutsAMoebiusStripOpen) {
+  Mesh strip;
+  const int n = 12;
+  for (int i = 0; i < n; ++i) {
+    const double angle = 2 * M_PI * i / n, twist = angle / 2;
+    const Vec3f centre(float(std::cos(angle)), float(std::sin(angle)), 0);
+    const Vec3f across(float(0.2 * std::cos(twist) * std::cos(angle)), float(0.2 * std::cos(twist) * std::sin(angle)),
+                       float(0.2 * std::sin(twist)));
+    strip.positions.push_back(centre + across);
+    strip.positions.push_back(centre - across);
+  }
+  for (uint32_t p = 0; p < strip.positions.size(); ++p) strip.wedge_position.push_back(p);
+  for (uint32_t i = 0; i < n; ++i) {
+    const uint32_t a = 2 * i, b = 2 * i + 1;
+    // The last quad joins the first pair the other way round: the half twist.
+    const uint32_t c = i + 1 < n ? 2 * i + 2 : 1, d = i + 1 < n ? 2 * i + 3 : 0;
+    strip.triangles.push_back({a, b, d});
+    strip.triangles.push_back({a, d, c});
+  }
+  EXPECT_FALSE(split_into_fans(strip).has_value());
+  const Mesh before = strip;
+  repair_mesh(strip);
+  EXPECT_TRUE(is_oriented_manifold(strip));
+  expect_corners_kept(before, strip);
+}
+
+// On the dirty scans the fan split makes the same changes as CGAL's orient_polygon_soup on the
+// same faces: as many new positions and reversed faces.
+TEST(Repair, SplitsTheDirtyScansAsCgalDoes) {
+  for (const char* relative :
+       {"ggg_angel/Angel.ply", "smithsonian_usnm1145291/usnm_1145291.glb", "stanford_dragon/dragon_vrip_res2.ply"}) {
+    MESHLOD_REQUIRE_SHARED(path, relative);
+    SCOPED_TRACE(relative);
+    Mesh mesh = load_mesh(path);
+    // The faces as repair_mesh has them once the duplicates are gone.
+    const std::vector<uint32_t> duplicates = find_duplicate_faces(mesh);
+    Mesh unique = mesh;
+    unique.triangles.clear();
+    for (size_t f = 0, d = 0; f < mesh.triangles.size(); ++f)
+      if (d < duplicates.size() && duplicates[d] == f)
+        ++d;
+      else
+        unique.triangles.push_back(mesh.triangles[f]);
+    unique.triangle_material.clear();
+    ASSERT_TRUE(split_into_fans(unique).has_value());
+
+    using Point = CGAL::Simple_cartesian<double>::Point_3;
+    std::vector<Point> points;
+    for (const Vec3f& p : unique.positions) points.emplace_back(p.x(), p.y(), p.z());
+    std::vector<std::array<size_t, 3>> polygons;
+    for (size_t f = 0; f < unique.triangles.size(); ++f) {
+      const Triangle p = unique.position_triangle(f);
+      polygons.push_back({p[0], p[1], p[2]});
+    }
+    CGAL::Polygon_mesh_processing::orient_polygon_soup(points, polygons);
+    size_t cgal_flipped = 0;
+    for (size_t f = 0; f < polygons.size(); ++f) {
+      const Triangle p = unique.position_triangle(f);
+      // Reversed when the corner after the first one's point is not the old second corner.
+      const Point& first = points[polygons[f][0]];
+      const Vec3f now_first(float(first.x()), float(first.y()), float(first.z()));
+      int k = 0;
+      while (k < 3 && unique.positions[p[k]] != now_first) ++k;
+      const Point& next = points[polygons[f][1]];
+      cgal_flipped += Vec3f(float(next.x()), float(next.y()), float(next.z())) != unique.positions[p[(k + 1) % 3]];
+    }
+
+    const RepairReport report = repair_mesh(mesh);
+    ASSERT_EQ(report.dropped_degenerate, 0u);
+    EXPECT_EQ(report.dropped_duplicates, duplicates.size());
+    EXPECT_EQ(report.split_positions, points.size() - unique.positions.size());
+    EXPECT_EQ(report.flipped_faces, cgal_flipped);
+    EXPECT_TRUE(is_oriented_manifold(mesh));
+    expect_corners_kept(unique, mesh);
+  }
 }
 
 }  // namespace

@@ -47,9 +47,64 @@ void drop_degenerate_and_duplicates(Mesh& mesh, RepairReport& report) {
   keep_faces(mesh, keep);
 }
 
+// Corners moving to new positions take their wedges along; a wedge left with corners at two
+// positions gets a copy, attributes included, for each new one.
+class WedgeMover {
+ public:
+  explicit WedgeMover(Mesh& mesh) : mesh_(mesh) {}
+  uint32_t wedge_at(uint32_t wedge, uint32_t position) {
+    if (mesh_.wedge_position[wedge] == position) return wedge;
+    const uint64_t key = (uint64_t(wedge) << 32) | position;
+    auto [it, inserted] = moved_.try_emplace(key, static_cast<uint32_t>(mesh_.wedge_position.size()));
+    if (inserted) {
+      mesh_.wedge_position.push_back(position);
+      if (mesh_.has_normals()) mesh_.normals.push_back(mesh_.normals[wedge]);
+      for (auto& uv : mesh_.uvs)
+        if (!uv.empty()) uv.push_back(uv[wedge]);
+      if (mesh_.has_colors()) mesh_.colors.push_back(mesh_.colors[wedge]);
+    }
+    return it->second;
+  }
+
+ private:
+  Mesh& mesh_;
+  std::unordered_map<uint64_t, uint32_t> moved_;  // (wedge << 32 | new position) -> wedge
+};
+
+// Reverses faces and splits positions into their fans (split_into_fans) when that makes the
+// surface an oriented manifold, as on scans that are one but at a few spots. On flat arrays
+// it needs about a fifth of the memory CGAL's soup does. Returns false, the mesh untouched,
+// otherwise.
+bool split_fans(Mesh& mesh, RepairReport& report) {
+  const std::optional<FanSplit> split = split_into_fans(mesh);
+  if (!split) return false;
+  const size_t original_positions = mesh.positions.size();
+  // Room for the copies in one step: growing one at a time would double the arrays.
+  size_t moved_corners = 0;
+  for (size_t c = 0; c < split->corner_position.size(); ++c)
+    moved_corners += split->corner_position[c] != mesh.wedge_position[mesh.triangles[c / 3][c % 3]];
+  mesh.positions.resize(split->positions);
+  mesh.wedge_position.reserve(mesh.wedge_position.size() + moved_corners);
+  if (mesh.has_normals()) mesh.normals.reserve(mesh.wedge_position.capacity());
+  for (auto& uv : mesh.uvs)
+    if (!uv.empty()) uv.reserve(mesh.wedge_position.capacity());
+  if (mesh.has_colors()) mesh.colors.reserve(mesh.wedge_position.capacity());
+  WedgeMover mover(mesh);
+  for (size_t c = 0; c < split->corner_position.size(); ++c) {
+    uint32_t& wedge = mesh.triangles[c / 3][c % 3];
+    const uint32_t position = split->corner_position[c];
+    if (position >= original_positions) mesh.positions[position] = mesh.positions[mesh.wedge_position[wedge]];
+    wedge = mover.wedge_at(wedge, position);
+  }
+  for (uint32_t f : split->flipped_faces) std::swap(mesh.triangles[f][1], mesh.triangles[f][2]);
+  report.split_positions = split->positions - original_positions;
+  report.flipped_faces = split->flipped_faces.size();
+  return true;
+}
+
 // CGAL orients the soup of position triangles, duplicating positions where the surface is
 // not manifold; new positions are copies appended after the existing ones. Each corner's
-// wedge then moves to the corner's new position (a new wedge when the position changed).
+// wedge then moves to the corner's new position.
 void orient(Mesh& mesh, RepairReport& report) {
   using Point = CGAL::Simple_cartesian<double>::Point_3;
   std::vector<Point> points;
@@ -70,20 +125,7 @@ void orient(Mesh& mesh, RepairReport& report) {
   report.split_positions = points.size() - original_points;
 
   // A corner's new position is either its own or a copy with the same coordinates.
-  std::unordered_map<uint64_t, uint32_t> moved_wedge;  // (wedge << 32 | new position) -> wedge
-  auto wedge_at = [&](uint32_t wedge, uint32_t position) -> uint32_t {
-    if (mesh.wedge_position[wedge] == position) return wedge;
-    const uint64_t key = (uint64_t(wedge) << 32) | position;
-    auto [it, inserted] = moved_wedge.try_emplace(key, static_cast<uint32_t>(mesh.wedge_position.size()));
-    if (inserted) {
-      mesh.wedge_position.push_back(position);
-      if (mesh.has_normals()) mesh.normals.push_back(mesh.normals[wedge]);
-      for (auto& uv : mesh.uvs)
-        if (!uv.empty()) uv.push_back(uv[wedge]);
-      if (mesh.has_colors()) mesh.colors.push_back(mesh.colors[wedge]);
-    }
-    return it->second;
-  };
+  WedgeMover mover(mesh);
   for (size_t f = 0; f < polygons.size(); ++f) {
     const Triangle old = mesh.triangles[f];
     std::array<int, 3> corner{};  // the old corner at each new corner: the one at the same point
@@ -92,7 +134,8 @@ void orient(Mesh& mesh, RepairReport& report) {
       for (int c = 0; c < 3; ++c)
         if (mesh.positions[mesh.wedge_position[old[c]]] == at) corner[k] = c;
     }
-    for (int k = 0; k < 3; ++k) mesh.triangles[f][k] = wedge_at(old[corner[k]], static_cast<uint32_t>(polygons[f][k]));
+    for (int k = 0; k < 3; ++k)
+      mesh.triangles[f][k] = mover.wedge_at(old[corner[k]], static_cast<uint32_t>(polygons[f][k]));
     if ((corner[1] - corner[0] + 3) % 3 != 1) ++report.flipped_faces;
   }
 }
@@ -110,10 +153,15 @@ std::vector<std::string> RepairReport::lines() const {
 
 RepairReport repair_mesh(Mesh& mesh) {
   RepairReport report;
+  // Each step's tables (up to about 130 bytes per vertex) are returned before the next: kept in
+  // the heap they stay resident, and the next step's peak, or the simplifier's, stacks on them
+  // (the armadillo: 223 bytes per vertex against 171).
   drop_degenerate_and_duplicates(mesh, report);
-  if (!is_oriented_manifold(mesh)) orient(mesh, report);
-  // The checks' tables (about 130 bytes per vertex, freed by now) would stay resident, and the
-  // simplifier's peak would stack on them (the armadillo: 223 bytes per vertex against 171).
+  return_free_memory();
+  if (!is_oriented_manifold(mesh)) {
+    return_free_memory();
+    if (!split_fans(mesh, report)) orient(mesh, report);
+  }
   return_free_memory();
   return report;
 }

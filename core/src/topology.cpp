@@ -170,6 +170,113 @@ std::vector<uint32_t> find_duplicate_faces(const Mesh& mesh) {
   return duplicates;
 }
 
+std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
+  const size_t face_count = mesh.triangles.size(), corners = 3 * face_count;
+  auto next = [](uint32_t corner) { return 3 * (corner / 3) + (corner % 3 + 1) % 3; };
+  auto position = [&](uint32_t corner) { return mesh.wedge_position[mesh.triangles[corner / 3][corner % 3]]; };
+  // Per corner, the corner starting the same edge in the other face when the edge has two
+  // faces (kBorder, kCrowded otherwise); and the half-edges of the edges with three or more
+  // faces, one edge after the other.
+  constexpr uint32_t kBorder = UINT32_MAX, kCrowded = UINT32_MAX - 1;
+  std::vector<uint32_t> across = huge_page_vector<uint32_t>(corners, kBorder);
+  std::vector<uint32_t> crowded, crowded_start{0};
+  {
+    const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
+    for (size_t i = 0; i < half_edges.size();) {
+      size_t j = i;
+      while (j < half_edges.size() && half_edges[j].key == half_edges[i].key) ++j;
+      if (j - i == 2) {
+        across[half_edges[i].corner] = half_edges[i + 1].corner;
+        across[half_edges[i + 1].corner] = half_edges[i].corner;
+      } else if (j - i > 2) {
+        for (size_t h = i; h < j; ++h) crowded.push_back(half_edges[h].corner), across[half_edges[h].corner] = kCrowded;
+        crowded_start.push_back(static_cast<uint32_t>(crowded.size()));
+      }
+      i = j;
+    }
+  }
+  FanSplit split;
+  // Orientation: faces joined by two-face edges must traverse them opposite ways. Each patch so
+  // joined keeps the orientation most of its faces have (ties: its first face's), the fewest
+  // reversals. Not the outward one: a closed patch may as well be a cavity's wall (turning each
+  // to a positive volume reverses 202 more faces of the half-resolution dragon than CGAL's
+  // orient_polygon_soup does). A patch that cannot agree (a Moebius strip) is left to CGAL.
+  std::vector<char> flip(face_count, 0), seen(face_count, 0);
+  std::vector<uint32_t> patch;
+  for (uint32_t seed = 0; seed < face_count; ++seed) {
+    if (seen[seed]) continue;
+    patch.assign(1, seed);
+    seen[seed] = 1;
+    size_t flipped = 0;
+    for (size_t i = 0; i < patch.size(); ++i) {
+      const uint32_t f = patch[i];
+      for (uint32_t c = 3 * f; c < 3 * f + 3; ++c) {
+        const uint32_t d = across[c];
+        if (d == kBorder || d == kCrowded) continue;
+        const uint32_t g = d / 3;
+        const char want = char(flip[f] ^ (position(c) == position(d)));  // same way: one turns
+        if (!seen[g]) {
+          seen[g] = 1, flip[g] = want, flipped += want;
+          patch.push_back(g);
+        } else if (flip[g] != want) {
+          return std::nullopt;
+        }
+      }
+    }
+    const bool invert = 2 * flipped > patch.size();
+    for (uint32_t f : patch)
+      if ((flip[f] ^= char(invert))) split.flipped_faces.push_back(f);
+  }
+  std::sort(split.flipped_faces.begin(), split.flipped_faces.end());
+  // Fans: the corners at one position in two faces on a two-face edge belong together.
+  UnionFind fans(corners);
+  for (uint32_t c = 0; c < corners; ++c) {
+    const uint32_t d = across[c];
+    if (d == kBorder || d == kCrowded || d < c) continue;
+    if (position(c) == position(d))
+      fans.unite(c, d), fans.unite(next(c), next(d));
+    else
+      fans.unite(c, next(d)), fans.unite(next(c), d);
+  }
+  std::vector<uint32_t>().swap(across);
+  // A fan's root is its lowest corner (unite keeps the lower index), so corners in ascending
+  // order meet each root before the rest of its fan.
+  split.corner_position.resize(corners);
+  split.positions = mesh.positions.size();
+  std::vector<char> has_fan(mesh.positions.size(), 0);
+  for (uint32_t c = 0; c < corners; ++c) {
+    const uint32_t p = position(c);
+    const uint32_t root = fans.find(c);
+    if (index_degenerate(mesh.position_triangle(c / 3)))
+      split.corner_position[c] = p;
+    else if (root != c)
+      split.corner_position[c] = split.corner_position[root];
+    else if (!has_fan[p])
+      split.corner_position[c] = p, has_fan[p] = 1;
+    else
+      split.corner_position[c] = static_cast<uint32_t>(split.positions++);
+  }
+  // Only a crowded edge's faces can share an edge between new positions: each such edge must
+  // now have at most two faces, traversing it opposite ways.
+  std::vector<std::pair<uint64_t, bool>> ends;  // (lower << 32 | higher, runs from lower to higher)
+  for (size_t e = 0; e + 1 < crowded_start.size(); ++e) {
+    ends.clear();
+    for (uint32_t h = crowded_start[e]; h < crowded_start[e + 1]; ++h) {
+      const uint32_t c = crowded[h];
+      const uint32_t a = split.corner_position[c], b = split.corner_position[next(c)];
+      ends.emplace_back((uint64_t{std::min(a, b)} << 32) | std::max(a, b), (a < b) != bool(flip[c / 3]));
+    }
+    std::sort(ends.begin(), ends.end());
+    for (size_t i = 0; i < ends.size();) {
+      size_t j = i;
+      while (j < ends.size() && ends[j].first == ends[i].first) ++j;
+      if (j - i > 2 || (j - i == 2 && ends[i].second == ends[i + 1].second)) return std::nullopt;
+      i = j;
+    }
+  }
+  return split;
+}
+
 std::vector<EdgeUse> count_edge_uses(const Mesh& mesh) {
   const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
   std::vector<EdgeUse> edges;

@@ -25,9 +25,10 @@ struct RepairReport {
 };
 
 // Repairs `mesh` in place: drops degenerate and duplicate faces, then, if any edge or vertex
-// is non-manifold or the orientation is inconsistent, splits positions and orients faces
-// (CGAL's orient_polygon_soup). Wedges follow their positions: a wedge used on both sides of
-// a split is duplicated, its attributes kept. Deterministic.
+// is non-manifold or the orientation is inconsistent, splits positions into their fans
+// (split_into_fans) when that is enough, and otherwise splits positions and orients faces
+// with CGAL's orient_polygon_soup. Wedges follow their positions: a wedge used on both sides
+// of a split is duplicated, its attributes kept. Deterministic.
 RepairReport repair_mesh(Mesh& mesh);
 
 }  // namespace meshlod

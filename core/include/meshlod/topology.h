@@ -35,6 +35,25 @@ TopologyInfo analyze_topology(const Mesh& mesh);
 // analyze_topology, without its face and component counts.
 bool is_oriented_manifold(const Mesh& mesh);
 
+// What makes a surface an oriented manifold when it is one except at a few spots, as scans
+// are: faces reversed where they disagree with the faces they share an edge with, and every
+// position split into its fans (the faces around it, joined across edges with two faces and
+// cut at edges with three or more).
+// - `flipped_faces`: ascending. Each patch of faces joined by two-face edges keeps the
+//   orientation most of its faces have.
+// - `corner_position`: per corner (3 * face + k), its position afterwards. A position keeps the
+//   fan of its lowest corner; each other fan gets a new position, numbered from
+//   positions.size() on in the order of the fans' lowest corners. Faces with a repeated
+//   position keep theirs.
+// nullopt when that is not enough: a patch that cannot agree on an orientation (a Moebius
+// strip), or an edge left with three faces or with two traversing it the same way.
+struct FanSplit {
+  std::vector<uint32_t> flipped_faces;
+  std::vector<uint32_t> corner_position;
+  size_t positions = 0;  // old and new
+};
+std::optional<FanSplit> split_into_fans(const Mesh& mesh);
+
 // Faces that use the same three positions, in any order, as an earlier face; ascending.
 std::vector<uint32_t> find_duplicate_faces(const Mesh& mesh);
 
