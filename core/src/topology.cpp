@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <numeric>
+#include <stdexcept>
 
 namespace meshlod {
 
@@ -30,10 +31,30 @@ class UnionFind {
   std::vector<uint32_t> parent_;
 };
 
+// A half-edge in 8 bytes: its lower position is the group it is listed in (HalfEdges).
 struct HalfEdge {
-  uint64_t key;     // (lower position << 32) | higher position
-  uint32_t corner;  // 3 * face + k: the edge runs from corner k to corner k+1 of the face
-  bool forward;     // runs from the lower to the higher position
+  uint32_t higher;  // the edge's higher position
+  uint32_t bits;    // corner << 1 | forward
+  // 3 * face + k: the edge runs from corner k to corner k+1 of the face.
+  uint32_t corner() const { return bits >> 1; }
+  bool forward() const { return bits & 1; }  // runs from the lower to the higher position
+};
+
+// The half-edges of position v, the lower end of each, are list[start[v]..start[v+1]).
+struct HalfEdges {
+  std::vector<uint32_t> start;
+  std::vector<HalfEdge> list;
+
+  // Calls edge(lower, higher, first, last) for each undirected edge, whose half-edges are
+  // list[first..last), in ascending order of (lower, higher).
+  template <typename EdgeFn>
+  void for_each_edge(EdgeFn edge) const {
+    for (uint32_t v = 0; v + 1 < start.size(); ++v)
+      for (size_t i = start[v], j = i; i < start[v + 1]; i = j) {
+        while (j < start[v + 1] && list[j].higher == list[i].higher) ++j;
+        edge(v, list[i].higher, i, j);
+      }
+  }
 };
 
 bool index_degenerate(const Triangle& p) {
@@ -53,27 +74,31 @@ std::vector<uint32_t> bucket_starts(size_t buckets, size_t items, KeyOf key_of) 
 // Half-edges of all faces without a repeated position, sorted by undirected edge and then by
 // corner: a counting sort on the lower position, then a sort of each (small) bucket, which
 // takes a fraction of the time one sort of the whole list does.
-std::vector<HalfEdge> sorted_half_edges(const Mesh& mesh) {
+HalfEdges sorted_half_edges(const Mesh& mesh) {
   const size_t corners = 3 * mesh.triangles.size();
+  if (corners >= (size_t(1) << 31)) throw std::length_error("topology: more than 715 million faces");
   auto lower_end = [&](size_t corner) {
     const uint32_t f = static_cast<uint32_t>(corner / 3), k = static_cast<uint32_t>(corner % 3);
     const Triangle p = mesh.position_triangle(f);
     return index_degenerate(p) ? UINT32_MAX : std::min(p[k], p[(k + 1) % 3]);
   };
-  const std::vector<uint32_t> start = bucket_starts(mesh.positions.size(), corners, lower_end);
-  std::vector<HalfEdge> half_edges = huge_page_vector<HalfEdge>(start.back());
-  std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+  HalfEdges half_edges;
+  half_edges.start = bucket_starts(mesh.positions.size(), corners, lower_end);
+  half_edges.list = huge_page_vector<HalfEdge>(half_edges.start.back());
+  std::vector<uint32_t> fill(half_edges.start.begin(), half_edges.start.end() - 1);
   for (size_t corner = 0; corner < corners; ++corner) {
     const uint32_t lower = lower_end(corner);
     if (lower == UINT32_MAX) continue;
     const Triangle p = mesh.position_triangle(corner / 3);
     const uint32_t a = p[corner % 3], b = p[(corner + 1) % 3];
-    half_edges[fill[lower]++] = {(uint64_t{lower} << 32) | std::max(a, b), static_cast<uint32_t>(corner), a < b};
+    half_edges.list[fill[lower]++] = {std::max(a, b), static_cast<uint32_t>(corner) << 1 | uint32_t(a < b)};
   }
-  for (size_t v = 0; v + 1 < start.size(); ++v)
-    std::sort(
-        half_edges.begin() + start[v], half_edges.begin() + start[v + 1],
-        [](const HalfEdge& x, const HalfEdge& y) { return x.key != y.key ? x.key < y.key : x.corner < y.corner; });
+  // (higher, corner) order is (higher, bits) order: the corner is the bits' high part.
+  for (size_t v = 0; v + 1 < half_edges.start.size(); ++v)
+    std::sort(half_edges.list.begin() + half_edges.start[v], half_edges.list.begin() + half_edges.start[v + 1],
+              [](const HalfEdge& x, const HalfEdge& y) {
+                return x.higher != y.higher ? x.higher < y.higher : x.bits < y.bits;
+              });
   return half_edges;
 }
 
@@ -83,29 +108,25 @@ void count_edges_and_fans(const Mesh& mesh, TopologyInfo& info) {
   const size_t face_count = mesh.triangles.size();
   const size_t position_count = mesh.positions.size();
   // Edges: valence, orientation, and the corner fans they join.
-  const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
+  const HalfEdges half_edges = sorted_half_edges(mesh);
   UnionFind fans(3 * face_count);
   UnionFind boundary(position_count);
   std::vector<char> on_boundary(position_count, 0);
-  for (size_t i = 0; i < half_edges.size();) {
-    size_t j = i;
-    while (j < half_edges.size() && half_edges[j].key == half_edges[i].key) ++j;
-    const size_t valence = j - i;
+  half_edges.for_each_edge([&](uint32_t a, uint32_t b, size_t first, size_t last) {
     ++info.edges;
-    const uint32_t a = static_cast<uint32_t>(half_edges[i].key >> 32), b = static_cast<uint32_t>(half_edges[i].key);
-    if (valence == 1) {
+    if (last - first == 1) {
       ++info.boundary_edges;
       boundary.unite(a, b);
       on_boundary[a] = on_boundary[b] = 1;
-    } else if (valence == 2) {
-      const HalfEdge& x = half_edges[i];
-      const HalfEdge& y = half_edges[i + 1];
-      if (x.forward == y.forward) ++info.inconsistently_oriented_edges;
+    } else if (last - first == 2) {
+      const HalfEdge& x = half_edges.list[first];
+      const HalfEdge& y = half_edges.list[first + 1];
+      if (x.forward() == y.forward()) ++info.inconsistently_oriented_edges;
       // Join the corners at each end: corner k starts the edge, corner k+1 ends it.
-      const uint32_t fx = x.corner / 3, kx = x.corner % 3, fy = y.corner / 3, ky = y.corner % 3;
+      const uint32_t fx = x.corner() / 3, kx = x.corner() % 3, fy = y.corner() / 3, ky = y.corner() % 3;
       const uint32_t x_start = 3 * fx + kx, x_end = 3 * fx + (kx + 1) % 3;
       const uint32_t y_start = 3 * fy + ky, y_end = 3 * fy + (ky + 1) % 3;
-      if (x.forward != y.forward) {
+      if (x.forward() != y.forward()) {
         fans.unite(x_start, y_end);
         fans.unite(x_end, y_start);
       } else {
@@ -115,8 +136,7 @@ void count_edges_and_fans(const Mesh& mesh, TopologyInfo& info) {
     } else {
       ++info.non_manifold_edges;
     }
-    i = j;
-  }
+  });
   for (size_t v = 0; v < position_count; ++v)
     if (on_boundary[v] && boundary.find(static_cast<uint32_t>(v)) == v) ++info.boundary_loops;
 
@@ -181,19 +201,17 @@ std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
   std::vector<uint32_t> across = huge_page_vector<uint32_t>(corners, kBorder);
   std::vector<uint32_t> crowded, crowded_start{0};
   {
-    const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
-    for (size_t i = 0; i < half_edges.size();) {
-      size_t j = i;
-      while (j < half_edges.size() && half_edges[j].key == half_edges[i].key) ++j;
-      if (j - i == 2) {
-        across[half_edges[i].corner] = half_edges[i + 1].corner;
-        across[half_edges[i + 1].corner] = half_edges[i].corner;
-      } else if (j - i > 2) {
-        for (size_t h = i; h < j; ++h) crowded.push_back(half_edges[h].corner), across[half_edges[h].corner] = kCrowded;
+    const HalfEdges half_edges = sorted_half_edges(mesh);
+    half_edges.for_each_edge([&](uint32_t, uint32_t, size_t first, size_t last) {
+      const HalfEdge* h = &half_edges.list[first];
+      if (last - first == 2) {
+        across[h[0].corner()] = h[1].corner();
+        across[h[1].corner()] = h[0].corner();
+      } else if (last - first > 2) {
+        for (size_t i = 0; i < last - first; ++i) crowded.push_back(h[i].corner()), across[h[i].corner()] = kCrowded;
         crowded_start.push_back(static_cast<uint32_t>(crowded.size()));
       }
-      i = j;
-    }
+    });
   }
   FanSplit split;
   // Orientation: faces joined by two-face edges must traverse them opposite ways. Each patch so
@@ -278,15 +296,10 @@ std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
 }
 
 std::vector<EdgeUse> count_edge_uses(const Mesh& mesh) {
-  const std::vector<HalfEdge> half_edges = sorted_half_edges(mesh);
   std::vector<EdgeUse> edges;
-  for (size_t i = 0; i < half_edges.size();) {
-    size_t j = i;
-    while (j < half_edges.size() && half_edges[j].key == half_edges[i].key) ++j;
-    edges.push_back({static_cast<uint32_t>(half_edges[i].key >> 32), static_cast<uint32_t>(half_edges[i].key),
-                     static_cast<uint32_t>(j - i)});
-    i = j;
-  }
+  sorted_half_edges(mesh).for_each_edge([&](uint32_t a, uint32_t b, size_t first, size_t last) {
+    edges.push_back({a, b, static_cast<uint32_t>(last - first)});
+  });
   return edges;
 }
 
