@@ -204,7 +204,16 @@ enum class PositionKind : uint8_t { free, border, fixed };
 
 // A position's state within a pass: untouched, held by a chosen collapse not yet tried, or
 // merged (at most one collapse per position and pass).
-constexpr char kFree = 0, kPending = 1, kCollapsed = 2;
+constexpr uint8_t kFree = 0, kPending = 1, kCollapsed = 2;
+
+// What the simplifier knows of a position, in one byte.
+struct PositionState {
+  uint8_t kind : 2;           // PositionKind, from classify_positions
+  uint8_t on_seam : 1;        // more than one wedge
+  uint8_t faces_changed : 1;  // a collapse of this pass has changed its faces
+  uint8_t pass : 2;           // kFree, kPending or kCollapsed in this pass
+  uint8_t mark : 2;           // try_collapse's neighbour marks, 0 outside it
+};
 // How many collapses ahead in a batch their faces are fetched (2 and 4 measured the same).
 constexpr size_t kPrefetchAhead = 4;
 // The share of each pass's collapsible edges it keeps, the cheapest: a pass uses the first
@@ -361,8 +370,9 @@ class Simplifier {
     return quadrics_[p].expand().shifted(origin - position(p));
   }
   std::vector<uint32_t> position_forward_;  // merged positions point to their survivor
-  std::vector<char> on_seam_;               // positions with more than one wedge
-  Mesh attributes_;                         // per-wedge attributes, updated on collapse
+  std::vector<PositionState> state_;
+  PositionKind kind(uint32_t p) const { return PositionKind(state_[p].kind); }
+  Mesh attributes_;  // per-wedge attributes, updated on collapse
   // Attribute channels (normal xyz, uv0, uv1, rgba) with their weights, and per wedge
   // `channels_.size()` attribute quadrics plus the area they stand for.
   struct Channel {
@@ -391,13 +401,9 @@ class Simplifier {
   std::vector<std::vector<Candidate>> chunk_scratch_;
   std::vector<uint32_t> batch_, deferred_, deferred_next_;
   std::vector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
-  std::vector<PositionKind> kind_;
-  StarWindow star_window_;           // list_and_price_edges'
-  std::vector<char> faces_changed_;  // a collapse has changed the position's faces this pass
-  // Per position, for try_collapse's neighbour lists; 0 outside it.
-  std::vector<uint8_t> mark_;
-  std::vector<char> touched_;
-  std::vector<uint32_t> face_count_;  // live faces per position, kept through the pass's collapses
+  StarWindow star_window_;                              // list_and_price_edges'
+  // Live faces per position, kept through the pass's collapses.
+  std::vector<uint32_t> face_count_;
   double max_error_internal_ = 0;
   double cos_normal_change_ = 1;    // of options_.max_normal_change_degrees
   double kept_share_ = kKeptShare;  // of the edges each pass lists; 1 once a cut list ran out
@@ -444,13 +450,13 @@ void Simplifier::prepare() {
   }
   triangle_alive_.assign(triangles_.size(), 1);
   live_triangles_ = triangles_.size();
-  on_seam_.assign(positions_.size(), 0);
+  state_.assign(positions_.size(), PositionState{});
   std::vector<uint32_t> first_wedge(positions_.size(), UINT32_MAX);
   for (const Triangle& t : triangles_)
     for (uint32_t w : t) {
       uint32_t& first = first_wedge[wedge_position_[w]];
       if (first == UINT32_MAX) first = w;
-      on_seam_[wedge_position_[w]] |= first != w;
+      state_[wedge_position_[w]].on_seam |= first != w;
     }
   position_forward_.resize(positions_.size());
   std::iota(position_forward_.begin(), position_forward_.end(), 0u);
@@ -617,7 +623,7 @@ void Simplifier::sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_
 // was, and the survivor takes the stricter class of the two (try_collapse).
 void Simplifier::classify_positions() {
   const uint32_t n = static_cast<uint32_t>(positions_.size());
-  kind_.assign(n, PositionKind::free);
+  for (PositionState& state : state_) state.kind = uint8_t(PositionKind::free);
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 4096), [&](const tbb::blocked_range<uint32_t>& r) {
     std::vector<std::pair<uint32_t, uint32_t>> ring;
     std::vector<uint32_t> parent;
@@ -643,7 +649,7 @@ void Simplifier::classify_positions() {
       size_t fans = 0;
       for (uint32_t i = 0; i < parent.size(); ++i) fans += find(i) == i;
       if (fans > 1 || (border && options_.lock_border)) fixed = true;
-      kind_[a] = fixed ? PositionKind::fixed : border ? PositionKind::border : PositionKind::free;
+      state_[a].kind = uint8_t(fixed ? PositionKind::fixed : border ? PositionKind::border : PositionKind::free);
     }
   });
 }
@@ -780,7 +786,7 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
 // Which ends of an edge may move: free positions anywhere, border ones only along a border.
 std::pair<bool, bool> Simplifier::movable_ends(const Edge& e) const {
   auto movable = [&](uint32_t p) {
-    return kind_[p] == PositionKind::free || (kind_[p] == PositionKind::border && e.faces == 1);
+    return kind(p) == PositionKind::free || (kind(p) == PositionKind::border && e.faces == 1);
   };
   return {movable(e.a), movable(e.b)};
 }
@@ -796,7 +802,7 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
   const auto [a_moves, b_moves] = movable_ends(e);
   if (!a_moves && !b_moves) return c;
   // An interior edge joining two border positions would pinch the surface.
-  if (!border_edge && kind_[e.a] != PositionKind::free && kind_[e.b] != PositionKind::free) return c;
+  if (!border_edge && kind(e.a) != PositionKind::free && kind(e.b) != PositionKind::free) return c;
   const Vec3d pa = position(e.a);
   const Vec3d pb = position(e.b);
   const Quadric q = quadrics_[e.a].expand() + quadric_at(e.b, pa);   // centred on a
@@ -804,8 +810,8 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
   Vec3d point;
   if (a_moves && b_moves) {
     // On borders and seams the constraint planes of the quadric hold those curves in place.
-    point = pa + (border_edge || on_seam_[e.a] || on_seam_[e.b] ? optimal_point(q, Vec3d::Zero(), pb - pa)
-                                                                : swept.placement(Vec3d::Zero(), pb - pa));
+    point = pa + (border_edge || state_[e.a].on_seam || state_[e.b].on_seam ? optimal_point(q, Vec3d::Zero(), pb - pa)
+                                                                            : swept.placement(Vec3d::Zero(), pb - pa));
   } else {
     point = a_moves ? pb : pa;
   }
@@ -913,8 +919,7 @@ Simplifier::StarArea Simplifier::star_of(uint32_t p) const {
 }
 
 void Simplifier::reset_pass_marks() {
-  faces_changed_.assign(positions_.size(), 0);
-  mark_.resize(positions_.size(), 0);
+  for (PositionState& state : state_) state.faces_changed = 0;
 }
 
 // Area swept by the border edges at a and b (and by the edge itself) when they move to v.
@@ -967,21 +972,21 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   // whichever return, so that no stamp is ever needed.
   constexpr uint8_t of_a = 1, of_b = 2, of_both = 3;
   struct ClearMarks {
-    std::vector<uint8_t>& mark;
+    std::vector<PositionState>& state;
     const std::vector<uint32_t>&a, &b;
     ~ClearMarks() {
-      for (uint32_t c : a) mark[c] = 0;
-      for (uint32_t c : b) mark[c] = 0;
+      for (uint32_t c : a) state[c].mark = 0;
+      for (uint32_t c : b) state[c].mark = 0;
     }
-  } clear_marks{mark_, neighbours_a, neighbours_b};
+  } clear_marks{state_, neighbours_a, neighbours_b};
   auto add_neighbour = [&](uint32_t c, bool side_a) {
-    uint8_t& mark = mark_[c];
+    PositionState& state = state_[c];
     if (side_a) {
-      if (mark != of_a) mark = of_a, neighbours_a.push_back(c);
-    } else if (mark == of_a) {
-      mark = of_both, neighbours_b.push_back(c), common.push_back(c);
-    } else if (mark != of_b && mark != of_both) {
-      mark = of_b, neighbours_b.push_back(c);
+      if (state.mark != of_a) state.mark = of_a, neighbours_a.push_back(c);
+    } else if (state.mark == of_a) {
+      state.mark = of_both, neighbours_b.push_back(c), common.push_back(c);
+    } else if (state.mark != of_b && state.mark != of_both) {
+      state.mark = of_b, neighbours_b.push_back(c);
     }
   };
   for (uint32_t p : {a, b}) {
@@ -1042,9 +1047,9 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   // Merging an interior position into a border one must not join the border to itself
   // through the interior: that would pinch the surface at the border.
   const uint32_t moving = a_moves && !b_moves ? a : b_moves && !a_moves ? b : UINT32_MAX;
-  if (moving != UINT32_MAX && kind_[moving == a ? b : a] != PositionKind::free)
+  if (moving != UINT32_MAX && kind(moving == a ? b : a) != PositionKind::free)
     for (uint32_t c : moving == a ? neighbours_a : neighbours_b)
-      if (c != a && c != b && kind_[c] != PositionKind::free && mark_[c] != of_both) return false;
+      if (c != a && c != b && kind(c) != PositionKind::free && state_[c].mark != of_both) return false;
   // Valence cap: a position that cannot move (a non-manifold spot) would otherwise swallow
   // its neighbours pass after pass and become a hub of slivers.
   if (neighbours_a.size() + neighbours_b.size() - common.size() - 2 > kMaxValence) return false;
@@ -1059,7 +1064,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   // Priced again on the surface as the pass's earlier collapses have left it, after the
   // checks of topology, which cost less. Unless a collapse next to a or b has changed their
   // faces, the price is the listed one: no limit to check.
-  const bool changed = faces_changed_[a] || faces_changed_[b];
+  const bool changed = state_[a].faces_changed || state_[b].faces_changed;
   const Placement placement = price(e, faces, star_of(a), star_of(b));
   if (!std::isfinite(placement.cost) || (changed && !(placement.cost <= cost_limit))) return false;
   // The merged position as it will be stored, in model units: an end that does not move keeps
@@ -1137,14 +1142,14 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
     // A face keeping an unpaired wedge of a position that does not move stays at a.
     if (rewired) --face_count_[a], ++face_count_[b];
   }
-  for (uint32_t c : neighbours_a) faces_changed_[c] = 1;
-  for (uint32_t c : neighbours_b) faces_changed_[c] = 1;
+  for (uint32_t c : neighbours_a) state_[c].faces_changed = 1;
+  for (uint32_t c : neighbours_b) state_[c].faces_changed = 1;
   const Quadric merged = quadric_at(a, v) + quadric_at(b, v);  // centred on v
   quadrics_[b] = StoredQuadric(merged);
   positions_[b] = stored;
   position_forward_[a] = b;
-  on_seam_[b] |= on_seam_[a];
-  kind_[b] = std::max(kind_[a], kind_[b]);
+  state_[b].on_seam |= state_[a].on_seam;
+  state_[b].kind = uint8_t(std::max(kind(a), kind(b)));
   reached_error_ = std::max(reached_error_, quadric_distance(merged, Vec3d::Zero()));
   ++collapses_;
   return true;
@@ -1161,7 +1166,7 @@ bool Simplifier::fill_triangle_holes() {
   // For each border position, its one outgoing border half-edge: the face and the corner.
   std::vector<uint32_t> next(n, UINT32_MAX), face_of(n, UINT32_MAX), wedge_of(n, UINT32_MAX);
   for (uint32_t a = 0; a < n; ++a) {
-    if (kind_[a] != PositionKind::border) continue;
+    if (kind(a) != PositionKind::border) continue;
     int outgoing = 0;
     for (uint32_t i = adjacency_offset_[a]; i < adjacency_offset_[a + 1]; ++i) {
       const Triangle& t = triangles_[adjacency_[i]];
@@ -1194,7 +1199,7 @@ bool Simplifier::fill_triangle_holes() {
     triangle_origin_.push_back(triangle_origin_[face_of[a]]);
     triangle_alive_.push_back(1);
     ++live_triangles_;
-    kind_[a] = kind_[b] = kind_[c] = PositionKind::free;
+    for (uint32_t p : {a, b, c}) state_[p].kind = uint8_t(PositionKind::free);
     next[a] = next[b] = next[c] = UINT32_MAX;
     filled = true;
   }
@@ -1358,7 +1363,7 @@ bool Simplifier::run_pass() {
   std::sort(order.begin(), order.begin() + quarter + 1, cheaper);
   size_t sorted = quarter + 1;
   const float pass_limit = order[quarter].cost;
-  touched_.assign(positions_.size(), kFree);
+  for (PositionState& state : state_) state.pass = kFree;
   const size_t before = collapses_;
   // Cheap edges that fail their checks stay cheap: past the limit a pass goes on until it
   // has done a useful share of work, or the same blocked edges would end every pass.
@@ -1383,10 +1388,11 @@ bool Simplifier::run_pass() {
     // twice the passes, RMS 40% higher).
     auto choose = [&](uint32_t index) {
       const Edge e = order[index].edge();
-      if (touched_[e.a] == kPending || touched_[e.b] == kPending) {
-        if (touched_[e.a] != kCollapsed && touched_[e.b] != kCollapsed) deferred_next.push_back(index);
-      } else if (touched_[e.a] == kFree && touched_[e.b] == kFree) {
-        touched_[e.a] = touched_[e.b] = kPending;
+      PositionState &state_a = state_[e.a], &state_b = state_[e.b];
+      if (state_a.pass == kPending || state_b.pass == kPending) {
+        if (state_a.pass != kCollapsed && state_b.pass != kCollapsed) deferred_next.push_back(index);
+      } else if (state_a.pass == kFree && state_b.pass == kFree) {
+        state_a.pass = state_b.pass = kPending;
         batch.push_back(index);
       }
     };
@@ -1429,7 +1435,7 @@ bool Simplifier::run_pass() {
       // waits for the next pass, which orders it anew (on the scans at 1% and 10%: RMS 1-2%
       // lower, and lower Hausdorff maxima in most cases).
       const bool collapsed = try_collapse(e, std::max(pass_limit, order[index].cost));
-      touched_[e.a] = touched_[e.b] = collapsed ? kCollapsed : kFree;
+      state_[e.a].pass = state_[e.b].pass = collapsed ? kCollapsed : kFree;
     }
   }
   // A cut list that ran out before the pass did a useful share of work leaves the dearer
