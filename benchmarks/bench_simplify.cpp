@@ -559,12 +559,10 @@ struct Outcome {
   bool counts_varied = false;  // the runs did not all give the same triangle count
   int runs = 0;
   double ms[kRuns] = {};
-  // The largest over the calls after the first. The first call pages in the tool's code from
-  // its binary, which is not working memory: its figures are kept apart, and its peak counts
-  // only when the tool ran once.
+  // The largest over the calls, the child's first less the code it paged in from the tool's
+  // binary, which is not working memory (the later calls find it resident).
   double peak_bytes = 0;
   double first_call_peak_bytes = 0, first_call_paged_in_bytes = 0;
-  bool peak_from_first_call = false;
   double hausdorff = 0, mean = 0, rms = 0;  // % of the original's diagonal
   uint64_t output_hash = 0;
   bool errors_reused = false;  // the output equals an earlier row's, whose errors it takes
@@ -686,7 +684,8 @@ void fill_outcome(Outcome& out, const Job& job) {
   out.ms[0] = first.ms;
   out.first_call_peak_bytes = first_call.peak_bytes;
   out.first_call_paged_in_bytes = first_call.paged_in_bytes;
-  out.peak_bytes = first.first_call ? 0 : first.memory.peak_bytes;
+  out.peak_bytes = std::max(0.0, first_call.peak_bytes - first_call.paged_in_bytes);
+  if (!first.first_call) out.peak_bytes = std::max(out.peak_bytes, first.memory.peak_bytes);
   out.runs = 1;
   meshlod::Mesh output = std::move(first.output);
   for (; out.runs < kRuns && out.ms[0] <= kSlowMs; ++out.runs) {
@@ -695,7 +694,6 @@ void fill_outcome(Outcome& out, const Job& job) {
     out.peak_bytes = std::max(out.peak_bytes, a.memory.peak_bytes);
     if (a.output.triangles.size() != output.triangles.size()) out.counts_varied = true;
   }
-  if (first.first_call && out.runs == 1) out.peak_bytes = first_call.peak_bytes, out.peak_from_first_call = true;
   out.output_triangles = output.triangles.size();
   out.output_hash = geometry_hash(output);
   measure_errors(out, job, output);
@@ -919,11 +917,8 @@ std::string notes(const Case& c, const Row& row) {
     parts.push_back("its structure holds " + with_commas(o.tool_input_triangles) + " input triangles");
   if (o.counts_varied) parts.push_back("**the runs gave different counts**");
   if (o.errors_reused) parts.push_back("output identical to an earlier row's: errors taken from it");
-  if (o.peak_from_first_call)
-    parts.push_back("peak of its only call, " + fixed(o.first_call_paged_in_bytes / 1e6, 1) + " MB of code paged in");
-  else
-    parts.push_back("first call " + fixed(o.first_call_peak_bytes / 1e6, 1) + " MB, " +
-                    fixed(o.first_call_paged_in_bytes / 1e6, 1) + " MB of it code paged in");
+  parts.push_back("first call " + fixed(o.first_call_peak_bytes / 1e6, 1) + " MB, " +
+                  fixed(o.first_call_paged_in_bytes / 1e6, 1) + " MB of it code paged in");
   return joined(parts, "; ");
 }
 
@@ -1056,10 +1051,9 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
       << fixed(kSlowMs / 1000, 0) << " s); `input Mtri/s` = input triangles / ms. Each tool runs in a forked child: "
       << "`peak MB` is the child's peak resident memory during the call above its resident memory just before "
       << "(freed heap returned with malloc_trim, VmHWM reset through /proc/self/clear_refs), the largest over the "
-      << "calls after the child's first; `B/vertex` divides it by the input vertices. The first call also pages in "
-      << "the tool's code from its binary (`RssFile` grows by 0.4-1 MB on the first call and not after), which is "
-      << "not working memory; its peak and what it paged in are in the notes, and it is the peak only of a tool run "
-      << "once. meshopt's destination buffer is allocated in the call "
+      << "child's calls; `B/vertex` divides it by the input vertices. The child's first call also pages in the "
+      << "tool's code from its binary (`RssFile` grows by 0.1-0.7 MB in that call and not after), which is not "
+      << "working memory: that call counts less what it paged in (its own figures are in the notes). meshopt's destination buffer is allocated in the call "
       << "and counted. Errors: `meshlod::measure_distance(original, simplified)` with default options "
       << "(all vertices + 10 × faces area samples per surface, exact closest points): `H max` = symmetric "
       << "Hausdorff, `H mean` = symmetric mean, `RMS` = the larger one-sided RMS, all in % of the original's "

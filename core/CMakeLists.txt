@@ -13,7 +13,8 @@ add_library(meshlod_core
   src/repair.cpp
   src/closest_point.cpp
   src/metrics.cpp
-  src/huge_pages.cpp)
+  src/huge_pages.cpp
+  src/memory.cpp)
 add_library(meshlod::core ALIAS meshlod_core)
 target_include_directories(meshlod_core PUBLIC include)
 target_link_libraries(meshlod_core

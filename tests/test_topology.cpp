@@ -10,6 +10,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
+#include <string>
 
 namespace meshlod {
 namespace {
@@ -258,11 +260,14 @@ TEST(Repair, CutsAMoebiusStripOpen) {
 }
 
 // On the dirty scans the fan split makes the same changes as CGAL's orient_polygon_soup on the
-// same faces: as many new positions and reversed faces.
+// same faces: as many new positions, and the same faces reversed.
 TEST(Repair, SplitsTheDirtyScansAsCgalDoes) {
+  int scans = 0;
   for (const char* relative :
        {"ggg_angel/Angel.ply", "smithsonian_usnm1145291/usnm_1145291.glb", "stanford_dragon/dragon_vrip_res2.ply"}) {
-    MESHLOD_REQUIRE_SHARED(path, relative);
+    const std::string path = test::shared_data(relative);
+    if (path.empty()) continue;
+    ++scans;
     SCOPED_TRACE(relative);
     Mesh mesh = load_mesh(path);
     // The faces as repair_mesh has them once the duplicates are gone.
@@ -275,7 +280,8 @@ TEST(Repair, SplitsTheDirtyScansAsCgalDoes) {
       else
         unique.triangles.push_back(mesh.triangles[f]);
     unique.triangle_material.clear();
-    ASSERT_TRUE(split_into_fans(unique).has_value());
+    const std::optional<FanSplit> split = split_into_fans(unique);
+    ASSERT_TRUE(split.has_value());
 
     using Point = CGAL::Simple_cartesian<double>::Point_3;
     std::vector<Point> points;
@@ -286,26 +292,30 @@ TEST(Repair, SplitsTheDirtyScansAsCgalDoes) {
       polygons.push_back({p[0], p[1], p[2]});
     }
     CGAL::Polygon_mesh_processing::orient_polygon_soup(points, polygons);
-    size_t cgal_flipped = 0;
-    for (size_t f = 0; f < polygons.size(); ++f) {
+    ASSERT_EQ(polygons.size(), unique.triangles.size());
+    auto point = [&](size_t index) {
+      return Vec3f(float(points[index].x()), float(points[index].y()), float(points[index].z()));
+    };
+    std::vector<uint32_t> cgal_flipped;  // reversed: the point after CGAL's first corner is not the old next one
+    for (uint32_t f = 0; f < polygons.size(); ++f) {
       const Triangle p = unique.position_triangle(f);
-      // Reversed when the corner after the first one's point is not the old second corner.
-      const Point& first = points[polygons[f][0]];
-      const Vec3f now_first(float(first.x()), float(first.y()), float(first.z()));
       int k = 0;
-      while (k < 3 && unique.positions[p[k]] != now_first) ++k;
-      const Point& next = points[polygons[f][1]];
-      cgal_flipped += Vec3f(float(next.x()), float(next.y()), float(next.z())) != unique.positions[p[(k + 1) % 3]];
+      while (k < 3 && unique.positions[p[k]] != point(polygons[f][0])) ++k;
+      ASSERT_LT(k, 3);
+      if (point(polygons[f][1]) != unique.positions[p[(k + 1) % 3]]) cgal_flipped.push_back(f);
     }
+    EXPECT_EQ(split->flipped_faces, cgal_flipped);
+    EXPECT_EQ(split->positions, points.size());
 
     const RepairReport report = repair_mesh(mesh);
     ASSERT_EQ(report.dropped_degenerate, 0u);
     EXPECT_EQ(report.dropped_duplicates, duplicates.size());
     EXPECT_EQ(report.split_positions, points.size() - unique.positions.size());
-    EXPECT_EQ(report.flipped_faces, cgal_flipped);
+    EXPECT_EQ(report.flipped_faces, cgal_flipped.size());
     EXPECT_TRUE(is_oriented_manifold(mesh));
     expect_corners_kept(unique, mesh);
   }
+  if (scans == 0) GTEST_SKIP() << "none of the three dirty scans in ../shared/data: skipped";
 }
 
 }  // namespace

@@ -5,9 +5,7 @@
 #ifdef __linux__
 #include <sys/mman.h>
 #endif
-#ifdef __GLIBC__
-#include <malloc.h>
-#endif
+
 
 namespace meshlod {
 
@@ -21,12 +19,6 @@ void advise_huge_pages(void* data, std::size_t bytes) {
 #else
   (void)data;
   (void)bytes;
-#endif
-}
-
-void return_free_memory() {
-#ifdef __GLIBC__
-  malloc_trim(0);
 #endif
 }
 

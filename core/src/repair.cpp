@@ -1,6 +1,6 @@
 #include "meshlod/repair.h"
 
-#include "meshlod/huge_pages.h"
+#include "meshlod/memory.h"
 #include "meshlod/topology.h"
 
 #include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
@@ -62,6 +62,7 @@ class WedgeMover {
       for (auto& uv : mesh_.uvs)
         if (!uv.empty()) uv.push_back(uv[wedge]);
       if (mesh_.has_colors()) mesh_.colors.push_back(mesh_.colors[wedge]);
+      if (!mesh_.tangents.empty()) mesh_.tangents.push_back(mesh_.tangents[wedge]);
     }
     return it->second;
   }
@@ -89,6 +90,7 @@ bool split_fans(Mesh& mesh, RepairReport& report) {
   for (auto& uv : mesh.uvs)
     if (!uv.empty()) uv.reserve(mesh.wedge_position.capacity());
   if (mesh.has_colors()) mesh.colors.reserve(mesh.wedge_position.capacity());
+  if (!mesh.tangents.empty()) mesh.tangents.reserve(mesh.wedge_position.capacity());
   WedgeMover mover(mesh);
   for (size_t c = 0; c < split->corner_position.size(); ++c) {
     uint32_t& wedge = mesh.triangles[c / 3][c % 3];

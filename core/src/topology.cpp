@@ -195,22 +195,15 @@ std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
   auto next = [](uint32_t corner) { return 3 * (corner / 3) + (corner % 3 + 1) % 3; };
   auto position = [&](uint32_t corner) { return mesh.wedge_position[mesh.triangles[corner / 3][corner % 3]]; };
   // Per corner, the corner starting the same edge in the other face when the edge has two
-  // faces (kBorder, kCrowded otherwise); and the half-edges of the edges with three or more
-  // faces, one edge after the other.
-  constexpr uint32_t kBorder = UINT32_MAX, kCrowded = UINT32_MAX - 1;
-  std::vector<uint32_t> across = huge_page_vector<uint32_t>(corners, kBorder);
-  std::vector<uint32_t> crowded, crowded_start{0};
+  // faces; kNone on borders and on edges with three or more faces.
+  constexpr uint32_t kNone = UINT32_MAX;
+  std::vector<uint32_t> across = huge_page_vector<uint32_t>(corners, kNone);
   {
     const HalfEdges half_edges = sorted_half_edges(mesh);
     half_edges.for_each_edge([&](uint32_t, uint32_t, size_t first, size_t last) {
-      const HalfEdge* h = &half_edges.list[first];
-      if (last - first == 2) {
-        across[h[0].corner()] = h[1].corner();
-        across[h[1].corner()] = h[0].corner();
-      } else if (last - first > 2) {
-        for (size_t i = 0; i < last - first; ++i) crowded.push_back(h[i].corner()), across[h[i].corner()] = kCrowded;
-        crowded_start.push_back(static_cast<uint32_t>(crowded.size()));
-      }
+      if (last - first != 2) return;
+      across[half_edges.list[first].corner()] = half_edges.list[first + 1].corner();
+      across[half_edges.list[first + 1].corner()] = half_edges.list[first].corner();
     });
   }
   FanSplit split;
@@ -230,7 +223,7 @@ std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
       const uint32_t f = patch[i];
       for (uint32_t c = 3 * f; c < 3 * f + 3; ++c) {
         const uint32_t d = across[c];
-        if (d == kBorder || d == kCrowded) continue;
+        if (d == kNone) continue;
         const uint32_t g = d / 3;
         const char want = char(flip[f] ^ (position(c) == position(d)));  // same way: one turns
         if (!seen[g]) {
@@ -250,7 +243,7 @@ std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
   UnionFind fans(corners);
   for (uint32_t c = 0; c < corners; ++c) {
     const uint32_t d = across[c];
-    if (d == kBorder || d == kCrowded || d < c) continue;
+    if (d == kNone || d < c) continue;
     if (position(c) == position(d))
       fans.unite(c, d), fans.unite(next(c), next(d));
     else
@@ -271,27 +264,17 @@ std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
       split.corner_position[c] = split.corner_position[root];
     else if (!has_fan[p])
       split.corner_position[c] = p, has_fan[p] = 1;
-    else
+    else if (split.positions < UINT32_MAX)
       split.corner_position[c] = static_cast<uint32_t>(split.positions++);
+    else
+      throw std::length_error("topology: splitting the fans needs more than 2^32 positions");
   }
-  // Only a crowded edge's faces can share an edge between new positions: each such edge must
-  // now have at most two faces, traversing it opposite ways.
-  std::vector<std::pair<uint64_t, bool>> ends;  // (lower << 32 | higher, runs from lower to higher)
-  for (size_t e = 0; e + 1 < crowded_start.size(); ++e) {
-    ends.clear();
-    for (uint32_t h = crowded_start[e]; h < crowded_start[e + 1]; ++h) {
-      const uint32_t c = crowded[h];
-      const uint32_t a = split.corner_position[c], b = split.corner_position[next(c)];
-      ends.emplace_back((uint64_t{std::min(a, b)} << 32) | std::max(a, b), (a < b) != bool(flip[c / 3]));
-    }
-    std::sort(ends.begin(), ends.end());
-    for (size_t i = 0; i < ends.size();) {
-      size_t j = i;
-      while (j < ends.size() && ends[j].first == ends[i].first) ++j;
-      if (j - i > 2 || (j - i == 2 && ends[i].second == ends[i + 1].second)) return std::nullopt;
-      i = j;
-    }
-  }
+  // Why that leaves no bad edge: around a position, each two-face edge joins two corners, so a
+  // fan is a ring or a chain of faces, and a face on an edge with three or more faces can only
+  // end a chain. Two such faces share an edge afterwards only if they end the same chains at
+  // both of its positions; walking an oriented chain from one end (a -> b) to the other gives
+  // b -> a. So no edge keeps three faces or two running the same way, and an edge with two
+  // faces keeps them, oriented by the search above.
   return split;
 }
 

@@ -18,6 +18,7 @@
 #include "meshlod/simplify.h"
 
 #include "meshlod/huge_pages.h"
+#include "meshlod/memory.h"
 
 #include <fmt/format.h>
 #include <tbb/parallel_for.h>
@@ -206,14 +207,16 @@ enum class PositionKind : uint8_t { free, border, fixed };
 // merged (at most one collapse per position and pass).
 constexpr uint8_t kFree = 0, kPending = 1, kCollapsed = 2;
 
-// What the simplifier knows of a position, in one byte.
+// What the simplifier knows of a position, in one byte. Its kind is set by classify_positions,
+// then kept up by try_collapse and fill_triangle_holes.
 struct PositionState {
-  uint8_t kind : 2;           // PositionKind, from classify_positions
+  uint8_t kind : 2;           // PositionKind
   uint8_t on_seam : 1;        // more than one wedge
   uint8_t faces_changed : 1;  // a collapse of this pass has changed its faces
   uint8_t pass : 2;           // kFree, kPending or kCollapsed in this pass
   uint8_t mark : 2;           // try_collapse's neighbour marks, 0 outside it
 };
+static_assert(sizeof(PositionState) == 1);
 // How many collapses ahead in a batch their faces are fetched (2 and 4 measured the same).
 constexpr size_t kPrefetchAhead = 4;
 // The share of each pass's collapsible edges it keeps, the cheapest: a pass uses the first

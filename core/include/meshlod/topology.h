@@ -45,8 +45,9 @@ bool is_oriented_manifold(const Mesh& mesh);
 //   fan of its lowest corner; each other fan gets a new position, numbered from
 //   positions.size() on in the order of the fans' lowest corners. Faces with a repeated
 //   position keep theirs.
-// nullopt when that is not enough: a patch that cannot agree on an orientation (a Moebius
-// strip), or an edge left with three faces or with two traversing it the same way.
+// Afterwards every edge has at most two faces, traversing it opposite ways, and every position
+// one fan (faces with a repeated position aside). nullopt when a patch cannot agree on an
+// orientation (a Moebius strip).
 struct FanSplit {
   std::vector<uint32_t> flipped_faces;
   std::vector<uint32_t> corner_position;
