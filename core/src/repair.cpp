@@ -155,9 +155,9 @@ std::vector<std::string> RepairReport::lines() const {
 
 RepairReport repair_mesh(Mesh& mesh) {
   RepairReport report;
-  // Each step's tables (up to about 130 bytes per vertex) are returned before the next: kept in
+  // Each step's tables (up to about 90 bytes per vertex) are returned before the next: kept in
   // the heap they stay resident, and the next step's peak, or the simplifier's, stacks on them
-  // (the armadillo: 223 bytes per vertex against 171).
+  // (the armadillo, with the 16-byte half-edges of before: 223 bytes per vertex against 171).
   drop_degenerate_and_duplicates(mesh, report);
   return_free_memory();
   if (!is_oriented_manifold(mesh)) {
