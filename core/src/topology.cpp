@@ -57,6 +57,20 @@ struct HalfEdges {
   }
 };
 
+// The corner after `corner` in its face (3 * face + k).
+uint32_t next_corner(uint32_t corner) {
+  return 3 * (corner / 3) + (corner % 3 + 1) % 3;
+}
+
+// Joins the fans of the two faces on a two-face edge, at each of its ends: x and y are the
+// corners starting the edge in either face (corner k starts it, corner k+1 ends it).
+void join_fans(UnionFind& fans, uint32_t x, uint32_t y, bool same_way) {
+  if (same_way)
+    fans.unite(x, y), fans.unite(next_corner(x), next_corner(y));
+  else
+    fans.unite(x, next_corner(y)), fans.unite(next_corner(x), y);
+}
+
 bool index_degenerate(const Triangle& p) {
   return p[0] == p[1] || p[1] == p[2] || p[0] == p[2];
 }
@@ -122,17 +136,7 @@ void count_edges_and_fans(const Mesh& mesh, TopologyInfo& info) {
       const HalfEdge& x = half_edges.list[first];
       const HalfEdge& y = half_edges.list[first + 1];
       if (x.forward() == y.forward()) ++info.inconsistently_oriented_edges;
-      // Join the corners at each end: corner k starts the edge, corner k+1 ends it.
-      const uint32_t fx = x.corner() / 3, kx = x.corner() % 3, fy = y.corner() / 3, ky = y.corner() % 3;
-      const uint32_t x_start = 3 * fx + kx, x_end = 3 * fx + (kx + 1) % 3;
-      const uint32_t y_start = 3 * fy + ky, y_end = 3 * fy + (ky + 1) % 3;
-      if (x.forward() != y.forward()) {
-        fans.unite(x_start, y_end);
-        fans.unite(x_end, y_start);
-      } else {
-        fans.unite(x_start, y_start);
-        fans.unite(x_end, y_end);
-      }
+      join_fans(fans, x.corner(), y.corner(), x.forward() == y.forward());
     } else {
       ++info.non_manifold_edges;
     }
@@ -192,7 +196,6 @@ std::vector<uint32_t> find_duplicate_faces(const Mesh& mesh) {
 
 std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
   const size_t face_count = mesh.triangles.size(), corners = 3 * face_count;
-  auto next = [](uint32_t corner) { return 3 * (corner / 3) + (corner % 3 + 1) % 3; };
   auto position = [&](uint32_t corner) { return mesh.wedge_position[mesh.triangles[corner / 3][corner % 3]]; };
   // Per corner, the corner starting the same edge in the other face when the edge has two
   // faces; kNone on borders and on edges with three or more faces.
@@ -244,10 +247,7 @@ std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
   for (uint32_t c = 0; c < corners; ++c) {
     const uint32_t d = across[c];
     if (d == kNone || d < c) continue;
-    if (position(c) == position(d))
-      fans.unite(c, d), fans.unite(next(c), next(d));
-    else
-      fans.unite(c, next(d)), fans.unite(next(c), d);
+    join_fans(fans, c, d, position(c) == position(d));
   }
   std::vector<uint32_t>().swap(across);
   // A fan's root is its lowest corner (unite keeps the lower index), so corners in ascending
