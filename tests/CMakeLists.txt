@@ -21,6 +21,7 @@ function(meshlod_add_test name)
 endfunction()
 
 meshlod_add_test(test_io)
+meshlod_add_test(test_memory)
 meshlod_add_test(test_topology CGAL::CGAL)
 meshlod_add_test(test_metrics CGAL::CGAL TBB::tbb)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_malformed.cpp)

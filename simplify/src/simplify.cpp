@@ -17,7 +17,6 @@
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
-#include "meshlod/huge_pages.h"
 #include "meshlod/memory.h"
 
 #include <fmt/format.h>
@@ -359,21 +358,21 @@ class Simplifier {
   double inverse_scale_ = 1;
 
   // Working state, all indexed by the input's numbering.
-  std::vector<Vec3f> positions_;                 // model units (see to_internal())
+  LargeVector<Vec3f> positions_;                 // model units (see to_internal())
   const std::vector<uint32_t>& wedge_position_;  // the input's: wedges never change position
-  std::vector<Triangle> triangles_;              // wedge indices
+  LargeVector<Triangle> triangles_;              // wedge indices
   // The input triangle each one comes from; empty while that is the identity (until the
   // first triangle goes), which spares the first pass, the run's peak, 4 bytes per triangle.
-  std::vector<uint32_t> triangle_origin_;
-  std::vector<char> triangle_alive_;
+  LargeVector<uint32_t> triangle_origin_;
+  LargeVector<char> triangle_alive_;
   size_t live_triangles_ = 0;
-  std::vector<StoredQuadric> quadrics_;  // each centred on its position
+  LargeVector<StoredQuadric> quadrics_;  // each centred on its position
   // Position p's quadric for coordinates relative to `origin`.
   Quadric quadric_at(uint32_t p, const Vec3d& origin) const {
     return quadrics_[p].expand().shifted(origin - position(p));
   }
-  std::vector<uint32_t> position_forward_;  // merged positions point to their survivor
-  std::vector<PositionState> state_;
+  LargeVector<uint32_t> position_forward_;  // merged positions point to their survivor
+  LargeVector<PositionState> state_;
   PositionKind kind(uint32_t p) const { return PositionKind(state_[p].kind); }
   Mesh attributes_;  // per-wedge attributes, updated on collapse
   // Attribute channels (normal xyz, uv0, uv1, rgba) with their weights, and per wedge
@@ -393,20 +392,20 @@ class Simplifier {
     }
   };
   std::vector<Channel> channels_;
-  std::vector<AttributeChannel> attribute_quadrics_;  // wedge * channels + channel
-  std::vector<double> attribute_weight_;              // per wedge
+  LargeVector<AttributeChannel> attribute_quadrics_;  // wedge * channels + channel
+  LargeVector<double> attribute_weight_;              // per wedge
 
   // Per pass. Most keep their memory from pass to pass; the edge list and the adjacency are
   // returned when the triangles are compacted (see compact_triangles).
   // The cheap edges that may collapse, with their costs, listed from their lower positions;
   // run_pass sorts them by cost.
-  std::vector<Candidate> candidates_;
+  LargeVector<Candidate> candidates_;
   std::vector<std::vector<Candidate>> chunk_scratch_;
-  std::vector<uint32_t> batch_, deferred_, deferred_next_;
-  std::vector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
+  LargeVector<uint32_t> batch_, deferred_, deferred_next_;
+  LargeVector<uint32_t> adjacency_offset_, adjacency_;  // position -> live triangles (CSR)
   StarWindow star_window_;                              // list_and_price_edges'
   // Live faces per position, kept through the pass's collapses.
-  std::vector<uint32_t> face_count_;
+  LargeVector<uint32_t> face_count_;
   double max_error_internal_ = 0;
   double cos_normal_change_ = 1;    // of options_.max_normal_change_degrees
   double kept_share_ = kKeptShare;  // of the edges each pass lists; 1 once a cut list ran out
@@ -423,7 +422,7 @@ void Simplifier::prepare() {
   centre_ = (0.5 * (box.min + box.max)).cast<double>();
   scale_ = std::max<double>(box.diagonal(), 1e-30);
   inverse_scale_ = 1.0 / scale_;
-  reserve_on_huge_pages(positions_, input_.positions.size());
+  positions_.reserve(input_.positions.size());
   positions_.assign(input_.positions.begin(), input_.positions.end());
   attributes_.normals = input_.normals;
   attributes_.uvs = input_.uvs;
@@ -439,7 +438,7 @@ void Simplifier::prepare() {
     for (uint32_t w = 0; w < wedge_position_.size(); ++w)
       channel.low = std::min(channel.low, channel.get(w)), channel.high = std::max(channel.high, channel.get(w));
   }
-  reserve_on_huge_pages(triangles_, input_.triangles.size());
+  triangles_.reserve(input_.triangles.size());
   bool identity = true;  // no face dropped so far
   for (size_t t = 0; t < input_.triangles.size(); ++t) {
     const Triangle p = input_.position_triangle(t);
@@ -454,7 +453,7 @@ void Simplifier::prepare() {
   triangle_alive_.assign(triangles_.size(), 1);
   live_triangles_ = triangles_.size();
   state_.assign(positions_.size(), PositionState{});
-  std::vector<uint32_t> first_wedge(positions_.size(), UINT32_MAX);
+  LargeVector<uint32_t> first_wedge(positions_.size(), UINT32_MAX);
   for (const Triangle& t : triangles_)
     for (uint32_t w : t) {
       uint32_t& first = first_wedge[wedge_position_[w]];
@@ -528,7 +527,7 @@ void Simplifier::compute_quadrics() {
     return cross.normalized();
   };
   quadrics_.clear();
-  reserve_on_huge_pages(quadrics_, positions_.size());
+  quadrics_.reserve(positions_.size());
   quadrics_.resize(positions_.size());
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(positions_.size()), 4096),
                     [&](const tbb::blocked_range<uint32_t>& r) {
@@ -591,7 +590,7 @@ void Simplifier::build_adjacency() {
     if (triangle_alive_[t])
       for (uint32_t w : triangles_[t]) ++adjacency_offset_[wedge_position_[w] + 1];
   std::partial_sum(adjacency_offset_.begin(), adjacency_offset_.end(), adjacency_offset_.begin());
-  reserve_on_huge_pages(adjacency_, adjacency_offset_.back());
+  adjacency_.reserve(adjacency_offset_.back());
   adjacency_.resize(adjacency_offset_.back());
   // Each position's start is its fill cursor, which ends at the next position's start: the
   // starts then move up one slot, without a second array of cursors.
@@ -777,7 +776,7 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
     if (listed > candidates_.capacity()) {
       const size_t edges = live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024;
       const size_t expected = std::isfinite(keep_up_to) ? size_t(double(edges) * (kKeptShare + 0.1)) : edges;
-      reserve_on_huge_pages(candidates_, std::max(listed + listed / 4, expected));
+      candidates_.reserve(std::max(listed + listed / 4, expected));
     }
     for (uint32_t c = first_chunk; c < last_chunk; ++c)
       candidates_.insert(candidates_.end(), chunk_scratch_[c - first_chunk].begin(),
@@ -975,7 +974,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   // whichever return, so that no stamp is ever needed.
   constexpr uint8_t of_a = 1, of_b = 2, of_both = 3;
   struct ClearMarks {
-    std::vector<PositionState>& state;
+    LargeVector<PositionState>& state;
     const std::vector<uint32_t>&a, &b;
     ~ClearMarks() {
       for (uint32_t c : a) state[c].mark = 0;
@@ -1167,7 +1166,7 @@ bool Simplifier::fill_triangle_holes() {
   if (options_.lock_border) return false;
   const uint32_t n = static_cast<uint32_t>(positions_.size());
   // For each border position, its one outgoing border half-edge: the face and the corner.
-  std::vector<uint32_t> next(n, UINT32_MAX), face_of(n, UINT32_MAX), wedge_of(n, UINT32_MAX);
+  LargeVector<uint32_t> next(n, UINT32_MAX), face_of(n, UINT32_MAX), wedge_of(n, UINT32_MAX);
   for (uint32_t a = 0; a < n; ++a) {
     if (kind(a) != PositionKind::border) continue;
     int outgoing = 0;
@@ -1226,7 +1225,7 @@ bool Simplifier::fill_triangle_holes() {
 // error bound.
 bool Simplifier::drop_components(Removal which) {
   const uint32_t n = static_cast<uint32_t>(positions_.size());
-  std::vector<uint32_t> parent(n);
+  LargeVector<uint32_t> parent(n);
   std::iota(parent.begin(), parent.end(), 0u);
   auto find = [&](uint32_t x) {
     while (parent[x] != x) x = parent[x] = parent[parent[x]];
@@ -1352,7 +1351,7 @@ bool Simplifier::run_pass() {
   const float estimate = kept_share_ < 1 ? estimate_cost_quantile(kept_share_) : std::numeric_limits<float>::infinity();
   size_t collapsible = list_and_price_edges(estimate);
   if (collapsible == 0) return false;
-  std::vector<Candidate>& order = candidates_;
+  LargeVector<Candidate>& order = candidates_;
   if (order.size() <= (collapsible - 1) / 4) collapsible = list_and_price_edges(std::numeric_limits<float>::infinity());
   auto cheaper = [](const Candidate& x, const Candidate& y) {
     return x.cost != y.cost ? x.cost < y.cost : x.a != y.a ? x.a < y.a : x.edge().b < y.edge().b;
@@ -1372,9 +1371,9 @@ bool Simplifier::run_pass() {
   // has done a useful share of work, or the same blocked edges would end every pass.
   const size_t useful = collapsible / 32 + 1;
   const size_t target = options_.target_triangles;
-  std::vector<uint32_t>& batch = batch_;
-  std::vector<uint32_t>& deferred = deferred_;
-  std::vector<uint32_t>& deferred_next = deferred_next_;
+  LargeVector<uint32_t>& batch = batch_;
+  LargeVector<uint32_t>& deferred = deferred_;
+  LargeVector<uint32_t>& deferred_next = deferred_next_;
   deferred.clear();
   size_t next = 0;
   while (next < order.size() && !(target > 0 && live_triangles_ <= target)) {
@@ -1452,19 +1451,15 @@ bool Simplifier::run_pass() {
 }
 
 // Drops the dead triangles, for the next pass and for the output. The pass's edge list and
-// adjacency go first: the next pass builds them anew, smaller, and the memory they return
-// makes room for the origins, which would otherwise raise the run's peak above the first
-// pass's (the dragon: by 8 bytes per vertex).
+// adjacency go first: the next pass builds them anew, smaller, and the memory they return to
+// the system (LargeVector) makes room for the origins, which would otherwise raise the run's
+// peak above the first pass's (the dragon: by 8 bytes per vertex).
 void Simplifier::compact_triangles() {
   if (live_triangles_ == triangles_.size()) return;
-  std::vector<Candidate>().swap(candidates_);
-  std::vector<uint32_t>().swap(adjacency_);
-  // Back to the system, not kept in the heap: the next pass's arrays come in other sizes and
-  // would not all fit where these were, so its peak would stack on them (the dragon: 155 ->
-  // 147 bytes per vertex, the bunny 157 -> 148).
-  return_free_memory();
+  LargeVector<Candidate>().swap(candidates_);
+  LargeVector<uint32_t>().swap(adjacency_);
   const bool identity = triangle_origin_.empty();
-  if (identity) reserve_on_huge_pages(triangle_origin_, live_triangles_);
+  if (identity) triangle_origin_.reserve(live_triangles_);
   size_t kept = 0;
   for (size_t t = 0; t < triangles_.size(); ++t)
     if (triangle_alive_[t]) {
@@ -1491,7 +1486,7 @@ SimplifyResult Simplifier::finish() {
   list_triangle_origins();
   SimplifyResult result;
   Mesh& out = result.mesh;
-  std::vector<uint32_t> new_wedge(wedge_position_.size(), UINT32_MAX), new_position(positions_.size(), UINT32_MAX);
+  LargeVector<uint32_t> new_wedge(wedge_position_.size(), UINT32_MAX), new_position(positions_.size(), UINT32_MAX);
   for (const Triangle& t : triangles_)
     for (uint32_t w : t) {
       const uint32_t p = wedge_position_[w];
@@ -1512,7 +1507,7 @@ SimplifyResult Simplifier::finish() {
   out.materials = input_.materials;
   if (!input_.triangle_material.empty())
     for (uint32_t origin : triangle_origin_) out.triangle_material.push_back(input_.triangle_material[origin]);
-  result.triangle_origin = triangle_origin_;
+  result.triangle_origin.assign(triangle_origin_.begin(), triangle_origin_.end());
   result.position_map.resize(positions_.size());
   for (uint32_t p = 0; p < positions_.size(); ++p) {
     uint32_t q = p;
@@ -1538,7 +1533,7 @@ SimplifyResult Simplifier::run() {
       ++passes_;
     }
   // The passes' lists go before the output is built: they would add to its peak memory.
-  std::vector<Candidate>().swap(candidates_);
+  LargeVector<Candidate>().swap(candidates_);
   std::vector<StarArea>().swap(star_window_.stars);
   return finish();
 }
