@@ -5,7 +5,8 @@
 #ifdef __GLIBC__
 #include <malloc.h>
 #endif
-// AddressSanitizer checks only what operator new hands out (GCC and Clang name it differently).
+// AddressSanitizer checks only what operator new hands out (older Clang names it only through
+// __has_feature).
 #if defined(__SANITIZE_ADDRESS__)
 #define MESHLOD_ADDRESS_SANITIZER 1
 #elif defined(__has_feature)
@@ -28,6 +29,14 @@ void return_free_memory() {
 
 namespace {
 constexpr std::size_t kMappedBlock = std::size_t(64) << 10;
+}
+
+bool large_blocks_are_mapped() {
+#ifdef MESHLOD_MAP_LARGE_BLOCKS
+  return true;
+#else
+  return false;
+#endif
 }
 
 void* allocate_large(std::size_t bytes) {

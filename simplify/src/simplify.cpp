@@ -9,11 +9,11 @@
 //      positions (once), list the edges and price each in parallel from the sums over its
 //      ends' faces (their "stars", summed in a window that slides with the listing:
 //      Lindstrom & Turk's volume-preserving placement and swept-volume cost, plus the
-//      quadric distance and the attribute error), keeping the cheap end of the list only,
-//      then choose the cheapest edges in cost order, at most one collapse per position and
-//      pass, and collapse them in batches in edge order, each priced again (on the surface
-//      as the pass has left it) and checked against the link condition, face flips, slivers
-//      and seam consistency;
+//      quadric distance, the ends' move off the surface and the attribute error), keeping
+//      the cheap end of the list only, then choose the cheapest edges in cost order, at most
+//      one collapse per position and pass, and collapse them in batches in edge order, each
+//      priced again (on the surface as the pass has left it) and checked against the link
+//      condition, face flips, slivers and seam consistency;
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
@@ -422,7 +422,6 @@ void Simplifier::prepare() {
   centre_ = (0.5 * (box.min + box.max)).cast<double>();
   scale_ = std::max<double>(box.diagonal(), 1e-30);
   inverse_scale_ = 1.0 / scale_;
-  positions_.reserve(input_.positions.size());
   positions_.assign(input_.positions.begin(), input_.positions.end());
   attributes_.normals = input_.normals;
   attributes_.uvs = input_.uvs;
@@ -475,7 +474,7 @@ void Simplifier::compute_quadrics() {
     Vec3d normal;
     double weight;
   };
-  std::vector<Constraint> constraints;
+  LargeVector<Constraint> constraints;
   build_adjacency();
   // Per position a, the edges of its faces that leave it and those that come into it: an edge
   // a -> b is interior and no seam when exactly one face runs b -> a, with the same wedges.
@@ -514,7 +513,7 @@ void Simplifier::compute_quadrics() {
     }
   }
   // Each position's constraints, in the order they were found.
-  std::vector<std::pair<uint32_t, uint32_t>> constraints_at;  // (position, constraint)
+  LargeVector<std::pair<uint32_t, uint32_t>> constraints_at;  // (position, constraint)
   for (uint32_t i = 0; i < constraints.size(); ++i)
     constraints_at.push_back({constraints[i].a, i}), constraints_at.push_back({constraints[i].b, i});
   std::sort(constraints_at.begin(), constraints_at.end());
@@ -527,7 +526,6 @@ void Simplifier::compute_quadrics() {
     return cross.normalized();
   };
   quadrics_.clear();
-  quadrics_.reserve(positions_.size());
   quadrics_.resize(positions_.size());
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(positions_.size()), 4096),
                     [&](const tbb::blocked_range<uint32_t>& r) {
@@ -548,8 +546,8 @@ void Simplifier::compute_quadrics() {
                         quadrics_[p] = StoredQuadric(sum);
                       }
                     });
-  std::vector<Constraint>().swap(constraints);
-  std::vector<std::pair<uint32_t, uint32_t>>().swap(constraints_at);
+  LargeVector<Constraint>().swap(constraints);
+  LargeVector<std::pair<uint32_t, uint32_t>>().swap(constraints_at);
   if (channels_.empty()) return;
   attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), AttributeChannel{});
   attribute_weight_.assign(wedge_position_.size(), 0.0);
@@ -590,7 +588,6 @@ void Simplifier::build_adjacency() {
     if (triangle_alive_[t])
       for (uint32_t w : triangles_[t]) ++adjacency_offset_[wedge_position_[w] + 1];
   std::partial_sum(adjacency_offset_.begin(), adjacency_offset_.end(), adjacency_offset_.begin());
-  adjacency_.reserve(adjacency_offset_.back());
   adjacency_.resize(adjacency_offset_.back());
   // Each position's start is its fill cursor, which ends at the next position's start: the
   // starts then move up one slot, without a second array of cursors.
@@ -853,13 +850,14 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
   }
   // How far the collapse moves the edge's ends off the surface, along the merged faces' mean
   // normal: the quadric sees almost nothing of a spike or a fin's tip flattened, as the
-  // planes of its faces all pass near its base, and the volume is small where it is thin.
+  // planes of its faces run nearly along its axis, and the volume is small where it is thin.
   // On the laser scans at 10% and 1% (each target also 3% above and below) this term lowers
   // the Hausdorff maximum by 11% on average for the same RMS (the dragon at 10% and the
-  // horse at 10% by about a third); half or 1.5 times the weight lowers it less.
+  // horse at 10% by about a third); 0.75 or 1.5 times the weight lowers it less. Where the
+  // faces nearly close around the edge their mean normal is rounding noise, and left out.
   const double normal_length = swept.normal_sum.norm();
   double height = 0;
-  if (normal_length > 0) {
+  if (normal_length * normal_length > 1e-6 * swept.hessian.trace()) {
     const Vec3d unit_normal = swept.normal_sum / normal_length;
     height = std::max(std::abs(unit_normal.dot(point - pa)), std::abs(unit_normal.dot(point - pb)));
   }
@@ -1258,7 +1256,7 @@ bool Simplifier::drop_components(Removal which) {
   };
   // Components are numbered in the order of their first face: ties keep that order.
   std::vector<Component> components;
-  std::vector<uint32_t> component_of(n, UINT32_MAX);  // per position with a live face
+  LargeVector<uint32_t> component_of(n, UINT32_MAX);  // per position with a live face
   for (size_t t = 0; t < triangles_.size(); ++t) {
     if (!triangle_alive_[t]) continue;
     uint32_t& id = component_of[find(wedge_position_[triangles_[t][0]])];
@@ -1306,7 +1304,7 @@ bool Simplifier::drop_components(Removal which) {
   };
   std::vector<char> candidate(components.size(), 0);
   for (uint32_t i : candidates) candidate[i] = 1;
-  std::vector<std::pair<uint64_t, uint32_t>> grid;  // (cell, position) of the components that stay
+  LargeVector<std::pair<uint64_t, uint32_t>> grid;  // (cell, position) of the components that stay
   for (uint32_t p = 0; p < n; ++p)
     if (component_of[p] != UINT32_MAX && position_forward_[p] == p && !candidate[component_of[p]])
       grid.push_back({cell_of(position(p)), p});
