@@ -228,6 +228,20 @@ TEST(Simplify, OpenBordersStayOnTheirLines) {
   EXPECT_EQ(li.non_manifold_vertices, 0u);
 }
 
+TEST(Simplify, ThinBladesKeepTheirEdge) {
+  // A sphere flattened two hundredfold: a blade whose two sides meet at a knife edge, where
+  // the faces' planes alone would let the edge retreat across the blade for nothing.
+  const Mesh sphere = test::make_uv_sphere(48, 96);
+  Mesh blade;  // positions only: no seam to hold the edge in place
+  blade.positions = sphere.positions, blade.wedge_position = sphere.wedge_position, blade.triangles = sphere.triangles;
+  for (Vec3f& p : blade.positions) p.z() *= 0.005f;
+  const SimplifyResult twentieth = simplify_to(blade, 0.05);
+  ASSERT_LE(twentieth.mesh.triangles.size(), blade.triangles.size() / 20);
+  // Measured: 0.17% of the diagonal; 0.70% without the constraint planes along the edge.
+  const SurfaceDistance distance = measure_distance(blade, twentieth.mesh);
+  EXPECT_LT(distance.percent(distance.symmetric.max), 0.25);
+}
+
 TEST(Simplify, StopsAtTheErrorBoundAndReportsHonestErrors) {
   MESHLOD_REQUIRE_SHARED(path, "stanford_bunny/bun_zipper.ply");
   const Mesh bunny = load_mesh(path);

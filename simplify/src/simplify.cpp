@@ -2,9 +2,10 @@
 //   1. prepare: the centre and scale of a unit internal frame (positions stay in model units
 //      and single precision, and are worked on in that frame in double); drop faces with a
 //      repeated position;
-//   2. quadrics: area-weighted face planes, plus constraint planes along open borders and
-//      attribute seams (Garland & Heckbert 1997): they measure the distance to the original
-//      that error bounds and reports speak of, and place vertices along borders;
+//   2. quadrics: area-weighted face planes, plus constraint planes along open borders,
+//      attribute seams (Garland & Heckbert 1997) and folds (thin fins' knife edges): they
+//      measure the distance to the original that error bounds and reports speak of, and place
+//      vertices along borders;
 //   3. passes until a stop condition holds: build position -> triangle adjacency, classify
 //      positions (once), list the edges and price each in parallel from the sums over its
 //      ends' faces (their "stars", summed in a window that slides with the listing:
@@ -199,6 +200,10 @@ double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2, doubl
 // edges only; `fixed` ones (non-manifold spots, locked borders) never move.
 constexpr size_t kMaxValence = 24;
 constexpr double kDistanceWeight = 4.0, kHeightWeight = 1.0;
+// Weight of a full fold's constraint planes (see fold_share), relative to the faces' own
+// planes like SimplifyOptions::border_weight, but larger: a fin's rim needs them to hold
+// against the pull of its two flat sides, which carry all of the quadric's area.
+constexpr double kFoldWeight = 300.0;
 
 enum class PositionKind : uint8_t { free, border, fixed };
 
@@ -465,53 +470,81 @@ void Simplifier::prepare() {
   cos_normal_change_ = std::cos(options_.max_normal_change_degrees * M_PI / 180.0);
 }
 
+// How much of a fold an interior edge is, from its two faces' normals: 0 up to a turn of
+// 107 degrees (cosine -0.3), rising to 1 where the faces fold flat onto each other, the knife
+// edge of a thin fin. There the faces' planes all contain the direction in which the edge
+// would retreat across the fin, so their quadrics let it go for nothing.
+double fold_share(const Vec3d& normal, const Vec3d& opposite_normal) {
+  constexpr double kFoldStart = 0.3;
+  const double dot = normal.dot(opposite_normal);
+  if (!(dot < 0)) return 0;  // nearly every edge: a turn of at most 90 degrees
+  const double cosine = dot / std::sqrt(normal.squaredNorm() * opposite_normal.squaredNorm());
+  return std::isfinite(cosine) ? std::clamp((-cosine - kFoldStart) / (1 - kFoldStart), 0.0, 1.0) : 0.0;
+}
+
 void Simplifier::compute_quadrics() {
-  // Constraint planes through border and seam edges, perpendicular to their face, keep those
-  // curves in place. A seam edge is one whose two faces use different wedges at an end. They
-  // are found first and added after the faces' planes.
+  // Constraint planes through border, seam and fold edges, perpendicular to their face, keep
+  // those curves in place. A seam edge is one whose two faces use different wedges at an end;
+  // a fold edge one whose faces nearly fold onto each other (fold_share). They are found
+  // first and added after the faces' planes.
   struct Constraint {
     uint32_t a, b;
     Vec3d normal;
     double weight;
   };
-  LargeVector<Constraint> constraints;
   build_adjacency();
   // Per position a, the edges of its faces that leave it and those that come into it: an edge
   // a -> b is interior and no seam when exactly one face runs b -> a, with the same wedges.
+  // Blocks of positions are searched in parallel and their finds joined in block order.
   struct HalfEdge {
     uint32_t other, wedge_other, wedge_a, wedge_third;  // the far end, the wedges, the face's third corner
   };
-  std::vector<HalfEdge> leaving, coming;
-  for (uint32_t a = 0; a < positions_.size(); ++a) {
-    leaving.clear(), coming.clear();
-    for (uint32_t i = adjacency_offset_[a]; i < adjacency_offset_[a + 1]; ++i) {
-      const Triangle& t = triangles_[adjacency_[i]];
-      for (int k = 0; k < 3; ++k)
-        if (wedge_position_[t[k]] == a) {
-          const uint32_t next = t[(k + 1) % 3], previous = t[(k + 2) % 3];
-          leaving.push_back({wedge_position_[next], next, t[k], previous});
-          coming.push_back({wedge_position_[previous], previous, t[k], next});
+  constexpr uint32_t block = 4096;
+  const uint32_t n = static_cast<uint32_t>(positions_.size());
+  std::vector<std::vector<Constraint>> found((n + block - 1) / block);
+  tbb::parallel_for(uint32_t(0), uint32_t(found.size()), [&](uint32_t block_index) {
+    std::vector<HalfEdge> leaving, coming;
+    for (uint32_t a = block_index * block; a < std::min(n, (block_index + 1) * block); ++a) {
+      leaving.clear(), coming.clear();
+      for (uint32_t i = adjacency_offset_[a]; i < adjacency_offset_[a + 1]; ++i) {
+        const Triangle& t = triangles_[adjacency_[i]];
+        for (int k = 0; k < 3; ++k)
+          if (wedge_position_[t[k]] == a) {
+            const uint32_t next = t[(k + 1) % 3], previous = t[(k + 2) % 3];
+            leaving.push_back({wedge_position_[next], next, t[k], previous});
+            coming.push_back({wedge_position_[previous], previous, t[k], next});
+          }
+      }
+      for (const HalfEdge& edge : leaving) {
+        int others = 0;
+        bool seam = false;
+        uint32_t opposite_third = UINT32_MAX;
+        for (const HalfEdge& back : coming)
+          if (back.other == edge.other) {
+            ++others;
+            seam |= back.wedge_other != edge.wedge_other || back.wedge_a != edge.wedge_a;
+            opposite_third = back.wedge_third;
+          }
+        const uint32_t b = edge.other;
+        const Vec3d pa = position(a), pb = position(b), pc = current(edge.wedge_third);
+        const Vec3d face_normal = (pb - pa).cross(pc - pa);
+        double weight = options_.border_weight;  // a border, a seam, or three faces or more
+        if (others == 1) {
+          const double fold = kFoldWeight * fold_share(face_normal, (pa - pb).cross(current(opposite_third) - pb));
+          weight = seam ? std::max(weight, fold) : fold;
+          if (!(weight > 0)) continue;
         }
+        const Vec3d normal = (pb - pa).cross(face_normal).normalized();
+        if (!normal.allFinite()) continue;
+        // Each side adds its own plane for a seam or a fold; a border has one side.
+        // The plane passes through a and, being perpendicular to the edge's face, through b.
+        found[block_index].push_back({a, b, normal, weight * (pb - pa).squaredNorm()});
+      }
     }
-    for (const HalfEdge& edge : leaving) {
-      int others = 0;
-      bool seam = false;
-      for (const HalfEdge& back : coming)
-        if (back.other == edge.other) {
-          ++others;
-          seam |= back.wedge_other != edge.wedge_other || back.wedge_a != edge.wedge_a;
-        }
-      if (others == 1 && !seam) continue;
-      const uint32_t b = edge.other;
-      const Vec3d pa = position(a), pb = position(b), pc = current(edge.wedge_third);
-      const Vec3d face_normal = (pb - pa).cross(pc - pa);
-      const Vec3d n = (pb - pa).cross(face_normal).normalized();
-      if (!n.allFinite()) continue;
-      // Each side adds its own plane for a seam; a border has one side.
-      // The plane passes through a and, being perpendicular to the edge's face, through b.
-      constraints.push_back({a, b, n, options_.border_weight * (pb - pa).squaredNorm()});
-    }
-  }
+  });
+  LargeVector<Constraint> constraints;
+  for (const auto& list : found) constraints.insert(constraints.end(), list.begin(), list.end());
+  std::vector<std::vector<Constraint>>().swap(found);
   // Each position's constraints, in the order they were found.
   LargeVector<std::pair<uint32_t, uint32_t>> constraints_at;  // (position, constraint)
   for (uint32_t i = 0; i < constraints.size(); ++i)
