@@ -559,10 +559,9 @@ struct Outcome {
   bool counts_varied = false;  // the runs did not all give the same triangle count
   int runs = 0;
   double ms[kRuns] = {};
-  // The largest over the calls, the child's first less the code it paged in from the tool's
-  // binary, which is not working memory (the later calls find it resident).
+  // The largest over the measured calls, which follow a warm-up (see warm_up).
   double peak_bytes = 0;
-  double first_call_peak_bytes = 0, first_call_paged_in_bytes = 0;
+  double warm_up_peak_bytes = 0, warm_up_paged_in_bytes = 0;
   double hausdorff = 0, mean = 0, rms = 0;  // % of the original's diagonal
   uint64_t output_hash = 0;
   bool errors_reused = false;  // the output equals an earlier row's, whose errors it takes
@@ -588,7 +587,6 @@ struct CallMemory {
 struct Attempt {
   double ms = 0;
   CallMemory memory;
-  bool first_call = false;  // the child's first call of the tool
   meshlod::Mesh output;
   size_t tool_input_triangles = 0;
 };
@@ -623,15 +621,11 @@ Attempt attempt(const Tool& tool, const meshlod::Mesh& input, size_t request) {
 // Peers are asked again until their output is within the tolerance of the target: first with
 // the request scaled by how far they landed, then by bisection once one request is known to give
 // too few triangles and another too many. meshlod is asked for the target once, as a user would.
-// Returns the attempt closest to the target, sets `request` to what produced it and
-// `first_call` to the memory of the first attempt.
-Attempt calibrated_attempt(const Tool& tool, const meshlod::Mesh& input, size_t target, size_t& request,
-                           CallMemory& first_call) {
+// Returns the attempt closest to the target and sets `request` to what produced it.
+Attempt calibrated_attempt(const Tool& tool, const meshlod::Mesh& input, size_t target, size_t& request) {
   const auto miss = [target](const Attempt& a) { return std::abs(double(a.output.triangles.size()) - double(target)); };
   request = target;
   Attempt best = attempt(tool, input, request);
-  best.first_call = true;
-  first_call = best.memory;
   if (is_meshlod(tool.role)) return best;
   size_t last_request = request, last_count = best.output.triangles.size();
   size_t too_few = 0, too_many = SIZE_MAX;  // requests known to undershoot and overshoot
@@ -675,17 +669,41 @@ void measure_errors(Outcome& out, const Job& job, const meshlod::Mesh& output) {
   out.rms = d.percent(std::max(d.a_to_b.stats.rms, d.b_to_a.stats.rms));
 }
 
+// A tool's first call in a process also pays for what happens once per process: its code paged
+// in from its binary (RssFile grows by 0.1-0.7 MB in that call and not after), its static
+// tables, its thread pool's stacks and caches. That is not working memory, which grows with the
+// input: each child first has its tool simplify a patch of the model's first faces by half,
+// unmeasured but for the notes, then measures the calls on the whole model.
+constexpr size_t kWarmUpTriangles = 2000;
+
+CallMemory warm_up(const Tool& tool, const meshlod::Mesh& geometry) {
+  meshlod::Mesh patch;
+  std::vector<uint32_t> new_position(geometry.positions.size(), UINT32_MAX);
+  for (size_t t = 0; t < std::min(kWarmUpTriangles, geometry.triangles.size()); ++t) {
+    meshlod::Triangle triangle = geometry.position_triangle(t);
+    for (uint32_t& p : triangle) {
+      if (new_position[p] == UINT32_MAX) {
+        new_position[p] = uint32_t(patch.positions.size());
+        patch.positions.push_back(geometry.positions[p]);
+        patch.wedge_position.push_back(new_position[p]);
+      }
+      p = new_position[p];
+    }
+    patch.triangles.push_back(triangle);
+  }
+  return attempt(tool, patch, patch.triangles.size() / 2).memory;
+}
+
 void fill_outcome(Outcome& out, const Job& job) {
   const Tool& tool = *job.tool;
   const meshlod::Mesh& input = tool.uses_loaded_mesh ? *job.loaded : *job.original;
-  CallMemory first_call;
-  Attempt first = calibrated_attempt(tool, input, job.target, out.request, first_call);
+  const CallMemory warm = warm_up(tool, *job.original);
+  out.warm_up_peak_bytes = warm.peak_bytes;
+  out.warm_up_paged_in_bytes = warm.paged_in_bytes;
+  Attempt first = calibrated_attempt(tool, input, job.target, out.request);
   out.tool_input_triangles = first.tool_input_triangles;
   out.ms[0] = first.ms;
-  out.first_call_peak_bytes = first_call.peak_bytes;
-  out.first_call_paged_in_bytes = first_call.paged_in_bytes;
-  out.peak_bytes = std::max(0.0, first_call.peak_bytes - first_call.paged_in_bytes);
-  if (!first.first_call) out.peak_bytes = std::max(out.peak_bytes, first.memory.peak_bytes);
+  out.peak_bytes = first.memory.peak_bytes;
   out.runs = 1;
   meshlod::Mesh output = std::move(first.output);
   for (; out.runs < kRuns && out.ms[0] <= kSlowMs; ++out.runs) {
@@ -917,8 +935,8 @@ std::string notes(const Case& c, const Row& row) {
     parts.push_back("its structure holds " + with_commas(o.tool_input_triangles) + " input triangles");
   if (o.counts_varied) parts.push_back("**the runs gave different counts**");
   if (o.errors_reused) parts.push_back("output identical to an earlier row's: errors taken from it");
-  parts.push_back("first call " + fixed(o.first_call_peak_bytes / 1e6, 1) + " MB, " +
-                  fixed(o.first_call_paged_in_bytes / 1e6, 1) + " MB of it code paged in");
+  parts.push_back("warm-up " + fixed(o.warm_up_peak_bytes / 1e6, 1) + " MB, " +
+                  fixed(o.warm_up_paged_in_bytes / 1e6, 1) + " MB of it code paged in");
   return joined(parts, "; ");
 }
 
@@ -1051,9 +1069,11 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
       << fixed(kSlowMs / 1000, 0) << " s); `input Mtri/s` = input triangles / ms. Each tool runs in a forked child: "
       << "`peak MB` is the child's peak resident memory during the call above its resident memory just before "
       << "(freed heap returned with malloc_trim, VmHWM reset through /proc/self/clear_refs), the largest over the "
-      << "child's calls; `B/vertex` divides it by the input vertices. The child's first call also pages in the "
-      << "tool's code from its binary (`RssFile` grows by 0.1-0.7 MB in that call and not after), which is not "
-      << "working memory: that call counts less what it paged in (its own figures are in the notes). meshopt's destination buffer is allocated in the call "
+      << "child's calls; `B/vertex` divides it by the input vertices. A tool's first call in a process also pays "
+      << "for what happens once per process (its code paged in from its binary, `RssFile` growing by 0.1-0.7 MB; "
+      << "static tables; its thread pool's stacks), which is not working memory: each child first has its tool "
+      << "simplify a patch of the model's first " << with_commas(kWarmUpTriangles) << " faces by half, "
+      << "unmeasured (its peak and what it paged in are in the notes). meshopt's destination buffer is allocated in the call "
       << "and counted. Errors: `meshlod::measure_distance(original, simplified)` with default options "
       << "(all vertices + 10 × faces area samples per surface, exact closest points): `H max` = symmetric "
       << "Hausdorff, `H mean` = symmetric mean, `RMS` = the larger one-sided RMS, all in % of the original's "
