@@ -239,7 +239,7 @@ class MeshlodSimplification : public Simplification {
  private:
   meshlod::Mesh mesh_;
   meshlod::SimplifyOptions options_;
-  std::optional<tbb::global_control> limit_;  // for this object's lifetime: warm-up and the call
+  std::optional<tbb::global_control> limit_;  // for this object's lifetime: its worker threads and the call
   meshlod::SimplifyResult result_;
 };
 
@@ -562,6 +562,7 @@ struct Outcome {
   // The largest over the measured calls, which follow a warm-up (see warm_up).
   double peak_bytes = 0;
   double warm_up_peak_bytes = 0, warm_up_paged_in_bytes = 0;
+  double measured_paged_in_bytes = 0;  // the most code a measured call paged in (within its peak)
   double hausdorff = 0, mean = 0, rms = 0;  // % of the original's diagonal
   uint64_t output_hash = 0;
   bool errors_reused = false;  // the output equals an earlier row's, whose errors it takes
@@ -670,46 +671,60 @@ void measure_errors(Outcome& out, const Job& job, const meshlod::Mesh& output) {
 }
 
 // A tool's first call in a process also pays for what happens once per process: its code paged
-// in from its binary (RssFile grows by 0.1-0.7 MB in that call and not after), its static
-// tables, its thread pool's stacks and caches. That is not working memory, which grows with the
-// input: each child first has its tool simplify a patch of the model's first faces by half,
-// unmeasured but for the notes, then measures the calls on the whole model.
+// in from its binary (RssFile grows by 0.1-2.3 MB in that call), static tables, the deeper
+// stacks and caches of its threads. That is not working memory, which grows with the input:
+// each child first has its tool simplify, by half, a patch of the first faces of the mesh it
+// is given (with their wedges and attributes), unmeasured but for the notes, then measures its
+// calls on the whole mesh.
 constexpr size_t kWarmUpTriangles = 2000;
 
-CallMemory warm_up(const Tool& tool, const meshlod::Mesh& geometry) {
+CallMemory warm_up(const Tool& tool, const meshlod::Mesh& input) {
   meshlod::Mesh patch;
-  std::vector<uint32_t> new_position(geometry.positions.size(), UINT32_MAX);
-  for (size_t t = 0; t < std::min(kWarmUpTriangles, geometry.triangles.size()); ++t) {
-    meshlod::Triangle triangle = geometry.position_triangle(t);
-    for (uint32_t& p : triangle) {
-      if (new_position[p] == UINT32_MAX) {
-        new_position[p] = uint32_t(patch.positions.size());
-        patch.positions.push_back(geometry.positions[p]);
-        patch.wedge_position.push_back(new_position[p]);
+  patch.materials = input.materials;
+  std::unordered_map<uint32_t, uint32_t> new_position, new_wedge;  // a few thousand entries
+  for (size_t t = 0; t < std::min(kWarmUpTriangles, input.triangles.size()); ++t) {
+    meshlod::Triangle triangle = input.triangles[t];
+    for (uint32_t& w : triangle) {
+      const auto [p, new_p] = new_position.try_emplace(input.wedge_position[w], uint32_t(patch.positions.size()));
+      if (new_p) patch.positions.push_back(input.positions[p->first]);
+      const auto [q, new_w] = new_wedge.try_emplace(w, uint32_t(patch.wedge_position.size()));
+      if (new_w) {
+        patch.wedge_position.push_back(p->second);
+        if (input.has_normals()) patch.normals.push_back(input.normals[w]);
+        for (int s = 0; s < 2; ++s)
+          if (input.has_uvs(s)) patch.uvs[s].push_back(input.uvs[s][w]);
+        if (input.has_colors()) patch.colors.push_back(input.colors[w]);
       }
-      p = new_position[p];
+      w = q->second;
     }
     patch.triangles.push_back(triangle);
+    if (!input.triangle_material.empty()) patch.triangle_material.push_back(input.triangle_material[t]);
   }
-  return attempt(tool, patch, patch.triangles.size() / 2).memory;
+  try {
+    return attempt(tool, patch, patch.triangles.size() / 2).memory;
+  } catch (const std::exception& e) {
+    throw std::runtime_error(std::string("warm-up: ") + e.what());
+  }
 }
 
 void fill_outcome(Outcome& out, const Job& job) {
   const Tool& tool = *job.tool;
   const meshlod::Mesh& input = tool.uses_loaded_mesh ? *job.loaded : *job.original;
-  const CallMemory warm = warm_up(tool, *job.original);
+  const CallMemory warm = warm_up(tool, input);
   out.warm_up_peak_bytes = warm.peak_bytes;
   out.warm_up_paged_in_bytes = warm.paged_in_bytes;
   Attempt first = calibrated_attempt(tool, input, job.target, out.request);
   out.tool_input_triangles = first.tool_input_triangles;
   out.ms[0] = first.ms;
   out.peak_bytes = first.memory.peak_bytes;
+  out.measured_paged_in_bytes = first.memory.paged_in_bytes;
   out.runs = 1;
   meshlod::Mesh output = std::move(first.output);
   for (; out.runs < kRuns && out.ms[0] <= kSlowMs; ++out.runs) {
     Attempt a = attempt(tool, input, out.request);
     out.ms[out.runs] = a.ms;
     out.peak_bytes = std::max(out.peak_bytes, a.memory.peak_bytes);
+    out.measured_paged_in_bytes = std::max(out.measured_paged_in_bytes, a.memory.paged_in_bytes);
     if (a.output.triangles.size() != output.triangles.size()) out.counts_varied = true;
   }
   out.output_triangles = output.triangles.size();
@@ -936,7 +951,8 @@ std::string notes(const Case& c, const Row& row) {
   if (o.counts_varied) parts.push_back("**the runs gave different counts**");
   if (o.errors_reused) parts.push_back("output identical to an earlier row's: errors taken from it");
   parts.push_back("warm-up " + fixed(o.warm_up_peak_bytes / 1e6, 1) + " MB, " +
-                  fixed(o.warm_up_paged_in_bytes / 1e6, 1) + " MB of it code paged in");
+                  fixed(o.warm_up_paged_in_bytes / 1e6, 1) + " MB of it code paged in; measured calls paged in " +
+                  fixed(o.measured_paged_in_bytes / 1e6, 1) + " MB");
   return joined(parts, "; ");
 }
 
@@ -1069,11 +1085,12 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
       << fixed(kSlowMs / 1000, 0) << " s); `input Mtri/s` = input triangles / ms. Each tool runs in a forked child: "
       << "`peak MB` is the child's peak resident memory during the call above its resident memory just before "
       << "(freed heap returned with malloc_trim, VmHWM reset through /proc/self/clear_refs), the largest over the "
-      << "child's calls; `B/vertex` divides it by the input vertices. A tool's first call in a process also pays "
-      << "for what happens once per process (its code paged in from its binary, `RssFile` growing by 0.1-0.7 MB; "
-      << "static tables; its thread pool's stacks), which is not working memory: each child first has its tool "
-      << "simplify a patch of the model's first " << with_commas(kWarmUpTriangles) << " faces by half, "
-      << "unmeasured (its peak and what it paged in are in the notes). meshopt's destination buffer is allocated in the call "
+      << "child's measured calls; `B/vertex` divides it by the input vertices. A tool's first call in a process also "
+      << "pays for what happens once per process (its code paged in from its binary, `RssFile` growing by 0.1-2.3 "
+      << "MB; static tables; the deeper stacks and caches of its threads, which start before every baseline), "
+      << "which is not working memory: each child first has its tool simplify by half a patch of the first "
+      << with_commas(kWarmUpTriangles) << " faces of its input, unmeasured (its peak, what it paged in and what "
+      << "the measured calls still paged in are in the notes). meshopt's destination buffer is allocated in the call "
       << "and counted. Errors: `meshlod::measure_distance(original, simplified)` with default options "
       << "(all vertices + 10 × faces area samples per surface, exact closest points): `H max` = symmetric "
       << "Hausdorff, `H mean` = symmetric mean, `RMS` = the larger one-sided RMS, all in % of the original's "

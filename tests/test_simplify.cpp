@@ -12,6 +12,7 @@
 #include <tbb/global_control.h>
 
 #include <map>
+#include <numeric>
 #include <set>
 
 namespace meshlod {
@@ -232,14 +233,17 @@ TEST(Simplify, ThinBladesKeepTheirEdge) {
   // A sphere flattened two hundredfold: a blade whose two sides meet at a knife edge, where
   // the faces' planes alone would let the edge retreat across the blade for nothing.
   const Mesh sphere = test::make_uv_sphere(48, 96);
-  Mesh blade;  // positions only: no seam to hold the edge in place
-  blade.positions = sphere.positions, blade.wedge_position = sphere.wedge_position, blade.triangles = sphere.triangles;
+  Mesh blade;  // one wedge per position: no seam to hold the edge in place
+  blade.positions = sphere.positions;
   for (Vec3f& p : blade.positions) p.z() *= 0.005f;
+  blade.wedge_position.resize(blade.positions.size());
+  std::iota(blade.wedge_position.begin(), blade.wedge_position.end(), 0u);
+  for (size_t t = 0; t < sphere.triangles.size(); ++t) blade.triangles.push_back(sphere.position_triangle(t));
   const SimplifyResult twentieth = simplify_to(blade, 0.05);
   ASSERT_LE(twentieth.mesh.triangles.size(), blade.triangles.size() / 20);
-  // Measured: 0.17% of the diagonal; 0.70% without the constraint planes along the edge.
+  // Measured: 0.10% of the diagonal; 0.25% without the constraint planes along the edge.
   const SurfaceDistance distance = measure_distance(blade, twentieth.mesh);
-  EXPECT_LT(distance.percent(distance.symmetric.max), 0.25);
+  EXPECT_LT(distance.percent(distance.symmetric.max), 0.15);
 }
 
 TEST(Simplify, StopsAtTheErrorBoundAndReportsHonestErrors) {

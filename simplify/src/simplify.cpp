@@ -494,17 +494,18 @@ void Simplifier::compute_quadrics() {
   };
   build_adjacency();
   // Per position a, the edges of its faces that leave it and those that come into it: an edge
-  // a -> b is interior and no seam when exactly one face runs b -> a, with the same wedges.
-  // Blocks of positions are searched in parallel and their finds joined in block order.
+  // a -> b is interior and no seam when exactly one face runs b -> a, with the same wedges
+  // (it may still be a fold). Blocks of positions are searched in parallel and their finds
+  // joined in block order.
   struct HalfEdge {
     uint32_t other, wedge_other, wedge_a, wedge_third;  // the far end, the wedges, the face's third corner
   };
   constexpr uint32_t block = 4096;
-  const uint32_t n = static_cast<uint32_t>(positions_.size());
-  std::vector<std::vector<Constraint>> found((n + block - 1) / block);
+  const uint32_t position_count = static_cast<uint32_t>(positions_.size());
+  std::vector<std::vector<Constraint>> found((position_count + block - 1) / block);
   tbb::parallel_for(uint32_t(0), uint32_t(found.size()), [&](uint32_t block_index) {
     std::vector<HalfEdge> leaving, coming;
-    for (uint32_t a = block_index * block; a < std::min(n, (block_index + 1) * block); ++a) {
+    for (uint32_t a = block_index * block; a < std::min(position_count, (block_index + 1) * block); ++a) {
       leaving.clear(), coming.clear();
       for (uint32_t i = adjacency_offset_[a]; i < adjacency_offset_[a + 1]; ++i) {
         const Triangle& t = triangles_[adjacency_[i]];
@@ -528,7 +529,8 @@ void Simplifier::compute_quadrics() {
         const uint32_t b = edge.other;
         const Vec3d pa = position(a), pb = position(b), pc = current(edge.wedge_third);
         const Vec3d face_normal = (pb - pa).cross(pc - pa);
-        double weight = options_.border_weight;  // a border, a seam, or three faces or more
+        // A border, a seam, or an edge with more faces than one each way.
+        double weight = options_.border_weight;
         if (others == 1) {
           const double fold = kFoldWeight * fold_share(face_normal, (pa - pb).cross(current(opposite_third) - pb));
           weight = seam ? std::max(weight, fold) : fold;
@@ -543,6 +545,9 @@ void Simplifier::compute_quadrics() {
     }
   });
   LargeVector<Constraint> constraints;
+  size_t total = 0;
+  for (const auto& list : found) total += list.size();
+  constraints.reserve(total);
   for (const auto& list : found) constraints.insert(constraints.end(), list.begin(), list.end());
   std::vector<std::vector<Constraint>>().swap(found);
   // Each position's constraints, in the order they were found.

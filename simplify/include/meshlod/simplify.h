@@ -26,6 +26,8 @@ struct SimplifyOptions {
   bool lock_border = false;
   // Weight of the constraint planes along open borders and attribute seams, relative to the
   // faces' own planes (GH97 use a large factor; 10 keeps borders within a hair of their place).
+  // Folds (thin fins' knife edges) get planes of their own weight, up to 300 each side, which
+  // a seam that is also a fold takes where it is the larger.
   double border_weight = 10.0;
   // Attribute weights (Hoppe 1999 attribute quadrics): how much one unit of attribute change
   // (a normal component, a UV unit, a color channel in [0,1]) costs compared with one
