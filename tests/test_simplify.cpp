@@ -133,6 +133,26 @@ TEST(Simplify, CheapEdgesThatMayNotCollapseDoNotEndTheRun) {
 }
 
 // Seams: welding by position (which is what topology does) must find no border anywhere.
+TEST(Simplify, WedgesThatSplitNothingAreNoSeams) {
+  // Every corner its own wedge, with the same (no) attributes: as a file that stores each
+  // face's vertices apart and is welded by position on loading. Those wedges split nothing,
+  // and the result is the welded mesh's, position for position.
+  const Mesh welded = test::make_icosphere(4);
+  Mesh split = welded;
+  split.wedge_position.clear();
+  for (Triangle& t : split.triangles)
+    for (uint32_t& w : t) {
+      split.wedge_position.push_back(welded.wedge_position[w]);
+      w = uint32_t(split.wedge_position.size() - 1);
+    }
+  const SimplifyResult from_welded = simplify_to(welded, 0.1), from_split = simplify_to(split, 0.1);
+  EXPECT_EQ(from_split.mesh.positions, from_welded.mesh.positions);
+  ASSERT_EQ(from_split.mesh.triangles.size(), from_welded.mesh.triangles.size());
+  for (size_t t = 0; t < from_split.mesh.triangles.size(); ++t)
+    EXPECT_EQ(from_split.mesh.position_triangle(t), from_welded.mesh.position_triangle(t));
+  EXPECT_EQ(from_split.mesh.wedge_position.size(), from_split.mesh.positions.size());
+}
+
 TEST(Simplify, SeamsStayClosedOnTexturedCubeAndUvSphere) {
   const Mesh cube = test::make_textured_cube(16);
   const Mesh sphere = test::make_uv_sphere(64, 128);

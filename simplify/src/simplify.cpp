@@ -1,7 +1,7 @@
 // Edge-collapse simplification, in the order it runs:
 //   1. prepare: the centre and scale of a unit internal frame (positions stay in model units
-//      and single precision, and are worked on in that frame in double); drop faces with a
-//      repeated position;
+//      and single precision, and are worked on in that frame in double); join a position's
+//      wedges that carry the same attributes; drop faces with a repeated position;
 //   2. quadrics: area-weighted face planes, plus constraint planes along open borders,
 //      attribute seams (Garland & Heckbert 1997) and folds (thin fins' knife edges): they
 //      measure the distance to the original that error bounds and reports speak of, and place
@@ -442,6 +442,26 @@ void Simplifier::prepare() {
     for (uint32_t w = 0; w < wedge_position_.size(); ++w)
       channel.low = std::min(channel.low, channel.get(w)), channel.high = std::max(channel.high, channel.get(w));
   }
+  // Wedges of one position whose attributes are all equal split nothing (vertices stored
+  // twice, as along the dragon's and the bunny's scan boundaries): they become one, so that no
+  // seam holds the collapses to a line that is not there. Each wedge takes the first one of
+  // its position with the same values; the distinct ones of a position are chained.
+  LargeVector<uint32_t> same_wedge(wedge_position_.size()), next_distinct(wedge_position_.size(), UINT32_MAX);
+  {
+    LargeVector<uint32_t> first_distinct(positions_.size(), UINT32_MAX);
+    auto same_values = [&](uint32_t v, uint32_t w) {
+      for (const Channel& channel : channels_)
+        if (!(channel.get(v) == channel.get(w))) return false;
+      return true;
+    };
+    for (uint32_t w = 0; w < wedge_position_.size(); ++w) {
+      uint32_t* link = &first_distinct[wedge_position_[w]];
+      while (*link != UINT32_MAX && !same_values(*link, w)) link = &next_distinct[*link];
+      if (*link == UINT32_MAX) *link = w;
+      same_wedge[w] = *link;
+    }
+  }
+  LargeVector<uint32_t>().swap(next_distinct);
   triangles_.reserve(input_.triangles.size());
   bool identity = true;  // no face dropped so far
   for (size_t t = 0; t < input_.triangles.size(); ++t) {
@@ -452,8 +472,10 @@ void Simplifier::prepare() {
       list_triangle_origins();
     }
     if (!identity) triangle_origin_.push_back(static_cast<uint32_t>(t));
-    triangles_.push_back(input_.triangles[t]);
+    const Triangle& wedges = input_.triangles[t];
+    triangles_.push_back({same_wedge[wedges[0]], same_wedge[wedges[1]], same_wedge[wedges[2]]});
   }
+  LargeVector<uint32_t>().swap(same_wedge);
   triangle_alive_.assign(triangles_.size(), 1);
   live_triangles_ = triangles_.size();
   state_.assign(positions_.size(), PositionState{});
