@@ -132,27 +132,33 @@ TEST(Simplify, CheapEdgesThatMayNotCollapseDoNotEndTheRun) {
   EXPECT_EQ(analyze_topology(r.mesh).connected_components, size_t(tetrahedra) + 1);
 }
 
-// Seams: welding by position (which is what topology does) must find no border anywhere.
 TEST(Simplify, WedgesThatSplitNothingAreNoSeams) {
-  // Every corner its own wedge, with the same (no) attributes: as a file that stores each
-  // face's vertices apart and is welded by position on loading. Those wedges split nothing,
-  // and the result is the welded mesh's, position for position.
-  const Mesh welded = test::make_icosphere(4);
-  Mesh split = welded;
-  split.wedge_position.clear();
-  for (Triangle& t : split.triangles)
-    for (uint32_t& w : t) {
-      split.wedge_position.push_back(welded.wedge_position[w]);
-      w = uint32_t(split.wedge_position.size() - 1);
-    }
-  const SimplifyResult from_welded = simplify_to(welded, 0.1), from_split = simplify_to(split, 0.1);
-  EXPECT_EQ(from_split.mesh.positions, from_welded.mesh.positions);
-  ASSERT_EQ(from_split.mesh.triangles.size(), from_welded.mesh.triangles.size());
-  for (size_t t = 0; t < from_split.mesh.triangles.size(); ++t)
-    EXPECT_EQ(from_split.mesh.position_triangle(t), from_welded.mesh.position_triangle(t));
-  EXPECT_EQ(from_split.mesh.wedge_position.size(), from_split.mesh.positions.size());
+  // Every corner its own wedge, with its wedge's attributes copied (as a mesh built in code may
+  // come): the copies split nothing, and the result is the unsplit mesh's, position for
+  // position, with as many wedges. The sphere's UV seam keeps its own distinct wedges.
+  for (const Mesh& mesh : {test::make_icosphere(4), test::make_uv_sphere(24, 48)}) {
+    Mesh split = mesh;
+    split.wedge_position.clear(), split.normals.clear(), split.colors.clear();
+    for (auto& uv : split.uvs) uv.clear();
+    for (Triangle& t : split.triangles)
+      for (uint32_t& w : t) {
+        split.wedge_position.push_back(mesh.wedge_position[w]);
+        if (mesh.has_normals()) split.normals.push_back(mesh.normals[w]);
+        for (int s = 0; s < 2; ++s)
+          if (mesh.has_uvs(s)) split.uvs[s].push_back(mesh.uvs[s][w]);
+        if (mesh.has_colors()) split.colors.push_back(mesh.colors[w]);
+        w = uint32_t(split.wedge_position.size() - 1);
+      }
+    const SimplifyResult from_mesh = simplify_to(mesh, 0.1), from_split = simplify_to(split, 0.1);
+    EXPECT_EQ(from_split.mesh.positions, from_mesh.mesh.positions);
+    ASSERT_EQ(from_split.mesh.triangles.size(), from_mesh.mesh.triangles.size());
+    for (size_t t = 0; t < from_split.mesh.triangles.size(); ++t)
+      EXPECT_EQ(from_split.mesh.position_triangle(t), from_mesh.mesh.position_triangle(t));
+    EXPECT_EQ(from_split.mesh.wedge_count(), from_mesh.mesh.wedge_count());
+  }
 }
 
+// Seams: welding by position (which is what topology does) must find no border anywhere.
 TEST(Simplify, SeamsStayClosedOnTexturedCubeAndUvSphere) {
   const Mesh cube = test::make_textured_cube(16);
   const Mesh sphere = test::make_uv_sphere(64, 128);

@@ -442,10 +442,10 @@ void Simplifier::prepare() {
     for (uint32_t w = 0; w < wedge_position_.size(); ++w)
       channel.low = std::min(channel.low, channel.get(w)), channel.high = std::max(channel.high, channel.get(w));
   }
-  // Wedges of one position whose attributes are all equal split nothing (vertices stored
-  // twice, as along the dragon's and the bunny's scan boundaries): they become one, so that no
-  // seam holds the collapses to a line that is not there. Each wedge takes the first one of
-  // its position with the same values; the distinct ones of a position are chained.
+  // Wedges of one position whose attributes are all equal split nothing (load_mesh joins them,
+  // a mesh built in code may not): they become one, so that no seam holds the collapses to a
+  // line that is not there. Each wedge takes the first one of its position with the same
+  // values; the distinct ones of a position are chained.
   LargeVector<uint32_t> same_wedge(wedge_position_.size()), next_distinct(wedge_position_.size(), UINT32_MAX);
   {
     LargeVector<uint32_t> first_distinct(positions_.size(), UINT32_MAX);
