@@ -188,6 +188,9 @@ TEST(Repair, DropsDuplicateAndDegenerateFacesAndSplitsNonManifoldSpots) {
   EXPECT_EQ(report.split_positions, 1u);
   EXPECT_EQ(analyze_topology(bowtie).non_manifold_vertices, 0u);
   EXPECT_EQ(analyze_topology(bowtie).connected_components, 2u);
+  // The copies get room for exactly themselves: a doubled array would stay resident under the
+  // simplifier's peak (the half-resolution dragon: 12 bytes per vertex).
+  EXPECT_EQ(bowtie.positions.capacity(), bowtie.positions.size());
 }
 
 TEST(Repair, OrientsAFlippedFaceAndLeavesCleanMeshesAlone) {

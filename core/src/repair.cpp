@@ -84,6 +84,7 @@ bool split_fans(Mesh& mesh, RepairReport& report) {
   size_t moved_corners = 0;
   for (size_t c = 0; c < split->corner_position.size(); ++c)
     moved_corners += split->corner_position[c] != mesh.wedge_position[mesh.triangles[c / 3][c % 3]];
+  mesh.positions.reserve(split->positions);  // exactly: resize alone would double the capacity
   mesh.positions.resize(split->positions);
   mesh.wedge_position.reserve(mesh.wedge_position.size() + moved_corners);
   if (mesh.has_normals()) mesh.normals.reserve(mesh.wedge_position.capacity());
@@ -122,6 +123,7 @@ void orient(Mesh& mesh, RepairReport& report) {
   if (polygons.size() != mesh.triangles.size())
     throw std::runtime_error("repair: orienting the faces changed their number");
 
+  mesh.positions.reserve(points.size());  // exactly, as in split_fans
   for (size_t p = original_points; p < points.size(); ++p)
     mesh.positions.emplace_back(float(points[p].x()), float(points[p].y()), float(points[p].z()));
   report.split_positions = points.size() - original_points;
