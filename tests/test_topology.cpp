@@ -78,12 +78,19 @@ TEST(Topology, OrientedManifoldIsWhatRepairAsks) {
   bowtie.triangles = {{0, 1, 2}, {0, 3, 4}};
   Mesh flipped = test::make_grid(3);
   std::swap(flipped.triangles[4][1], flipped.triangles[4][2]);
+  // Two closed cones sharing their apex: every edge is clean, the apex has two fans, each a
+  // cycle.
+  Mesh cones;
+  cones.positions = {{0, 0, 0}, {1, 0, 1}, {-1, 1, 1}, {-1, -1, 1}, {1, 0, -1}, {-1, 1, -1}, {-1, -1, -1}};
+  for (uint32_t p = 0; p < 7; ++p) cones.wedge_position.push_back(p);
+  cones.triangles = {{0, 1, 2}, {0, 2, 3}, {0, 3, 1}, {1, 3, 2}, {0, 5, 4}, {0, 6, 5}, {0, 4, 6}, {4, 5, 6}};
   const std::vector<std::pair<Mesh, bool>> cases = {{test::make_cube(), true},
                                                     {test::make_torus(24, 12), true},
                                                     {test::make_grid(4), true},
                                                     {book, false},
                                                     {bowtie, false},
-                                                    {flipped, false}};
+                                                    {flipped, false},
+                                                    {cones, false}};
   for (size_t i = 0; i < cases.size(); ++i) {
     const TopologyInfo info = analyze_topology(cases[i].first);
     const bool clean =

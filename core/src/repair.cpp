@@ -16,7 +16,7 @@ namespace meshlod {
 namespace {
 
 // Keeps the faces of `mesh` for which keep[f] is set, with their materials.
-void keep_faces(Mesh& mesh, const std::vector<char>& keep) {
+void keep_faces(Mesh& mesh, const LargeVector<char>& keep) {
   size_t kept = 0;
   for (size_t f = 0; f < mesh.triangles.size(); ++f) {
     if (!keep[f]) continue;
@@ -30,7 +30,7 @@ void keep_faces(Mesh& mesh, const std::vector<char>& keep) {
 
 // Drops faces that repeat a position, then faces whose positions an earlier face already uses.
 void drop_degenerate_and_duplicates(Mesh& mesh, RepairReport& report) {
-  std::vector<char> keep(mesh.triangles.size(), 1);
+  LargeVector<char> keep(mesh.triangles.size(), 1);
   for (size_t f = 0; f < mesh.triangles.size(); ++f) {
     const Triangle p = mesh.position_triangle(f);
     if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) {
@@ -157,16 +157,15 @@ std::vector<std::string> RepairReport::lines() const {
 
 RepairReport repair_mesh(Mesh& mesh) {
   RepairReport report;
-  // Each step's tables (up to about 90 bytes per vertex) are returned before the next: kept in
-  // the heap they stay resident, and the next step's peak, or the simplifier's, stacks on them
-  // (the armadillo, with the 16-byte half-edges of before: 223 bytes per vertex against 171).
+  // The steps' tables (up to about 90 bytes per vertex) go back to the system as they are
+  // freed (LargeVector): kept in the heap they would stay resident, and the next step's peak,
+  // or the simplifier's, would stack on them. So do the mesh's arrays that a split or CGAL's
+  // soup outgrew, below.
   drop_degenerate_and_duplicates(mesh, report);
-  return_free_memory();
   if (!is_oriented_manifold(mesh)) {
-    return_free_memory();
     if (!split_fans(mesh, report)) orient(mesh, report);
+    return_free_memory();
   }
-  return_free_memory();
   return report;
 }
 

@@ -2,7 +2,7 @@
 // edge valences and orientation, union-find gives components, fans and boundary loops.
 #include "meshlod/topology.h"
 
-#include "meshlod/huge_pages.h"
+#include "meshlod/memory.h"
 
 #include <fmt/format.h>
 
@@ -28,7 +28,7 @@ class UnionFind {
   }
 
  private:
-  std::vector<uint32_t> parent_;
+  LargeVector<uint32_t> parent_;
 };
 
 // A half-edge in 8 bytes: its lower position is the group it is listed in (HalfEdges).
@@ -42,8 +42,8 @@ struct HalfEdge {
 
 // The half-edges of position v, the lower end of each, are list[start[v]..start[v+1]).
 struct HalfEdges {
-  std::vector<uint32_t> start;
-  std::vector<HalfEdge> list;
+  LargeVector<uint32_t> start;
+  LargeVector<HalfEdge> list;
 
   // Calls edge(lower, higher, first, last) for each undirected edge, whose half-edges are
   // list[first..last), in ascending order of (lower, higher).
@@ -77,8 +77,8 @@ bool index_degenerate(const Triangle& p) {
 
 // Counting-sort offsets: start[k]..start[k+1] is bucket k's range, for keys below `buckets`.
 template <typename KeyOf>
-std::vector<uint32_t> bucket_starts(size_t buckets, size_t items, KeyOf key_of) {
-  std::vector<uint32_t> start(buckets + 1, 0);
+LargeVector<uint32_t> bucket_starts(size_t buckets, size_t items, KeyOf key_of) {
+  LargeVector<uint32_t> start(buckets + 1, 0);
   for (size_t i = 0; i < items; ++i)
     if (const uint32_t key = key_of(i); key != UINT32_MAX) ++start[key + 1];
   std::partial_sum(start.begin(), start.end(), start.begin());
@@ -98,8 +98,8 @@ HalfEdges sorted_half_edges(const Mesh& mesh) {
   };
   HalfEdges half_edges;
   half_edges.start = bucket_starts(mesh.positions.size(), corners, lower_end);
-  half_edges.list = huge_page_vector<HalfEdge>(half_edges.start.back());
-  std::vector<uint32_t> fill(half_edges.start.begin(), half_edges.start.end() - 1);
+  half_edges.list.resize(half_edges.start.back());
+  LargeVector<uint32_t> fill(half_edges.start.begin(), half_edges.start.end() - 1);
   for (size_t corner = 0; corner < corners; ++corner) {
     const uint32_t lower = lower_end(corner);
     if (lower == UINT32_MAX) continue;
@@ -125,7 +125,7 @@ void count_edges_and_fans(const Mesh& mesh, TopologyInfo& info) {
   const HalfEdges half_edges = sorted_half_edges(mesh);
   UnionFind fans(3 * face_count);
   UnionFind boundary(position_count);
-  std::vector<char> on_boundary(position_count, 0);
+  LargeVector<char> on_boundary(position_count, 0);
   half_edges.for_each_edge([&](uint32_t a, uint32_t b, size_t first, size_t last) {
     ++info.edges;
     if (last - first == 1) {
@@ -145,8 +145,8 @@ void count_edges_and_fans(const Mesh& mesh, TopologyInfo& info) {
     if (on_boundary[v] && boundary.find(static_cast<uint32_t>(v)) == v) ++info.boundary_loops;
 
   // A vertex is non-manifold when its corners fall into more than one fan.
-  std::vector<uint32_t> first_fan(position_count, UINT32_MAX);
-  std::vector<char> counted(position_count, 0);
+  LargeVector<uint32_t> first_fan(position_count, UINT32_MAX);
+  LargeVector<char> counted(position_count, 0);
   for (size_t f = 0; f < face_count; ++f) {
     const Triangle p = mesh.position_triangle(f);
     if (index_degenerate(p)) continue;
@@ -174,11 +174,11 @@ std::vector<uint32_t> find_duplicate_faces(const Mesh& mesh) {
   };
   // Grouped by lowest position (a counting sort), each group sorted by the other two and
   // then by face: a face repeats its predecessor's positions exactly when it is a duplicate.
-  const std::vector<uint32_t> start =
+  const LargeVector<uint32_t> start =
       bucket_starts(mesh.positions.size(), face_count, [&](size_t f) { return sorted_positions(f)[0]; });
   // (second << 32 | third, face)
-  std::vector<std::pair<uint64_t, uint32_t>> keys = huge_page_vector<std::pair<uint64_t, uint32_t>>(face_count);
-  std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+  LargeVector<std::pair<uint64_t, uint32_t>> keys(face_count);
+  LargeVector<uint32_t> fill(start.begin(), start.end() - 1);
   for (size_t f = 0; f < face_count; ++f) {
     const Triangle p = sorted_positions(f);
     keys[fill[p[0]]++] = {(uint64_t{p[1]} << 32) | p[2], static_cast<uint32_t>(f)};
@@ -200,7 +200,7 @@ std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
   // Per corner, the corner starting the same edge in the other face when the edge has two
   // faces; kNone on borders and on edges with three or more faces.
   constexpr uint32_t kNone = UINT32_MAX;
-  std::vector<uint32_t> across = huge_page_vector<uint32_t>(corners, kNone);
+  LargeVector<uint32_t> across(corners, kNone);
   {
     const HalfEdges half_edges = sorted_half_edges(mesh);
     half_edges.for_each_edge([&](uint32_t, uint32_t, size_t first, size_t last) {
@@ -215,8 +215,8 @@ std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
   // reversals. Not the outward one: a closed patch may as well be a cavity's wall (turning each
   // to a positive volume reverses 202 more faces of the half-resolution dragon than CGAL's
   // orient_polygon_soup does). A patch that cannot agree (a Moebius strip) is left to CGAL.
-  std::vector<char> flip(face_count, 0), seen(face_count, 0);
-  std::vector<uint32_t> patch;
+  LargeVector<char> flip(face_count, 0), seen(face_count, 0);
+  LargeVector<uint32_t> patch;
   for (uint32_t seed = 0; seed < face_count; ++seed) {
     if (seen[seed]) continue;
     patch.assign(1, seed);
@@ -249,12 +249,12 @@ std::optional<FanSplit> split_into_fans(const Mesh& mesh) {
     if (d == kNone || d < c) continue;
     join_fans(fans, c, d, position(c) == position(d));
   }
-  std::vector<uint32_t>().swap(across);
+  LargeVector<uint32_t>().swap(across);
   // A fan's root is its lowest corner (unite keeps the lower index), so corners in ascending
   // order meet each root before the rest of its fan.
   split.corner_position.resize(corners);
   split.positions = mesh.positions.size();
-  std::vector<char> has_fan(mesh.positions.size(), 0);
+  LargeVector<char> has_fan(mesh.positions.size(), 0);
   for (uint32_t c = 0; c < corners; ++c) {
     const uint32_t p = position(c);
     const uint32_t root = fans.find(c);
@@ -294,10 +294,61 @@ void check_no_new_non_manifold(const TopologyInfo& input, const Mesh& level, con
                                          input.non_manifold_vertices));
 }
 
+// Position by position, from the corners at it, without the sorted half-edges and the
+// union-find over every corner that analyze_topology's counts need (half the time on
+// the dragon). At position v each face's corner gives the edge leaving v and the one coming
+// in. No two leave for the same position and no two come from the same one: then every edge
+// has at most two faces, traversing it in opposite directions. Each face's leaving edge is
+// the next face's coming edge: one fan is one path (from the one face whose coming edge
+// has no other face) or one cycle through all the faces.
 bool is_oriented_manifold(const Mesh& mesh) {
-  TopologyInfo info;
-  count_edges_and_fans(mesh, info);
-  return info.non_manifold_edges == 0 && info.non_manifold_vertices == 0 && info.inconsistently_oriented_edges == 0;
+  const size_t face_count = mesh.triangles.size();
+  if (3 * face_count >= (size_t(1) << 32)) throw std::length_error("topology: more than 1.4 billion faces");
+  const LargeVector<uint32_t> start = bucket_starts(mesh.positions.size(), 3 * face_count, [&](size_t corner) {
+    const Triangle p = mesh.position_triangle(corner / 3);
+    return index_degenerate(p) ? UINT32_MAX : p[corner % 3];
+  });
+  LargeVector<uint32_t> corners(start.back());
+  {
+    LargeVector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (size_t f = 0; f < face_count; ++f) {
+      const Triangle p = mesh.position_triangle(f);
+      if (index_degenerate(p)) continue;
+      for (uint32_t k = 0; k < 3; ++k) corners[fill[p[k]]++] = static_cast<uint32_t>(3 * f + k);
+    }
+  }
+  std::vector<uint32_t> leaving, coming;  // per face at v: the far ends of its two edges at v
+  for (size_t v = 0; v + 1 < start.size(); ++v) {
+    const uint32_t n = start[v + 1] - start[v];
+    if (n == 0) continue;
+    leaving.clear(), coming.clear();
+    for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
+      const Triangle p = mesh.position_triangle(corners[i] / 3);
+      const uint32_t k = corners[i] % 3;
+      leaving.push_back(p[(k + 1) % 3]), coming.push_back(p[(k + 2) % 3]);
+    }
+    uint32_t first = 0, path_starts = 0;
+    for (uint32_t i = 0; i < n; ++i) {
+      bool has_previous = false;
+      for (uint32_t j = 0; j < n; ++j) {
+        if (j != i && (leaving[j] == leaving[i] || coming[j] == coming[i])) return false;
+        has_previous |= leaving[j] == coming[i];
+      }
+      if (!has_previous) first = i, ++path_starts;
+    }
+    if (path_starts > 1) return false;
+    // Walk the fan from its first face: it must reach every face at v.
+    uint32_t visited = 1;
+    for (uint32_t i = first;; ++visited) {
+      uint32_t next = n;
+      for (uint32_t j = 0; j < n && next == n; ++j)
+        if (coming[j] == leaving[i]) next = j;
+      if (next == n || next == first) break;
+      i = next;
+    }
+    if (visited != n) return false;
+  }
+  return true;
 }
 
 TopologyInfo analyze_topology(const Mesh& mesh) {
@@ -312,7 +363,7 @@ TopologyInfo analyze_topology(const Mesh& mesh) {
   info.duplicate_faces = find_duplicate_faces(mesh).size();
 
   // Referenced positions and connected components.
-  std::vector<char> referenced(position_count, 0);
+  LargeVector<char> referenced(position_count, 0);
   UnionFind components(position_count);
   for (size_t f = 0; f < face_count; ++f) {
     const Triangle p = mesh.position_triangle(f);

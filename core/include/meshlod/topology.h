@@ -1,6 +1,7 @@
 // meshlod core: topology statistics over position indices (seams do not count as borders).
 #pragma once
 
+#include "meshlod/memory.h"
 #include "meshlod/mesh.h"
 
 #include <optional>
@@ -50,7 +51,7 @@ bool is_oriented_manifold(const Mesh& mesh);
 // orientation (a Moebius strip).
 struct FanSplit {
   std::vector<uint32_t> flipped_faces;
-  std::vector<uint32_t> corner_position;
+  LargeVector<uint32_t> corner_position;
   size_t positions = 0;  // old and new
 };
 std::optional<FanSplit> split_into_fans(const Mesh& mesh);
