@@ -84,13 +84,33 @@ TEST(Topology, OrientedManifoldIsWhatRepairAsks) {
   cones.positions = {{0, 0, 0}, {1, 0, 1}, {-1, 1, 1}, {-1, -1, 1}, {1, 0, -1}, {-1, 1, -1}, {-1, -1, -1}};
   for (uint32_t p = 0; p < 7; ++p) cones.wedge_position.push_back(p);
   cones.triangles = {{0, 1, 2}, {0, 2, 3}, {0, 3, 1}, {1, 3, 2}, {0, 5, 4}, {0, 6, 5}, {0, 4, 6}, {4, 5, 6}};
+  // A cone and a triangle on one apex: a cycle and a path.
+  Mesh cone_and_triangle = cones;
+  cone_and_triangle.triangles.resize(4);
+  cone_and_triangle.triangles.push_back({0, 4, 5});
+  // Many faces at one position (looked up through sorted copies): a disk, the same with a
+  // second fan at its centre, and with a face that runs an edge of the disk the same way.
+  Mesh disk;
+  disk.positions.push_back({0, 0, 0});
+  for (int i = 0; i <= 40; ++i)
+    disk.positions.push_back({std::cos(0.15f * float(i)), std::sin(0.15f * float(i)), 0.0f});
+  for (uint32_t i = 1; i <= 40; ++i) disk.triangles.push_back({0, i, i + 1});
+  for (int i = 0; i < 8; ++i) disk.positions.push_back({0.0f, std::cos(0.3f * float(i)), 1.0f + std::sin(0.3f * float(i))});
+  for (uint32_t p = 0; p < disk.positions.size(); ++p) disk.wedge_position.push_back(p);
+  Mesh two_disks = disk, same_way = disk;
+  for (uint32_t i = 42; i < 49; ++i) two_disks.triangles.push_back({0, i, i + 1});
+  same_way.triangles.push_back({0, 20, 45});
   const std::vector<std::pair<Mesh, bool>> cases = {{test::make_cube(), true},
                                                     {test::make_torus(24, 12), true},
                                                     {test::make_grid(4), true},
                                                     {book, false},
                                                     {bowtie, false},
                                                     {flipped, false},
-                                                    {cones, false}};
+                                                    {cones, false},
+                                                    {cone_and_triangle, false},
+                                                    {disk, true},
+                                                    {two_disks, false},
+                                                    {same_way, false}};
   for (size_t i = 0; i < cases.size(); ++i) {
     const TopologyInfo info = analyze_topology(cases[i].first);
     const bool clean =

@@ -159,13 +159,11 @@ RepairReport repair_mesh(Mesh& mesh) {
   RepairReport report;
   // The steps' tables (up to about 90 bytes per vertex) go back to the system as they are
   // freed (LargeVector): kept in the heap they would stay resident, and the next step's peak,
-  // or the simplifier's, would stack on them. So do the mesh's arrays that a split or CGAL's
-  // soup outgrew, below.
+  // or the simplifier's, would stack on them. What is left in the heap at the end (the
+  // loader's tables, the mesh's arrays that a split or CGAL's soup outgrew) is returned too.
   drop_degenerate_and_duplicates(mesh, report);
-  if (!is_oriented_manifold(mesh)) {
-    if (!split_fans(mesh, report)) orient(mesh, report);
-    return_free_memory();
-  }
+  if (!is_oriented_manifold(mesh) && !split_fans(mesh, report)) orient(mesh, report);
+  return_free_memory();
   return report;
 }
 

@@ -1,5 +1,6 @@
 // Topology statistics on position indices, with flat arrays: a sorted half-edge list gives
-// edge valences and orientation, union-find gives components, fans and boundary loops.
+// edge valences and orientation, union-find gives components, fans and boundary loops;
+// is_oriented_manifold needs only the corners at each position.
 #include "meshlod/topology.h"
 
 #include "meshlod/memory.h"
@@ -317,7 +318,11 @@ bool is_oriented_manifold(const Mesh& mesh) {
       for (uint32_t k = 0; k < 3; ++k) corners[fill[p[k]]++] = static_cast<uint32_t>(3 * f + k);
     }
   }
-  std::vector<uint32_t> leaving, coming;  // per face at v: the far ends of its two edges at v
+  // Per face at v: the far ends of its two edges at v; above a few faces (a polygon's fan
+  // triangulation can put thousands at one corner) the lookups go through sorted copies.
+  std::vector<uint32_t> leaving, coming, sorted_leaving;
+  std::vector<std::pair<uint32_t, uint32_t>> by_coming;  // (coming, face)
+  constexpr uint32_t kFewFaces = 16;
   for (size_t v = 0; v + 1 < start.size(); ++v) {
     const uint32_t n = start[v + 1] - start[v];
     if (n == 0) continue;
@@ -327,22 +332,39 @@ bool is_oriented_manifold(const Mesh& mesh) {
       const uint32_t k = corners[i] % 3;
       leaving.push_back(p[(k + 1) % 3]), coming.push_back(p[(k + 2) % 3]);
     }
-    uint32_t first = 0, path_starts = 0;
-    for (uint32_t i = 0; i < n; ++i) {
-      bool has_previous = false;
-      for (uint32_t j = 0; j < n; ++j) {
-        if (j != i && (leaving[j] == leaving[i] || coming[j] == coming[i])) return false;
-        has_previous |= leaving[j] == coming[i];
-      }
-      if (!has_previous) first = i, ++path_starts;
+    const bool few = n <= kFewFaces;
+    if (few) {
+      for (uint32_t i = 0; i < n; ++i)
+        for (uint32_t j = i + 1; j < n; ++j)
+          if (leaving[j] == leaving[i] || coming[j] == coming[i]) return false;
+    } else {
+      sorted_leaving = leaving;
+      std::sort(sorted_leaving.begin(), sorted_leaving.end());
+      by_coming.clear();
+      for (uint32_t i = 0; i < n; ++i) by_coming.push_back({coming[i], i});
+      std::sort(by_coming.begin(), by_coming.end());
+      for (uint32_t i = 1; i < n; ++i)
+        if (sorted_leaving[i] == sorted_leaving[i - 1] || by_coming[i].first == by_coming[i - 1].first) return false;
     }
+    auto some_face_leaves_for = [&](uint32_t x) {
+      if (!few) return std::binary_search(sorted_leaving.begin(), sorted_leaving.end(), x);
+      return std::find(leaving.begin(), leaving.end(), x) != leaving.end();
+    };
+    auto face_coming_from = [&](uint32_t x) {  // n for none
+      if (!few) {
+        const auto it = std::lower_bound(by_coming.begin(), by_coming.end(), std::pair<uint32_t, uint32_t>{x, 0});
+        return it != by_coming.end() && it->first == x ? it->second : n;
+      }
+      return static_cast<uint32_t>(std::find(coming.begin(), coming.end(), x) - coming.begin());
+    };
+    uint32_t first = 0, path_starts = 0;
+    for (uint32_t i = 0; i < n; ++i)
+      if (!some_face_leaves_for(coming[i])) first = i, ++path_starts;
     if (path_starts > 1) return false;
     // Walk the fan from its first face: it must reach every face at v.
     uint32_t visited = 1;
     for (uint32_t i = first;; ++visited) {
-      uint32_t next = n;
-      for (uint32_t j = 0; j < n && next == n; ++j)
-        if (coming[j] == leaving[i]) next = j;
+      const uint32_t next = face_coming_from(leaving[i]);
       if (next == n || next == first) break;
       i = next;
     }
