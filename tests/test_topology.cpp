@@ -283,10 +283,13 @@ TEST(Repair, CutsAMoebiusStripOpen) {
     strip.triangles.push_back({a, d, c});
   }
   EXPECT_FALSE(split_into_fans(strip).has_value());
+  strip.wedge_position.shrink_to_fit();
   const Mesh before = strip;
   repair_mesh(strip);
   EXPECT_TRUE(is_oriented_manifold(strip));
   expect_corners_kept(before, strip);
+  // The copies' wedges get room in one step (at most one per corner moved), not a doubled array.
+  EXPECT_LT(strip.wedge_position.capacity(), 2 * before.wedge_position.size());
 }
 
 // On the dirty scans the fan split makes the same changes as CGAL's orient_polygon_soup on the

@@ -47,6 +47,17 @@ void drop_degenerate_and_duplicates(Mesh& mesh, RepairReport& report) {
   keep_faces(mesh, keep);
 }
 
+// Room for `extra` more wedges with their attributes in one step: growing one at a time would
+// double the arrays.
+void reserve_wedges(Mesh& mesh, size_t extra) {
+  mesh.wedge_position.reserve(mesh.wedge_position.size() + extra);
+  if (mesh.has_normals()) mesh.normals.reserve(mesh.wedge_position.capacity());
+  for (auto& uv : mesh.uvs)
+    if (!uv.empty()) uv.reserve(mesh.wedge_position.capacity());
+  if (mesh.has_colors()) mesh.colors.reserve(mesh.wedge_position.capacity());
+  if (!mesh.tangents.empty()) mesh.tangents.reserve(mesh.wedge_position.capacity());
+}
+
 // Corners moving to new positions take their wedges along; a wedge left with corners at two
 // positions gets a copy, attributes included, for each new one.
 class WedgeMover {
@@ -86,12 +97,7 @@ bool split_fans(Mesh& mesh, RepairReport& report) {
     moved_corners += split->corner_position[c] != mesh.wedge_position[mesh.triangles[c / 3][c % 3]];
   mesh.positions.reserve(split->positions);  // exactly: resize alone would double the capacity
   mesh.positions.resize(split->positions);
-  mesh.wedge_position.reserve(mesh.wedge_position.size() + moved_corners);
-  if (mesh.has_normals()) mesh.normals.reserve(mesh.wedge_position.capacity());
-  for (auto& uv : mesh.uvs)
-    if (!uv.empty()) uv.reserve(mesh.wedge_position.capacity());
-  if (mesh.has_colors()) mesh.colors.reserve(mesh.wedge_position.capacity());
-  if (!mesh.tangents.empty()) mesh.tangents.reserve(mesh.wedge_position.capacity());
+  reserve_wedges(mesh, moved_corners);
   WedgeMover mover(mesh);
   for (size_t c = 0; c < split->corner_position.size(); ++c) {
     uint32_t& wedge = mesh.triangles[c / 3][c % 3];
@@ -128,7 +134,12 @@ void orient(Mesh& mesh, RepairReport& report) {
     mesh.positions.emplace_back(float(points[p].x()), float(points[p].y()), float(points[p].z()));
   report.split_positions = points.size() - original_points;
 
-  // A corner's new position is either its own or a copy with the same coordinates.
+  // A corner's new position is either its own or a copy with the same coordinates; only those
+  // at a copy can need a new wedge.
+  size_t moved_corners = 0;
+  for (const auto& polygon : polygons)
+    for (size_t p : polygon) moved_corners += p >= original_points;
+  reserve_wedges(mesh, moved_corners);
   WedgeMover mover(mesh);
   for (size_t f = 0; f < polygons.size(); ++f) {
     const Triangle old = mesh.triangles[f];
