@@ -50,12 +50,13 @@ void drop_degenerate_and_duplicates(Mesh& mesh, RepairReport& report) {
 // Room for `extra` more wedges with their attributes in one step: growing one at a time would
 // double the arrays.
 void reserve_wedges(Mesh& mesh, size_t extra) {
-  mesh.wedge_position.reserve(mesh.wedge_position.size() + extra);
-  if (mesh.has_normals()) mesh.normals.reserve(mesh.wedge_position.capacity());
+  const size_t wedges = mesh.wedge_position.size() + extra;
+  mesh.wedge_position.reserve(wedges);
+  if (mesh.has_normals()) mesh.normals.reserve(wedges);
   for (auto& uv : mesh.uvs)
-    if (!uv.empty()) uv.reserve(mesh.wedge_position.capacity());
-  if (mesh.has_colors()) mesh.colors.reserve(mesh.wedge_position.capacity());
-  if (!mesh.tangents.empty()) mesh.tangents.reserve(mesh.wedge_position.capacity());
+    if (!uv.empty()) uv.reserve(wedges);
+  if (mesh.has_colors()) mesh.colors.reserve(wedges);
+  if (!mesh.tangents.empty()) mesh.tangents.reserve(wedges);
 }
 
 // Corners moving to new positions take their wedges along; a wedge left with corners at two
