@@ -1520,16 +1520,20 @@ bool Simplifier::run_pass() {
   return collapses_ > before || ran_out;
 }
 
-// Drops the dead triangles, for the next pass and for the output. The pass's edge list and
-// adjacency go first: the next pass builds them anew, smaller, and the memory they return to
-// the system (LargeVector) makes room for the origins, which would otherwise raise the run's
-// peak above the first pass's (the dragon: by 8 bytes per vertex).
+// Drops the dead triangles, for the next pass and for the output. The first time, which
+// allocates the origins, the pass's edge list and adjacency go first: the memory they return
+// to the system (LargeVector) makes room for the origins, which would otherwise raise the
+// run's peak above the first pass's (the dragon: by 8 bytes per vertex). From then on each
+// pass's lists fit in the memory of the one before, which they keep: fresh memory costs a
+// page fault per page, and zeroing it.
 void Simplifier::compact_triangles() {
   if (live_triangles_ == triangles_.size()) return;
-  LargeVector<Candidate>().swap(candidates_);
-  LargeVector<uint32_t>().swap(adjacency_);
   const bool identity = triangle_origin_.empty();
-  if (identity) triangle_origin_.reserve(live_triangles_);
+  if (identity) {
+    LargeVector<Candidate>().swap(candidates_);
+    LargeVector<uint32_t>().swap(adjacency_);
+    triangle_origin_.reserve(live_triangles_);
+  }
   size_t kept = 0;
   for (size_t t = 0; t < triangles_.size(); ++t)
     if (triangle_alive_[t]) {
@@ -1604,6 +1608,7 @@ SimplifyResult Simplifier::run() {
     }
   // The passes' lists go before the output is built: they would add to its peak memory.
   LargeVector<Candidate>().swap(candidates_);
+  LargeVector<uint32_t>().swap(adjacency_);
   std::vector<StarArea>().swap(star_window_.stars);
   return finish();
 }
