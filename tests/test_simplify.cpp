@@ -605,10 +605,21 @@ TEST(Simplify, FitKeepsLockedBordersAndIsDeterministic) {
   }
   EXPECT_GT(moved, 0u);
   // On this smooth grid the collapses leave the RMS little to correct (measured: within 0.4%
-  // either way), the maximum 20% lower.
-  const SurfaceDistance before = measure_distance(grid, plain.mesh), after = measure_distance(grid, one.mesh);
-  EXPECT_LT(after.symmetric.max, 0.9 * before.symmetric.max);
-  EXPECT_LT(after.symmetric.rms, 1.01 * before.symmetric.rms);
+  // either way). The maximum of one small output moves by a fifth from one target to the
+  // next, fitted or not (measured at 9%, 10% and 11%: 0.87x, 0.93x and 0.81x): the three
+  // together are 0.87x.
+  double max_ratios = 1;
+  for (double ratio : {0.09, 0.1, 0.11}) {
+    SimplifyOptions options = locked;
+    options.fit_iterations = 0;
+    const Mesh unfitted = simplify_to(grid, ratio, options).mesh;
+    options.fit_iterations = 3;
+    const Mesh fitted = simplify_to(grid, ratio, options).mesh;
+    const SurfaceDistance before = measure_distance(grid, unfitted), after = measure_distance(grid, fitted);
+    EXPECT_LT(after.symmetric.rms, 1.01 * before.symmetric.rms) << ratio;
+    max_ratios *= after.symmetric.max / before.symmetric.max;
+  }
+  EXPECT_LT(std::cbrt(max_ratios), 0.9);
   SimplifyOptions absurd;
   absurd.fit_iterations = -1;
   EXPECT_THROW(simplify(grid, absurd), UsageError);

@@ -223,9 +223,11 @@ struct PositionState {
 static_assert(sizeof(PositionState) == 1);
 // How many collapses ahead in a batch their faces are fetched (2 and 4 measured the same).
 constexpr size_t kPrefetchAhead = 4;
-// The share of each pass's collapsible edges it keeps, the cheapest: a pass uses the first
-// quarter and goes past it only where many of those fail their checks.
-constexpr double kKeptShare = 0.3;
+// The share of its collapsible edges, the cheapest, that a pass collapses (see run_pass): a
+// quarter, and a tenth once the surface has at most twice the target's triangles. A pass
+// keeps a twentieth more than that of its list, and goes past its share only where many of
+// those edges fail their checks.
+constexpr double kPassShare = 0.25, kNearTargetShare = 0.1, kKeptMargin = 0.05;
 
 struct Edge {
   uint32_t a, b;  // positions, a < b
@@ -413,7 +415,8 @@ class Simplifier {
   LargeVector<uint32_t> face_count_;
   double max_error_internal_ = 0;
   double cos_normal_change_ = 1;    // of options_.max_normal_change_degrees
-  double kept_share_ = kKeptShare;  // of the edges each pass lists; 1 once a cut list ran out
+  bool keep_every_edge_ = false;    // once a cut list ran out (see run_pass)
+  double kept_share_ = kPassShare + kKeptMargin;  // of the edges the pass lists, while cut
   double reached_error_ = 0;
   size_t collapses_ = 0, passes_ = 0;
   struct Scratch {  // reused by every try_collapse: no allocation per collapse
@@ -832,7 +835,7 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
     // (or for the share kept) on the first pass, more only where that was not enough.
     if (listed > candidates_.capacity()) {
       const size_t edges = live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024;
-      const size_t expected = std::isfinite(keep_up_to) ? size_t(double(edges) * (kKeptShare + 0.1)) : edges;
+      const size_t expected = std::isfinite(keep_up_to) ? size_t(double(edges) * (kept_share_ + 0.1)) : edges;
       candidates_.reserve(std::max(listed + listed / 4, expected));
     }
     for (uint32_t c = first_chunk; c < last_chunk; ++c)
@@ -1414,33 +1417,40 @@ bool Simplifier::run_pass() {
   reset_pass_marks();
   face_count_.resize(positions_.size());
   for (size_t p = 0; p < positions_.size(); ++p) face_count_[p] = adjacency_offset_[p + 1] - adjacency_offset_[p];
-  // Only the cheap end of the list is used (see below): the edges dearer than the cheapest
-  // 30% or so (an estimate from a sample) are counted but not kept, and all are kept again
-  // when the estimate falls short of the quarter a pass needs. The first pass's list is the
-  // largest structure of the run.
-  const float estimate = kept_share_ < 1 ? estimate_cost_quantile(kept_share_) : std::numeric_limits<float>::infinity();
+  // Collapse the cheapest quarter of the list only, so that each pass stays close to the
+  // greedy order a priority queue would follow (a half per pass costs 5-10% of RMS on the
+  // scans, a tenth gains 1-3% and takes twice as long). The passes near the target decide
+  // most of the output's error and are small: there a tenth (on the laser scans at 10% and
+  // 1%, each target also 3% above and below: RMS 0.9% lower, Hausdorff 0.7% lower, 0.6% more
+  // time; a twentieth, or a tenth from 3 or 4 times the target on, gain no more and take
+  // 6-11% longer).
+  const size_t target = options_.target_triangles;
+  const double share = target > 0 && live_triangles_ <= 2 * target ? kNearTargetShare : kPassShare;
+  // Only the cheap end of the list is used: the edges dearer than the share and a margin (an
+  // estimate from a sample) are counted but not kept, and all are kept again when the
+  // estimate falls short of the share. The first pass's list is the largest structure of
+  // the run.
+  kept_share_ = share + kKeptMargin;
+  const float estimate =
+      keep_every_edge_ ? std::numeric_limits<float>::infinity() : estimate_cost_quantile(kept_share_);
   size_t collapsible = list_and_price_edges(estimate);
   if (collapsible == 0) return false;
   LargeVector<Candidate>& order = candidates_;
-  if (order.size() <= (collapsible - 1) / 4) collapsible = list_and_price_edges(std::numeric_limits<float>::infinity());
+  const size_t last = static_cast<size_t>(double(collapsible - 1) * share);  // of the share
+  if (order.size() <= last) collapsible = list_and_price_edges(std::numeric_limits<float>::infinity());
   auto cheaper = [](const Candidate& x, const Candidate& y) {
     return x.cost != y.cost ? x.cost < y.cost : x.a != y.a ? x.a < y.a : x.edge().b < y.edge().b;
   };
-  // Collapse the cheapest quarter of the list only, so that each pass stays close to the
-  // greedy order a priority queue would follow (a half per pass costs 5-10% of RMS on the
-  // scans, a tenth gains 1-3% and takes twice as long). Only the front of the list is ever
-  // used: sort that, and more when a pass goes past it.
-  const size_t quarter = (collapsible - 1) / 4;
-  std::nth_element(order.begin(), order.begin() + quarter, order.end(), cheaper);
-  std::sort(order.begin(), order.begin() + quarter + 1, cheaper);
-  size_t sorted = quarter + 1;
-  const float pass_limit = order[quarter].cost;
+  // Only the front of the list is ever used: sort that, and more when a pass goes past it.
+  std::nth_element(order.begin(), order.begin() + last, order.end(), cheaper);
+  std::sort(order.begin(), order.begin() + last + 1, cheaper);
+  size_t sorted = last + 1;
+  const float pass_limit = order[last].cost;
   for (PositionState& state : state_) state.pass = kFree;
   const size_t before = collapses_;
   // Cheap edges that fail their checks stay cheap: past the limit a pass goes on until it
   // has done a useful share of work, or the same blocked edges would end every pass.
   const size_t useful = collapsible / 32 + 1;
-  const size_t target = options_.target_triangles;
   LargeVector<uint32_t>& batch = batch_;
   LargeVector<uint32_t>& deferred = deferred_;
   LargeVector<uint32_t>& deferred_next = deferred_next_;
@@ -1514,7 +1524,7 @@ bool Simplifier::run_pass() {
   // edges untried: the cheap ones fail their checks (closed tetrahedra, say, which may not
   // collapse), and would crowd every cut list. From the next pass on, every edge is kept.
   const bool ran_out = order.size() < collapsible && next == order.size() && collapses_ - before < useful;
-  if (ran_out) kept_share_ = 1;
+  if (ran_out) keep_every_edge_ = true;
   ++passes_;
   compact_triangles();
   return collapses_ > before || ran_out;
