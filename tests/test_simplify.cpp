@@ -73,7 +73,7 @@ TEST(Simplify, ReachesTheTargetWithinOnePercent) {
 // A pass keeps only the edges below a cost estimated from a sample: the first 64 positions of
 // every 2039 (simplify.cpp, estimate_cost_quantile). Here those and their neighbours lie on
 // flat patches (cost 0) of an otherwise rough sheet, so the estimate falls far short of the
-// quarter of the edges a pass needs and every edge has to be listed again; the target must
+// share of the edges a pass needs and every edge has to be listed again; the target must
 // still be reached, the same way for any thread count.
 TEST(Simplify, ReachesTheTargetWhereTheSampledCostsMislead) {
   constexpr int n = 255;  // 256 x 256 positions, numbered by rows
@@ -105,8 +105,8 @@ TEST(Simplify, ReachesTheTargetWhereTheSampledCostsMislead) {
 
 // The cheapest edges of this mesh are those of 12,000 tiny closed tetrahedra, which may not
 // collapse (a closed component keeps at least a tetrahedron): they fill the cut list a pass
-// keeps (its cheapest 30%). The pass that finds only those must not end the run: the sphere
-// still reaches its target, and every tetrahedron stays.
+// keeps (its cheapest 30%, 15% near the target). The pass that finds only those must not end
+// the run: the sphere still reaches its target, and every tetrahedron stays.
 TEST(Simplify, CheapEdgesThatMayNotCollapseDoNotEndTheRun) {
   Mesh mesh = test::make_icosphere(6);  // 81,920 triangles of radius 1
   const size_t sphere_triangles = mesh.triangles.size();
@@ -606,8 +606,8 @@ TEST(Simplify, FitKeepsLockedBordersAndIsDeterministic) {
   EXPECT_GT(moved, 0u);
   // On this smooth grid the collapses leave the RMS little to correct (measured: within 0.4%
   // either way). The maximum of one small output moves by a fifth from one target to the
-  // next, fitted or not (measured at 9%, 10% and 11%: 0.87x, 0.93x and 0.81x): the three
-  // together are 0.87x.
+  // next, fitted or not (measured at 9%, 10% and 11%: 0.87x, 0.93x and 0.81x): each lower,
+  // the three together by more than a tenth (0.87x).
   double max_ratios = 1;
   for (double ratio : {0.09, 0.1, 0.11}) {
     SimplifyOptions options = locked;
@@ -617,6 +617,7 @@ TEST(Simplify, FitKeepsLockedBordersAndIsDeterministic) {
     const Mesh fitted = simplify_to(grid, ratio, options).mesh;
     const SurfaceDistance before = measure_distance(grid, unfitted), after = measure_distance(grid, fitted);
     EXPECT_LT(after.symmetric.rms, 1.01 * before.symmetric.rms) << ratio;
+    EXPECT_LT(after.symmetric.max, 0.97 * before.symmetric.max) << ratio;
     max_ratios *= after.symmetric.max / before.symmetric.max;
   }
   EXPECT_LT(std::cbrt(max_ratios), 0.9);

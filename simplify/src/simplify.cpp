@@ -224,9 +224,8 @@ static_assert(sizeof(PositionState) == 1);
 // How many collapses ahead in a batch their faces are fetched (2 and 4 measured the same).
 constexpr size_t kPrefetchAhead = 4;
 // The share of its collapsible edges, the cheapest, that a pass collapses (see run_pass): a
-// quarter, and a tenth once the surface has at most twice the target's triangles. A pass
-// keeps a twentieth more than that of its list, and goes past its share only where many of
-// those edges fail their checks.
+// quarter, and a tenth near the target. A pass keeps 5 points more of its list (30% or 15%),
+// and goes past its share only where many of those edges fail their checks.
 constexpr double kPassShare = 0.25, kNearTargetShare = 0.1, kKeptMargin = 0.05;
 
 struct Edge {
@@ -416,6 +415,7 @@ class Simplifier {
   double max_error_internal_ = 0;
   double cos_normal_change_ = 1;    // of options_.max_normal_change_degrees
   bool keep_every_edge_ = false;    // once a cut list ran out (see run_pass)
+  bool lists_trimmed_ = false;      // by the first compaction (see compact_triangles)
   double kept_share_ = kPassShare + kKeptMargin;  // of the edges the pass lists, while cut
   double reached_error_ = 0;
   size_t collapses_ = 0, passes_ = 0;
@@ -807,7 +807,13 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
   window.first = 0;
   window.stars.clear();
   size_t collapsible = 0;
+  // A surface has 3/2 edges per face, and a few more along borders: room for that much (or
+  // for the share kept), more only where that was not enough. A list kept from the pass
+  // before with less room goes first: growing it would hold both blocks at once.
+  const size_t edges = live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024;
+  const size_t expected = std::isfinite(keep_up_to) ? size_t(double(edges) * (kept_share_ + 0.1)) : edges;
   candidates_.clear();
+  if (candidates_.capacity() < expected) LargeVector<Candidate>().swap(candidates_);
   for (uint32_t first = 0; first < n; first += block) {
     // Slide the window to [first, first + block + reach), keeping the stars it already has.
     const uint32_t kept = window.stars.size() > block ? uint32_t(window.stars.size() - block) : 0;
@@ -831,13 +837,7 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
     size_t listed = candidates_.size();
     for (uint32_t c = first_chunk; c < last_chunk; ++c)
       listed += chunk_scratch_[c - first_chunk].size(), collapsible += finite[c - first_chunk];
-    // A surface has 3/2 edges per face, and a few more along borders: room for that much
-    // (or for the share kept) on the first pass, more only where that was not enough.
-    if (listed > candidates_.capacity()) {
-      const size_t edges = live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024;
-      const size_t expected = std::isfinite(keep_up_to) ? size_t(double(edges) * (kept_share_ + 0.1)) : edges;
-      candidates_.reserve(std::max(listed + listed / 4, expected));
-    }
+    if (listed > candidates_.capacity()) candidates_.reserve(std::max(listed + listed / 4, expected));
     for (uint32_t c = first_chunk; c < last_chunk; ++c)
       candidates_.insert(candidates_.end(), chunk_scratch_[c - first_chunk].begin(),
                          chunk_scratch_[c - first_chunk].end());
@@ -1424,8 +1424,12 @@ bool Simplifier::run_pass() {
   // 1%, each target also 3% above and below: RMS 0.9% lower, Hausdorff 0.7% lower, 0.6% more
   // time; a twentieth, or a tenth from 3 or 4 times the target on, gain no more and take
   // 6-11% longer).
+  // Near means at most twice the target's triangles and a quarter of the input's: a level
+  // of a halving chain, or any run to half, keeps a quarter throughout (a tenth would take
+  // about twice as long).
   const size_t target = options_.target_triangles;
-  const double share = target > 0 && live_triangles_ <= 2 * target ? kNearTargetShare : kPassShare;
+  const bool near_target = target > 0 && live_triangles_ <= std::min(2 * target, input_.triangles.size() / 4);
+  const double share = near_target ? kNearTargetShare : kPassShare;
   // Only the cheap end of the list is used: the edges dearer than the share and a margin (an
   // estimate from a sample) are counted but not kept, and all are kept again when the
   // estimate falls short of the share. The first pass's list is the largest structure of
@@ -1530,20 +1534,21 @@ bool Simplifier::run_pass() {
   return collapses_ > before || ran_out;
 }
 
-// Drops the dead triangles, for the next pass and for the output. The first time, which
-// allocates the origins, the pass's edge list and adjacency go first: the memory they return
-// to the system (LargeVector) makes room for the origins, which would otherwise raise the
-// run's peak above the first pass's (the dragon: by 8 bytes per vertex). From then on each
-// pass's lists fit in the memory of the one before, which they keep: fresh memory costs a
-// page fault per page, and zeroing it.
+// Drops the dead triangles, for the next pass and for the output. The first time, the pass's
+// edge list and adjacency go first: the memory they return to the system (LargeVector) makes
+// room for the origins, and for the next pass's arrays, which would otherwise raise the run's
+// peak above the first pass's (the dragon: by 8 bytes per vertex). Later passes keep the
+// memory of the lists, which shrink from pass to pass: fresh memory costs a page fault per
+// page, and zeroing it (list_and_price_edges replaces a list that has become too small).
 void Simplifier::compact_triangles() {
   if (live_triangles_ == triangles_.size()) return;
-  const bool identity = triangle_origin_.empty();
-  if (identity) {
+  if (!lists_trimmed_) {
     LargeVector<Candidate>().swap(candidates_);
     LargeVector<uint32_t>().swap(adjacency_);
-    triangle_origin_.reserve(live_triangles_);
+    lists_trimmed_ = true;
   }
+  const bool identity = triangle_origin_.empty();
+  if (identity) triangle_origin_.reserve(live_triangles_);
   size_t kept = 0;
   for (size_t t = 0; t < triangles_.size(); ++t)
     if (triangle_alive_[t]) {
