@@ -651,6 +651,8 @@ void Simplifier::build_adjacency() {
     if (triangle_alive_[t])
       for (uint32_t w : triangles_[t]) ++adjacency_offset_[wedge_position_[w] + 1];
   std::partial_sum(adjacency_offset_.begin(), adjacency_offset_.end(), adjacency_offset_.begin());
+  // Its contents are all written below: an array too small goes before the new one comes.
+  if (adjacency_offset_.back() > adjacency_.capacity()) LargeVector<uint32_t>().swap(adjacency_);
   adjacency_.resize(adjacency_offset_.back());
   // Each position's start is its fill cursor, which ends at the next position's start: the
   // starts then move up one slot, without a second array of cursors.
@@ -808,8 +810,9 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
   window.stars.clear();
   size_t collapsible = 0;
   // A surface has 3/2 edges per face, and a few more along borders: room for that much (or
-  // for the share kept), more only where that was not enough. A list kept from the pass
-  // before with less room goes first: growing it would hold both blocks at once.
+  // for the share kept), more only where that was not enough. A list with less room, kept
+  // from the pass before or cut in this one (run_pass lists every edge again when the cut
+  // fell short), goes first: growing it would hold both blocks at once.
   const size_t edges = live_triangles_ * 3 / 2 + live_triangles_ / 64 + 1024;
   const size_t expected = std::isfinite(keep_up_to) ? size_t(double(edges) * (kept_share_ + 0.1)) : edges;
   candidates_.clear();
@@ -1260,7 +1263,9 @@ bool Simplifier::fill_triangle_holes() {
     }
     if (outgoing != 1) next[a] = UINT32_MAX;
   }
-  bool filled = false;
+  // Each loop by its lowest position, found first so that the triangle arrays grow once, by
+  // what they need (grown a face at a time, they would double, the old block held meanwhile).
+  std::vector<uint32_t> loops;
   for (uint32_t a = 0; a < n; ++a) {
     const uint32_t b = next[a];
     if (b == UINT32_MAX || b < a) continue;
@@ -1268,17 +1273,23 @@ bool Simplifier::fill_triangle_holes() {
     if (c == UINT32_MAX || c < a || next[c] != a) continue;
     // Three faces, or the loop is a lone triangle's own border.
     if (face_of[a] == face_of[b] || face_of[b] == face_of[c] || face_of[a] == face_of[c]) continue;
+    loops.push_back(a);
+  }
+  if (loops.empty()) return false;
+  list_triangle_origins();
+  triangles_.reserve(triangles_.size() + loops.size());
+  triangle_origin_.reserve(triangle_origin_.size() + loops.size());
+  triangle_alive_.reserve(triangle_alive_.size() + loops.size());
+  for (uint32_t a : loops) {
+    const uint32_t b = next[a], c = next[b];
     // The new face runs each loop edge the other way: b -> a -> c.
-    list_triangle_origins();
     triangles_.push_back({wedge_of[b], wedge_of[a], wedge_of[c]});
     triangle_origin_.push_back(triangle_origin_[face_of[a]]);
     triangle_alive_.push_back(1);
     ++live_triangles_;
     for (uint32_t p : {a, b, c}) state_[p].kind = uint8_t(PositionKind::free);
-    next[a] = next[b] = next[c] = UINT32_MAX;
-    filled = true;
   }
-  return filled;
+  return true;
 }
 
 // With topology change allowed and a triangle target, whole connected components (through
@@ -1425,8 +1436,8 @@ bool Simplifier::run_pass() {
   // time; a twentieth, or a tenth from 3 or 4 times the target on, gain no more and take
   // 6-11% longer).
   // Near means at most twice the target's triangles and a quarter of the input's: a level
-  // of a halving chain, or any run to half, keeps a quarter throughout (a tenth would take
-  // about twice as long).
+  // of a halving chain, or any run to more than a quarter of its input, keeps a quarter
+  // throughout (a tenth would take about twice as long).
   const size_t target = options_.target_triangles;
   const bool near_target = target > 0 && live_triangles_ <= std::min(2 * target, input_.triangles.size() / 4);
   const double share = near_target ? kNearTargetShare : kPassShare;
