@@ -413,9 +413,9 @@ class Simplifier {
   // Live faces per position, kept through the pass's collapses.
   LargeVector<uint32_t> face_count_;
   double max_error_internal_ = 0;
-  double cos_normal_change_ = 1;    // of options_.max_normal_change_degrees
-  bool keep_every_edge_ = false;    // once a cut list ran out (see run_pass)
-  bool lists_trimmed_ = false;      // by the first compaction (see compact_triangles)
+  double cos_normal_change_ = 1;                  // of options_.max_normal_change_degrees
+  bool keep_every_edge_ = false;                  // once a cut list ran out (see run_pass)
+  bool lists_trimmed_ = false;                    // by the first compaction (see compact_triangles)
   double kept_share_ = kPassShare + kKeptMargin;  // of the edges the pass lists, while cut
   double reached_error_ = 0;
   size_t collapses_ = 0, passes_ = 0;
