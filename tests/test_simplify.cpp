@@ -463,6 +463,89 @@ TEST(Simplify, TopologyChangeTakesADirtyScanToItsTarget) {
   EXPECT_LT(measure_distance(angel, changed.mesh).symmetric.rms, measure_distance(angel, kept.mesh).symmetric.rms);
 }
 
+// A plate of 9 x 9 x 2 voxels with 16 square holes through it, as its voxels' outer faces:
+// a closed 2-manifold of genus 16, each hole's wall a tube of four edges round.
+Mesh drilled_plate() {
+  auto solid = [](int x, int y, int z) {
+    return x >= 0 && x < 9 && y >= 0 && y < 9 && z >= 0 && z < 2 && !(x % 2 == 1 && y % 2 == 1 && x < 8 && y < 8);
+  };
+  Mesh plate;
+  std::map<std::array<int, 3>, uint32_t> corner_index;
+  auto corner = [&](std::array<int, 3> c) {
+    const auto [it, fresh] = corner_index.emplace(c, uint32_t(plate.positions.size()));
+    if (fresh) plate.positions.push_back(Vec3f(float(c[0]), float(c[1]), float(c[2])));
+    return it->second;
+  };
+  for (int x = 0; x < 9; ++x)
+    for (int y = 0; y < 9; ++y)
+      for (int z = 0; z < 2; ++z) {
+        if (!solid(x, y, z)) continue;
+        for (int axis = 0; axis < 3; ++axis)
+          for (int side : {-1, 1}) {
+            std::array<int, 3> next{x, y, z};
+            next[axis] += side;
+            if (solid(next[0], next[1], next[2])) continue;
+            // The face's corners in (u, w), u and w the axes after `axis`: counter-clockwise
+            // seen from +axis, so reversed on the minus side.
+            const int u = (axis + 1) % 3, w = (axis + 2) % 3;
+            std::array<uint32_t, 4> quad;
+            const int square[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+            for (int k = 0; k < 4; ++k) {
+              std::array<int, 3> c{x, y, z};
+              c[axis] += side > 0;
+              c[u] += square[side > 0 ? k : 3 - k][0], c[w] += square[side > 0 ? k : 3 - k][1];
+              quad[k] = corner(c);
+            }
+            plate.triangles.push_back({quad[0], quad[1], quad[2]});
+            plate.triangles.push_back({quad[0], quad[2], quad[3]});
+          }
+      }
+  plate.wedge_position.resize(plate.positions.size());
+  std::iota(plate.wedge_position.begin(), plate.wedge_position.end(), 0u);
+  return plate;
+}
+
+// With topology change, a loop of three edges round a handle is cut and each side closed:
+// the drilled plate goes below what genus 16 allows, and the coral (genus 387) reaches 1% and
+// is closer to itself at 10%, where its handles had taken the triangles the surface needed.
+TEST(Simplify, TopologyChangeCutsHandles) {
+  const Mesh plate = drilled_plate();
+  const TopologyInfo before = analyze_topology(plate);
+  ASSERT_TRUE(before.is_closed_manifold());
+  ASSERT_EQ(before.genus, 16);
+  const SimplifyResult changed = kept_and_changed(plate, 40).second;
+  const TopologyInfo after = analyze_topology(changed.mesh);
+  EXPECT_TRUE(after.is_closed_manifold());
+  EXPECT_EQ(after.inconsistently_oriented_edges, 0u);
+  EXPECT_LT(after.genus.value_or(16), 16);
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    SimplifyOptions options;
+    options.target_triangles = 40;
+    options.allow_topology_change = true;
+    const SimplifyResult one = simplify(plate, options);
+    EXPECT_EQ(one.mesh.positions, changed.mesh.positions);
+    EXPECT_EQ(one.mesh.triangles, changed.mesh.triangles);
+  }
+
+  MESHLOD_REQUIRE_SHARED(path, "smithsonian_usnm1145291/usnm_1145291_vcolor_DERIVED.ply");
+  Mesh coral = load_mesh(path);
+  repair_mesh(coral);
+  const long genus = analyze_topology(coral).genus.value_or(0);
+  const SimplifyResult tiny = kept_and_changed(coral, coral.triangles.size() / 100).second;
+  const TopologyInfo coarse = analyze_topology(tiny.mesh);
+  EXPECT_LT(coarse.genus.value_or(genus), genus / 4);
+  EXPECT_EQ(coarse.inconsistently_oriented_edges, 0u);
+  EXPECT_EQ(tiny.mesh.colors.size(), tiny.mesh.wedge_count());
+  const SurfaceDistance tiny_distance = measure_distance(coral, tiny.mesh);
+  EXPECT_LT(tiny_distance.percent(tiny_distance.symmetric.max), 10.0);
+  SimplifyOptions options;
+  options.target_triangles = coral.triangles.size() / 10;
+  const double kept_rms = measure_distance(coral, simplify(coral, options).mesh).symmetric.rms;
+  options.allow_topology_change = true;
+  EXPECT_LT(measure_distance(coral, simplify(coral, options).mesh).symmetric.rms, 0.7 * kept_rms);
+}
+
 TEST(Simplify, SameOutputForAnyThreadCount) {
   MESHLOD_REQUIRE_SHARED(path, "lee_perry_smith/LeePerrySmith.obj");
   const Mesh head = load_mesh(path);

@@ -31,8 +31,9 @@ double closest_on_segment(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
   return length2 > 0 ? std::clamp((p - a).dot(ab) / length2, 0.0, 1.0) : 0.0;
 }
 
-// Closest point on triangle abc (Ericson, Real-Time Collision Detection, 5.1.5), returned as
-// barycentric weights (v, w) of b and c. Zero-area triangles fall back to their edges.
+}  // namespace
+
+// Ericson, Real-Time Collision Detection, 5.1.5.
 Eigen::Vector2d closest_on_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
   const Vec3d ab = b - a, ac = c - a, ap = p - a;
   const double d1 = ab.dot(ap), d2 = ac.dot(ap);
@@ -68,8 +69,6 @@ Eigen::Vector2d closest_on_triangle(const Vec3d& p, const Vec3d& a, const Vec3d&
   }
   return best;
 }
-
-}  // namespace
 
 struct SurfaceQuery::Impl {
   RTCDevice device = nullptr;

@@ -116,7 +116,8 @@ void add_simplify_flags(CLI::App& sub, SimplifyOptions& options) {
                  "Rounds of fitting the vertices to the input surface after simplifying (default 0)")
       ->check(CLI::Range(0, 100));
   sub.add_flag("--allow-topology-change", options.allow_topology_change,
-               "Close holes shrunk to a triangle and remove small components where collapses go no further");
+               "Where collapses go no further: cut thin handles, flatten pinched tips, close holes shrunk to a "
+               "triangle and remove small components");
 }
 
 RepairReport repair_and_tell(const std::string& file, Mesh& mesh) {

@@ -18,6 +18,7 @@
 //   4. compact the wedges and positions that survive and return provenance.
 #include "meshlod/simplify.h"
 
+#include "meshlod/closest_point.h"
 #include "meshlod/memory.h"
 
 #include <fmt/format.h>
@@ -31,6 +32,8 @@
 #include <cstdint>
 #include <cstring>
 #include <numeric>
+#include <unordered_map>
+#include <unordered_set>
 
 namespace meshlod {
 
@@ -196,6 +199,11 @@ double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2, doubl
   return lengths > 0 ? 4.0 * std::sqrt(3.0) * (0.5 * normal_length) / lengths : 0.0;
 }
 
+double distance_to_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+  const Eigen::Vector2d w = closest_on_triangle(p, a, b, c);
+  return (a + w[0] * (b - a) + w[1] * (c - a) - p).norm();
+}
+
 // Position classes. Only `free` positions move freely; `border` ones move along their border
 // edges only; `fixed` ones (non-manifold spots, locked borders) never move.
 constexpr size_t kMaxValence = 24;
@@ -227,6 +235,9 @@ constexpr size_t kPrefetchAhead = 4;
 // quarter, and a tenth near the target. A pass keeps 5 points more of its list (30% or 15%),
 // and goes past its share only where many of those edges fail their checks.
 constexpr double kPassShare = 0.25, kNearTargetShare = 0.1, kKeptMargin = 0.05;
+// The most faces a tip pinched off at a loop of three edges may have to give way to a
+// triangle (see resolve_blocked_loops); the coral's at 1% have 3 to 131.
+constexpr size_t kMaxTipFaces = 256;
 
 struct Edge {
   uint32_t a, b;  // positions, a < b
@@ -303,10 +314,18 @@ struct SweptVolume {
   }
 };
 
+// The wedges' positions: the input's, until cut_handle gives the wedges on a cut's far side
+// positions of their own, in a copy.
+struct WedgePositions {
+  const std::vector<uint32_t>* list;
+  uint32_t operator[](size_t w) const { return (*list)[w]; }
+  size_t size() const { return list->size(); }
+};
+
 class Simplifier {
  public:
   Simplifier(const Mesh& input, const SimplifyOptions& options)
-      : options_(options), input_(input), wedge_position_(input.wedge_position) {}
+      : options_(options), input_(input), wedge_position_{&input.wedge_position} {}
 
   SimplifyResult run();
 
@@ -344,6 +363,17 @@ class Simplifier {
   double swept_border_area(const Edge& e, const Vec3d& v) const;
   bool try_collapse(const Edge& e, float cost_limit);
   bool fill_triangle_holes();
+  bool resolve_blocked_loops(bool last_resort);
+  bool left_arc(uint32_t p, uint32_t prev, uint32_t next, std::vector<uint32_t>& arc) const;
+  static constexpr int kLeftClosed = 0, kRightClosed = 1, kSidesMeet = 2, kSidesUnknown = 3;
+  int sides_meet(const std::array<uint32_t, 3>& loop, const std::vector<uint32_t>& left,
+                 const std::vector<uint32_t>& right, std::vector<uint32_t>& closed) const;
+  bool cut_handle(const std::array<uint32_t, 3>& loop, const std::array<std::vector<uint32_t>, 3>& left,
+                  const std::array<std::vector<uint32_t>, 3>& right);
+  double tip_error(const std::array<uint32_t, 3>& loop, const std::vector<uint32_t>& faces) const;
+  void remove_tip(const std::array<uint32_t, 3>& loop, const std::array<uint32_t, 3>& cap,
+                  const std::vector<uint32_t>& faces);
+  void add_triangle(const Triangle& wedges, uint32_t origin);
   void compact_triangles();
   void list_triangle_origins();  // writes out the identity the empty list stands for
   enum class Removal { debris, until_target };
@@ -364,9 +394,10 @@ class Simplifier {
   double inverse_scale_ = 1;
 
   // Working state, all indexed by the input's numbering.
-  LargeVector<Vec3f> positions_;                 // model units (see to_internal())
-  const std::vector<uint32_t>& wedge_position_;  // the input's: wedges never change position
-  LargeVector<Triangle> triangles_;              // wedge indices
+  LargeVector<Vec3f> positions_;              // model units (see to_internal())
+  WedgePositions wedge_position_;             // a wedge's position never changes
+  std::vector<uint32_t> own_wedge_position_;  // the list once a handle is cut
+  LargeVector<Triangle> triangles_;           // wedge indices
   // The input triangle each one comes from; empty while that is the identity (until the
   // first triangle goes), which spares the first pass, the run's peak, 4 bytes per triangle.
   LargeVector<uint32_t> triangle_origin_;
@@ -419,6 +450,9 @@ class Simplifier {
   double kept_share_ = kPassShare + kKeptMargin;  // of the edges the pass lists, while cut
   double reached_error_ = 0;
   size_t collapses_ = 0, passes_ = 0;
+  // Loops of three edges that no face closes, where the link condition kept an edge of the
+  // loop from collapsing (see resolve_blocked_loops).
+  std::vector<std::array<uint32_t, 3>> handle_loops_;
   struct Scratch {  // reused by every try_collapse: no allocation per collapse
     std::vector<std::pair<uint32_t, uint32_t>> pairs;
     std::vector<uint32_t> a_wedges, b_wedges, neighbours_a, neighbours_b, common;
@@ -1121,7 +1155,18 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
       if (pairs[i].second == pairs[j].second) return false;
 
   // Link condition: a and b may share only the neighbours opposite the edge, one per face.
-  if (common.size() != shared_faces) return false;
+  if (common.size() != shared_faces) {
+    // One more common neighbour c: the edges a-b, b-c and c-a make a loop that no face
+    // closes, which may go round a handle or pinch a tip off (see resolve_blocked_loops).
+    if (options_.allow_topology_change && shared_faces == 2 && common.size() == 3)
+      for (uint32_t c : common) {
+        bool opposite = false;
+        for (uint32_t f : faces)
+          for (uint32_t w : triangles_[f]) opposite |= wedge_position_[w] == c;
+        if (!opposite) handle_loops_.push_back({a, b, c});
+      }
+    return false;
+  }
   // Merging an interior position into a border one must not join the border to itself
   // through the interior: that would pinch the surface at the border.
   const uint32_t moving = a_moves && !b_moves ? a : b_moves && !a_moves ? b : UINT32_MAX;
@@ -1292,6 +1337,287 @@ bool Simplifier::fill_triangle_holes() {
   return true;
 }
 
+// With topology change allowed: a loop of three edges a-b-c that no face closes, noted where
+// the link condition kept a cheap collapse of one of its edges from happening. No collapse
+// can pass such a loop. What it is depends on its two sides, the faces on its left (those
+// running a -> b -> c) and those on its right:
+//  - sides that meet elsewhere: the loop goes round a handle whose girth has shrunk to three
+//    edges. A photogrammetry scan has hundreds (the coral has genus 387, which holds it
+//    above 6,400 triangles). The loop is cut (cut_handle);
+//  - one side a small piece of its own: a thin tip pinched off at the loop (at 1% the coral's
+//    branches end so, in 3 to 25 faces that the checks of geometry keep from collapsing).
+//    The piece gives way to the triangle abc when its farthest position lies no farther
+//    from that triangle than the largest collapse error so far or, as the last resort when
+//    no collapse is left, the cheapest first until the target is met.
+// Needs the adjacency; returns whether it changed the surface.
+bool Simplifier::resolve_blocked_loops(bool last_resort) {
+  std::vector<std::array<uint32_t, 3>> loops;
+  loops.swap(handle_loops_);
+  if (options_.lock_border || loops.empty()) return false;
+  // Positions whose faces in the adjacency this call has made stale: no later loop through
+  // them is used before the adjacency is built again.
+  std::unordered_set<uint32_t> touched;
+  struct Tip {
+    double error;
+    std::array<uint32_t, 3> loop, cap;  // the cap's wedges, in the cap's order
+    std::vector<uint32_t> faces;
+  };
+  std::vector<Tip> tips;
+  std::array<std::vector<uint32_t>, 3> left, right;
+  size_t changes = 0;
+  for (const std::array<uint32_t, 3>& loop : loops) {
+    if (positions_.size() + 3 >= (size_t(1) << kPositionBits)) break;
+    bool usable = true;
+    for (uint32_t p : loop)
+      usable &= p < adjacency_offset_.size() - 1 && position_forward_[p] == p && kind(p) == PositionKind::free &&
+                !touched.count(p);
+    for (int i = 0; i < 3 && usable; ++i) usable = left_arc(loop[i], loop[(i + 2) % 3], loop[(i + 1) % 3], left[i]);
+    if (!usable) continue;
+    std::vector<uint32_t> left_faces, right_faces;
+    for (int i = 0; i < 3; ++i) {
+      right[i].clear();
+      for (uint32_t k = adjacency_offset_[loop[i]]; k < adjacency_offset_[loop[i] + 1]; ++k) {
+        const uint32_t t = adjacency_[k];
+        if (triangle_alive_[t] && std::find(left[i].begin(), left[i].end(), t) == left[i].end()) right[i].push_back(t);
+      }
+      usable &= !right[i].empty();
+      left_faces.insert(left_faces.end(), left[i].begin(), left[i].end());
+      right_faces.insert(right_faces.end(), right[i].begin(), right[i].end());
+    }
+    for (auto* faces : {&left_faces, &right_faces}) {
+      std::sort(faces->begin(), faces->end());
+      faces->erase(std::unique(faces->begin(), faces->end()), faces->end());
+    }
+    for (uint32_t t : left_faces) usable &= !std::binary_search(right_faces.begin(), right_faces.end(), t);
+    if (!usable) continue;
+    std::vector<uint32_t> closed;
+    const int sides = sides_meet(loop, left_faces, right_faces, closed);
+    if (sides == kSidesMeet) {
+      if (cut_handle(loop, left, right)) {
+        ++changes;
+        for (uint32_t p : loop) touched.insert(p);
+      }
+    } else if (sides != kSidesUnknown && closed.size() <= kMaxTipFaces) {
+      // The cap runs each loop edge the other way from the side that stays.
+      const auto& kept = sides == kLeftClosed ? right : left;
+      std::array<uint32_t, 3> cap{};
+      for (int i = 0; i < 3; ++i)
+        for (uint32_t w : triangles_[kept[i].front()])
+          if (wedge_position_[w] == loop[i]) cap[i] = w;
+      if (sides == kRightClosed) std::swap(cap[1], cap[2]);
+      const double error = tip_error(loop, closed);
+      if (error <= max_error_internal_) tips.push_back({error, loop, cap, std::move(closed)});
+    }
+  }
+  if (last_resort)
+    std::stable_sort(tips.begin(), tips.end(), [](const Tip& x, const Tip& y) { return x.error < y.error; });
+  for (const Tip& tip : tips) {
+    if (last_resort && live_triangles_ <= options_.target_triangles) break;
+    if (!last_resort && !(tip.error <= reached_error_)) continue;
+    bool usable = true;
+    for (uint32_t t : tip.faces)
+      for (uint32_t w : triangles_[t])
+        usable &= triangle_alive_[t] && !touched.count(wedge_position_[w]) &&
+                  wedge_position_[w] < adjacency_offset_.size() - 1;
+    if (!usable) continue;
+    remove_tip(tip.loop, tip.cap, tip.faces);
+    reached_error_ = std::max(reached_error_, tip.error);
+    for (uint32_t t : tip.faces)
+      for (uint32_t w : triangles_[t]) touched.insert(wedge_position_[w]);
+    ++changes;
+  }
+  return changes > 0;
+}
+
+// Cuts a loop round a handle: its positions are split, the faces on the right getting copies
+// (with copies of their wedges), and a triangle closes each side. The surface stays a closed
+// 2-manifold with one handle fewer. `left` and `right` are the faces at each loop position.
+bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::array<std::vector<uint32_t>, 3>& left,
+                            const std::array<std::vector<uint32_t>, 3>& right) {
+  // The two sides draw apart along the loop's normal, each by a twentieth of the loop's
+  // mean edge, so that the triangles closing them do not lie on each other: the left side's
+  // faces run a -> b -> c, so it lies on the side the normal points to.
+  const Vec3d pa = position(loop[0]), pb = position(loop[1]), pc = position(loop[2]);
+  const Vec3d normal = (pb - pa).cross(pc - pa).normalized();
+  const double apart = ((pb - pa).norm() + (pc - pb).norm() + (pa - pc).norm()) / 60;
+  // Every point of a closing triangle lies within this distance of a corner, which lay on
+  // the surface so far: a bound of the cut's error.
+  const Vec3d centroid = (pa + pb + pc) / 3;
+  double error = 0;
+  for (const Vec3d& p : {pa, pb, pc}) error = std::max(error, (p - centroid).norm() + apart);
+  if (!normal.allFinite() || !(error <= max_error_internal_)) return false;
+
+  if (own_wedge_position_.empty()) {
+    own_wedge_position_ = *wedge_position_.list;
+    wedge_position_.list = &own_wedge_position_;
+  }
+  list_triangle_origins();
+  std::array<uint32_t, 3> left_wedge{}, right_wedge{};
+  for (int i = 0; i < 3; ++i) {
+    const uint32_t p = loop[i], copy = static_cast<uint32_t>(positions_.size());
+    // Each quadric is centred on its position (quadric_at): it moves along.
+    const Vec3d at = position(p);
+    const Vec3f place = to_model(at - apart * normal), kept_place = to_model(at + apart * normal);
+    const StoredQuadric quadric(quadric_at(p, to_internal(place))), kept(quadric_at(p, to_internal(kept_place)));
+    positions_[p] = kept_place;
+    quadrics_[p] = kept;
+    PositionState state = state_[p];
+    state.faces_changed = 0, state.pass = kFree, state.mark = 0;
+    positions_.push_back(place);
+    quadrics_.push_back(quadric);
+    state_.push_back(state);
+    position_forward_.push_back(copy);
+    std::vector<std::pair<uint32_t, uint32_t>> copied;  // (wedge, its copy)
+    for (uint32_t t : right[i])
+      for (uint32_t& w : triangles_[t]) {
+        if (wedge_position_[w] != p) continue;
+        auto it = std::find_if(copied.begin(), copied.end(), [&](const auto& c) { return c.first == w; });
+        if (it == copied.end()) {
+          const uint32_t fresh = static_cast<uint32_t>(own_wedge_position_.size());
+          own_wedge_position_.push_back(copy);
+          if (attributes_.has_normals()) attributes_.normals.push_back(Vec3f(attributes_.normals[w]));
+          for (int s = 0; s < 2; ++s)
+            if (attributes_.has_uvs(s)) attributes_.uvs[s].push_back(Vec2f(attributes_.uvs[s][w]));
+          if (attributes_.has_colors()) attributes_.colors.push_back(Vec4f(attributes_.colors[w]));
+          if (!channels_.empty()) {
+            for (size_t j = 0; j < channels_.size(); ++j)
+              attribute_quadrics_.push_back(AttributeChannel(attribute_quadrics_[w * channels_.size() + j]));
+            attribute_weight_.push_back(double(attribute_weight_[w]));
+          }
+          it = copied.insert(copied.end(), {w, fresh});
+        }
+        w = it->second;
+      }
+    for (uint32_t w : triangles_[left[i].front()])
+      if (wedge_position_[w] == p) left_wedge[i] = w;
+    for (uint32_t w : triangles_[right[i].front()])
+      if (wedge_position_[w] == copy) right_wedge[i] = w;
+  }
+  // The left side's faces run a -> b -> c, the right side's the other way.
+  add_triangle({left_wedge[0], left_wedge[2], left_wedge[1]}, triangle_origin_[left[0].front()]);
+  add_triangle({right_wedge[0], right_wedge[1], right_wedge[2]}, triangle_origin_[right[0].front()]);
+  reached_error_ = std::max(reached_error_, error);
+  return true;
+}
+
+// How far a tip's farthest position lies from the triangle of its loop; infinite for a tip
+// with a position that may not go (a non-manifold spot, a border) or that has faces outside
+// it (where a cut since the adjacency was built has cut the search for the tip short).
+double Simplifier::tip_error(const std::array<uint32_t, 3>& loop, const std::vector<uint32_t>& faces) const {
+  const Vec3d a = position(loop[0]), b = position(loop[1]), c = position(loop[2]);
+  const double unusable = std::numeric_limits<double>::infinity();
+  std::vector<uint32_t> sorted(faces);
+  std::sort(sorted.begin(), sorted.end());
+  double error = 0;
+  for (uint32_t t : faces)
+    for (uint32_t w : triangles_[t]) {
+      const uint32_t p = wedge_position_[w];
+      if (p == loop[0] || p == loop[1] || p == loop[2]) continue;
+      if (p >= adjacency_offset_.size() - 1 || kind(p) != PositionKind::free) return unusable;
+      for (uint32_t k = adjacency_offset_[p]; k < adjacency_offset_[p + 1]; ++k)
+        if (triangle_alive_[adjacency_[k]] && !std::binary_search(sorted.begin(), sorted.end(), adjacency_[k]))
+          return unusable;
+      error = std::max(error, distance_to_triangle(position(p), a, b, c));
+    }
+  return error;
+}
+
+// The tip's faces go and the triangle `cap` takes their place; its positions other than the
+// loop's forward to the nearest loop position.
+void Simplifier::remove_tip(const std::array<uint32_t, 3>& loop, const std::array<uint32_t, 3>& cap,
+                            const std::vector<uint32_t>& faces) {
+  list_triangle_origins();
+  for (uint32_t t : faces) {
+    for (uint32_t w : triangles_[t]) {
+      const uint32_t p = wedge_position_[w];
+      if (p == loop[0] || p == loop[1] || p == loop[2] || position_forward_[p] != p) continue;
+      uint32_t nearest = loop[0];
+      for (uint32_t q : loop)
+        if ((position(q) - position(p)).squaredNorm() < (position(nearest) - position(p)).squaredNorm()) nearest = q;
+      position_forward_[p] = nearest;
+    }
+    triangle_alive_[t] = 0;
+    --live_triangles_;
+  }
+  add_triangle(cap, triangle_origin_[faces.front()]);
+}
+
+void Simplifier::add_triangle(const Triangle& wedges, uint32_t origin) {
+  triangles_.push_back(wedges);
+  triangle_origin_.push_back(origin);
+  triangle_alive_.push_back(1);
+  ++live_triangles_;
+}
+
+// The faces at p from the one running p -> next round to the one running prev -> p, the left
+// side of a loop through prev, p and next, into `arc`; false when p's faces have no such arc.
+bool Simplifier::left_arc(uint32_t p, uint32_t prev, uint32_t next, std::vector<uint32_t>& arc) const {
+  arc.clear();
+  auto corner = [&](uint32_t t) {
+    for (int k = 0; k < 3; ++k)
+      if (wedge_position_[triangles_[t][k]] == p) return k;
+    return -1;
+  };
+  auto face_running_to = [&](uint32_t x) {  // the face at p that runs p -> x
+    for (uint32_t k = adjacency_offset_[p]; k < adjacency_offset_[p + 1]; ++k) {
+      const uint32_t t = adjacency_[k];
+      const int c = triangle_alive_[t] ? corner(t) : -1;
+      if (c >= 0 && wedge_position_[triangles_[t][(c + 1) % 3]] == x) return t;
+    }
+    return UINT32_MAX;
+  };
+  const size_t fan = adjacency_offset_[p + 1] - adjacency_offset_[p];
+  for (uint32_t t = face_running_to(next); t != UINT32_MAX && arc.size() < fan;) {
+    arc.push_back(t);
+    const uint32_t from = wedge_position_[triangles_[t][(corner(t) + 2) % 3]];  // t runs from -> p
+    if (from == prev) return true;
+    if (from == next) return false;
+    t = face_running_to(from);
+  }
+  return false;
+}
+
+// Whether the faces on the two sides of a loop reach each other across edges other than the
+// loop's (kSidesMeet), or which side is closed off by the loop, its faces into `closed`. Both
+// sides grow in turn, a face at a time, so that a small closed side (the faces round a
+// position of three edges, say) ends the search as soon as it is used up; a search of more
+// than kHandleWalk faces ends it too (kSidesUnknown). Faces of positions changed since the
+// adjacency was built are not reached: the answer may then be unknown where it was known,
+// never wrong.
+int Simplifier::sides_meet(const std::array<uint32_t, 3>& loop, const std::vector<uint32_t>& left,
+                           const std::vector<uint32_t>& right, std::vector<uint32_t>& closed) const {
+  constexpr size_t kHandleWalk = 16384;
+  auto on_loop = [&](uint32_t p) { return p == loop[0] || p == loop[1] || p == loop[2]; };
+  std::unordered_map<uint32_t, int> side;  // face -> kLeftClosed or kRightClosed, the side it is on
+  std::array<std::vector<uint32_t>, 2> queue{left, right};
+  std::array<size_t, 2> next{0, 0};
+  for (int s = 0; s < 2; ++s)
+    for (uint32_t t : queue[s]) side[t] = s;
+  for (int s = 0; side.size() < kHandleWalk; s = 1 - s) {
+    if (next[s] == queue[s].size()) {
+      closed = std::move(queue[s]);
+      return s;
+    }
+    const uint32_t from = queue[s][next[s]++];
+    const Triangle& t = triangles_[from];
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t u = wedge_position_[t[k]], w = wedge_position_[t[(k + 1) % 3]];
+      if ((on_loop(u) && on_loop(w)) || u >= adjacency_offset_.size() - 1) continue;
+      for (uint32_t j = adjacency_offset_[u]; j < adjacency_offset_[u + 1]; ++j) {
+        const uint32_t f = adjacency_[j];
+        if (f == from || !triangle_alive_[f]) continue;
+        bool has_u = false, has_w = false;
+        for (uint32_t x : triangles_[f]) has_u |= wedge_position_[x] == u, has_w |= wedge_position_[x] == w;
+        if (!has_u || !has_w) continue;
+        const auto [it, fresh] = side.emplace(f, s);
+        if (!fresh && it->second != s) return kSidesMeet;
+        if (fresh) queue[s].push_back(f);
+      }
+    }
+  }
+  return kSidesUnknown;
+}
+
 // With topology change allowed and a triangle target, whole connected components (through
 // shared positions) go. Removing one costs its bounding-box diagonal plus its distance to the
 // rest (the components too large to be candidates), a bound of how far its points end up
@@ -1424,7 +1750,10 @@ bool Simplifier::drop_components(Removal which) {
 bool Simplifier::run_pass() {
   build_adjacency();
   if (passes_ == 0) classify_positions();
-  if (options_.allow_topology_change && fill_triangle_holes()) build_adjacency();
+  if (options_.allow_topology_change) {
+    if (resolve_blocked_loops(/*last_resort=*/false)) build_adjacency();
+    if (fill_triangle_holes()) build_adjacency();
+  }
   reset_pass_marks();
   face_count_.resize(positions_.size());
   for (size_t p = 0; p < positions_.size(); ++p) face_count_[p] = adjacency_offset_[p + 1] - adjacency_offset_[p];
@@ -1608,8 +1937,9 @@ SimplifyResult Simplifier::finish() {
   if (!input_.triangle_material.empty())
     for (uint32_t origin : triangle_origin_) out.triangle_material.push_back(input_.triangle_material[origin]);
   result.triangle_origin.assign(triangle_origin_.begin(), triangle_origin_.end());
-  result.position_map.resize(positions_.size());
-  for (uint32_t p = 0; p < positions_.size(); ++p) {
+  // The input's positions only: where a handle was cut, its copy on the far side is no input's.
+  result.position_map.resize(input_.positions.size());
+  for (uint32_t p = 0; p < input_.positions.size(); ++p) {
     uint32_t q = p;
     while (position_forward_[q] != q) q = position_forward_[q];
     result.position_map[p] = new_position[q];
@@ -1627,7 +1957,15 @@ SimplifyResult Simplifier::run() {
   if (options_.allow_topology_change && options_.target_triangles > 0) drop_components(Removal::debris);
   while (!(options_.target_triangles > 0 && live_triangles_ <= options_.target_triangles))
     if (!run_pass()) {
-      // No collapse is left anywhere, and a component's removal never allows one elsewhere.
+      // No collapse is left anywhere: the tips pinched off go, the cheapest first, which
+      // lets collapses go on; then components, whose removal never allows one elsewhere.
+      if (options_.allow_topology_change && options_.target_triangles > 0) {
+        build_adjacency();
+        if (resolve_blocked_loops(/*last_resort=*/true)) {
+          ++passes_;
+          continue;
+        }
+      }
       if (!options_.allow_topology_change || options_.target_triangles == 0 || !drop_components(Removal::until_target))
         break;
       ++passes_;

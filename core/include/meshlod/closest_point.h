@@ -15,10 +15,15 @@ namespace meshlod {
 struct SurfacePoint {
   Vec3f point{0, 0, 0};
   uint32_t triangle = std::numeric_limits<uint32_t>::max();  // invalid: nothing found
-  Vec2f barycentric{0, 0};  // weights of corners 1 and 2; corner 0 has 1 - u - v
+  Vec2f barycentric{0, 0};                                   // weights of corners 1 and 2; corner 0 has 1 - u - v
   float distance = std::numeric_limits<float>::infinity();
   bool valid() const { return triangle != std::numeric_limits<uint32_t>::max(); }
 };
+
+// The closest point to p on triangle abc, as barycentric weights (v, w) of b and c. A
+// zero-area triangle falls back to its edges.
+Eigen::Vector2d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                    const Eigen::Vector3d& c);
 
 struct Ray {
   Vec3f origin{0, 0, 0}, direction{0, 0, 1};
@@ -41,8 +46,7 @@ class SurfaceQuery {
   SurfaceQuery& operator=(const SurfaceQuery&) = delete;
 
   // The closest point within max_distance, or an invalid SurfacePoint.
-  SurfacePoint closest_point(const Vec3f& query,
-                             float max_distance = std::numeric_limits<float>::infinity()) const;
+  SurfacePoint closest_point(const Vec3f& query, float max_distance = std::numeric_limits<float>::infinity()) const;
 
   // The first hit along origin + t * direction for t in [t_min, t_max], or invalid.
   SurfacePoint raycast(const Vec3f& origin, const Vec3f& direction, float t_min, float t_max) const;

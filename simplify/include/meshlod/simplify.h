@@ -46,13 +46,20 @@ struct SimplifyOptions {
   // for the same triangles, at the cost of closest-point queries and the input's closest-point
   // tree in memory. simplify_chain fits every level to the chain's input. 0: no fit.
   int fit_iterations = 0;
-  // Let the topology change where collapses alone can go no further: a hole whose border has
-  // shrunk to three edges gets the triangle that closes it, and with a triangle target whole
-  // connected components go (debris below the target's resolution before any collapse; the
-  // cheapest, by diagonal plus distance to the rest, when no collapse is left and the target
-  // is not met); the largest component stays, and so does any whose removal would exceed
-  // max_error. Dirty scans, which repair splits into many pieces and holes, reach low targets
-  // this way. Off: a closed surface keeps its genus, every border loop and every component.
+  // Let the topology change where collapses alone can go no further:
+  //  - a hole whose border has shrunk to three edges gets the triangle that closes it;
+  //  - a handle whose girth has shrunk to three edges is cut there, a triangle closing each
+  //    side (the surface stays a closed 2-manifold, of genus one lower);
+  //  - a tip pinched off at a loop of three edges gives way to the loop's triangle, when its
+  //    farthest point lies no farther from that triangle than the largest collapse error so
+  //    far or, with a triangle target, when no collapse is left and the target is not met;
+  //  - with a triangle target, whole connected components go (debris below the target's
+  //    resolution before any collapse; the cheapest, by diagonal plus distance to the rest,
+  //    when no collapse is left and the target is not met); the largest component stays, and
+  //    so does any whose removal would exceed max_error.
+  // Dirty scans, which repair splits into many pieces and holes, and photogrammetry scans of
+  // high genus reach low targets this way. Off: a closed surface keeps its genus, every
+  // border loop and every component.
   bool allow_topology_change = false;
 };
 
