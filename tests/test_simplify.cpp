@@ -502,6 +502,15 @@ Mesh drilled_plate() {
       }
   plate.wedge_position.resize(plate.positions.size());
   std::iota(plate.wedge_position.begin(), plate.wedge_position.end(), 0u);
+  // Smooth normals and a planar UV map, one wedge per position: the cuts copy both.
+  plate.normals.assign(plate.positions.size(), Vec3f::Zero());
+  for (size_t t = 0; t < plate.triangles.size(); ++t) {
+    const Vec3f n = (plate.corner_position(t, 1) - plate.corner_position(t, 0))
+                        .cross(plate.corner_position(t, 2) - plate.corner_position(t, 0));
+    for (uint32_t w : plate.triangles[t]) plate.normals[w] += n;
+  }
+  for (Vec3f& n : plate.normals) n.normalize();
+  for (const Vec3f& p : plate.positions) plate.uvs[0].push_back(Vec2f(p.x() / 9, p.y() / 9));
   return plate;
 }
 
@@ -513,19 +522,27 @@ TEST(Simplify, TopologyChangeCutsHandles) {
   const TopologyInfo before = analyze_topology(plate);
   ASSERT_TRUE(before.is_closed_manifold());
   ASSERT_EQ(before.genus, 16);
-  const SimplifyResult changed = kept_and_changed(plate, 40).second;
+  const SimplifyResult changed = kept_and_changed(plate, 60).second;
   const TopologyInfo after = analyze_topology(changed.mesh);
   EXPECT_TRUE(after.is_closed_manifold());
   EXPECT_EQ(after.inconsistently_oriented_edges, 0u);
   EXPECT_LT(after.genus.value_or(16), 16);
+  EXPECT_GT(changed.handles_cut, 0u);
+  ASSERT_EQ(changed.mesh.normals.size(), changed.mesh.wedge_count());
+  ASSERT_EQ(changed.mesh.uvs[0].size(), changed.mesh.wedge_count());
+  for (size_t w = 0; w < changed.mesh.wedge_count(); ++w) {
+    EXPECT_NEAR(changed.mesh.normals[w].norm(), 1.0f, 1e-4f);
+    EXPECT_TRUE((changed.mesh.uvs[0][w].array() >= 0).all() && (changed.mesh.uvs[0][w].array() <= 1).all());
+  }
   {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
     SimplifyOptions options;
-    options.target_triangles = 40;
+    options.target_triangles = 60;
     options.allow_topology_change = true;
     const SimplifyResult one = simplify(plate, options);
     EXPECT_EQ(one.mesh.positions, changed.mesh.positions);
     EXPECT_EQ(one.mesh.triangles, changed.mesh.triangles);
+    EXPECT_EQ(one.mesh.normals, changed.mesh.normals);
   }
 
   MESHLOD_REQUIRE_SHARED(path, "smithsonian_usnm1145291/usnm_1145291_vcolor_DERIVED.ply");
@@ -535,6 +552,7 @@ TEST(Simplify, TopologyChangeCutsHandles) {
   const SimplifyResult tiny = kept_and_changed(coral, coral.triangles.size() / 100).second;
   const TopologyInfo coarse = analyze_topology(tiny.mesh);
   EXPECT_LT(coarse.genus.value_or(genus), genus / 4);
+  EXPECT_GT(tiny.handles_cut, size_t(genus / 2));
   EXPECT_EQ(coarse.inconsistently_oriented_edges, 0u);
   EXPECT_EQ(tiny.mesh.colors.size(), tiny.mesh.wedge_count());
   const SurfaceDistance tiny_distance = measure_distance(coral, tiny.mesh);

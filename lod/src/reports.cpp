@@ -102,10 +102,11 @@ nlohmann::ordered_json level_json(const SimplifyResult& level, double accumulate
   doc["reached_error_pct"] = measured.percent(level.error);
   doc["accumulated_error"] = accumulated_error;
   doc["hausdorff"] = measure_json(measured);
-  doc["switch"] = {{"screen_coverage", threshold.screen_coverage},
-                   {"distance_at_1080p_60deg", threshold.distance}};
+  doc["switch"] = {{"screen_coverage", threshold.screen_coverage}, {"distance_at_1080p_60deg", threshold.distance}};
   doc["collapses"] = level.collapses;
   doc["passes"] = level.passes;
+  doc["handles_cut"] = level.handles_cut;
+  doc["tips_flattened"] = level.tips_flattened;
   doc["simplify_seconds"] = seconds;
   return doc;
 }

@@ -32,6 +32,7 @@
 #include <cstdint>
 #include <cstring>
 #include <numeric>
+#include <set>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -314,8 +315,8 @@ struct SweptVolume {
   }
 };
 
-// The wedges' positions: the input's, until cut_handle gives the wedges on a cut's far side
-// positions of their own, in a copy.
+// The wedges' positions: the input's, until the first cut_handle, which adds wedges (for the
+// positions it adds) to a copy.
 struct WedgePositions {
   const std::vector<uint32_t>* list;
   uint32_t operator[](size_t w) const { return (*list)[w]; }
@@ -370,6 +371,7 @@ class Simplifier {
                  const std::vector<uint32_t>& right, std::vector<uint32_t>& closed) const;
   bool cut_handle(const std::array<uint32_t, 3>& loop, const std::array<std::vector<uint32_t>, 3>& left,
                   const std::array<std::vector<uint32_t>, 3>& right);
+  uint32_t right_face_on_loop(const std::array<uint32_t, 3>& loop, int i, const std::vector<uint32_t>& right) const;
   double tip_error(const std::array<uint32_t, 3>& loop, const std::vector<uint32_t>& faces) const;
   void remove_tip(const std::array<uint32_t, 3>& loop, const std::array<uint32_t, 3>& cap,
                   const std::vector<uint32_t>& faces);
@@ -393,7 +395,7 @@ class Simplifier {
   double scale_ = 1;  // model units per internal unit
   double inverse_scale_ = 1;
 
-  // Working state, all indexed by the input's numbering.
+  // Working state, indexed by the input's numbering (and past it, the copies cut_handle adds).
   LargeVector<Vec3f> positions_;              // model units (see to_internal())
   WedgePositions wedge_position_;             // a wedge's position never changes
   std::vector<uint32_t> own_wedge_position_;  // the list once a handle is cut
@@ -449,7 +451,8 @@ class Simplifier {
   bool lists_trimmed_ = false;                    // by the first compaction (see compact_triangles)
   double kept_share_ = kPassShare + kKeptMargin;  // of the edges the pass lists, while cut
   double reached_error_ = 0;
-  size_t collapses_ = 0, passes_ = 0;
+  size_t collapses_ = 0, passes_ = 0, handles_cut_ = 0, tips_flattened_ = 0;
+  size_t spare_positions_ = 0, spare_wedges_ = 0;  // room for cuts (see prepare)
   // Loops of three edges that no face closes, where the link condition kept an edge of the
   // loop from collapsing (see resolve_blocked_loops).
   std::vector<std::array<uint32_t, 3>> handle_loops_;
@@ -464,10 +467,23 @@ void Simplifier::prepare() {
   centre_ = (0.5 * (box.min + box.max)).cast<double>();
   scale_ = std::max<double>(box.diagonal(), 1e-30);
   inverse_scale_ = 1.0 / scale_;
+  // Cuts add positions and wedges (cut_handle): with topology change the arrays get room for
+  // them before they are filled, where growing a full one would hold two copies at once.
+  // Mapped memory that is never written costs nothing.
+  if (options_.allow_topology_change) {
+    spare_positions_ = input_.positions.size() / 8 + 64;
+    spare_wedges_ = input_.wedge_count() / 8 + 64;
+  }
+  positions_.reserve(input_.positions.size() + spare_positions_);
   positions_.assign(input_.positions.begin(), input_.positions.end());
-  attributes_.normals = input_.normals;
-  attributes_.uvs = input_.uvs;
-  attributes_.colors = input_.colors;
+  auto copy_with_room = [&](auto& to, const auto& from) {
+    if (from.empty()) return;
+    to.reserve(from.size() + spare_wedges_);
+    to.assign(from.begin(), from.end());
+  };
+  copy_with_room(attributes_.normals, input_.normals);
+  for (int s = 0; s < 2; ++s) copy_with_room(attributes_.uvs[s], input_.uvs[s]);
+  copy_with_room(attributes_.colors, input_.colors);
   for (int k = 0; k < 3 && attributes_.has_normals(); ++k)
     channels_.push_back({&attributes_.normals, nullptr, nullptr, k, options_.normal_weight});
   for (auto& uv : attributes_.uvs)
@@ -515,6 +531,7 @@ void Simplifier::prepare() {
   LargeVector<uint32_t>().swap(same_wedge);
   triangle_alive_.assign(triangles_.size(), 1);
   live_triangles_ = triangles_.size();
+  state_.reserve(positions_.size() + spare_positions_);
   state_.assign(positions_.size(), PositionState{});
   LargeVector<uint32_t> first_wedge(positions_.size(), UINT32_MAX);
   for (const Triangle& t : triangles_)
@@ -523,6 +540,7 @@ void Simplifier::prepare() {
       if (first == UINT32_MAX) first = w;
       state_[wedge_position_[w]].on_seam |= first != w;
     }
+  position_forward_.reserve(positions_.size() + spare_positions_);
   position_forward_.resize(positions_.size());
   std::iota(position_forward_.begin(), position_forward_.end(), 0u);
   max_error_internal_ = options_.max_error / scale_;
@@ -623,6 +641,7 @@ void Simplifier::compute_quadrics() {
     return cross.normalized();
   };
   quadrics_.clear();
+  quadrics_.reserve(positions_.size() + spare_positions_);
   quadrics_.resize(positions_.size());
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(positions_.size()), 4096),
                     [&](const tbb::blocked_range<uint32_t>& r) {
@@ -646,7 +665,9 @@ void Simplifier::compute_quadrics() {
   LargeVector<Constraint>().swap(constraints);
   LargeVector<std::pair<uint32_t, uint32_t>>().swap(constraints_at);
   if (channels_.empty()) return;
+  attribute_quadrics_.reserve((wedge_position_.size() + spare_wedges_) * channels_.size());
   attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), AttributeChannel{});
+  attribute_weight_.reserve(wedge_position_.size() + spare_wedges_);
   attribute_weight_.assign(wedge_position_.size(), 0.0);
   for (const Triangle& t : triangles_) {
     double area;
@@ -1345,15 +1366,17 @@ bool Simplifier::fill_triangle_holes() {
 //    edges. A photogrammetry scan has hundreds (the coral has genus 387, which holds it
 //    above 6,400 triangles). The loop is cut (cut_handle);
 //  - one side a small piece of its own: a thin tip pinched off at the loop (at 1% the coral's
-//    branches end so, in 3 to 25 faces that the checks of geometry keep from collapsing).
+//    branches end so, in 3 to 131 faces that the checks of geometry keep from collapsing).
 //    The piece gives way to the triangle abc when its farthest position lies no farther
 //    from that triangle than the largest collapse error so far or, as the last resort when
-//    no collapse is left, the cheapest first until the target is met.
+//    no collapse is left, the cheapest first until the target is met (and, where one can,
+//    without going more than 1% below it).
 // Needs the adjacency; returns whether it changed the surface.
 bool Simplifier::resolve_blocked_loops(bool last_resort) {
   std::vector<std::array<uint32_t, 3>> loops;
   loops.swap(handle_loops_);
-  if (options_.lock_border || loops.empty()) return false;
+  // Each loop once, as first noted (up to three of its edges, in either direction).
+  std::set<std::array<uint32_t, 3>> seen_loops;
   // Positions whose faces in the adjacency this call has made stale: no later loop through
   // them is used before the adjacency is built again.
   std::unordered_set<uint32_t> touched;
@@ -1366,6 +1389,9 @@ bool Simplifier::resolve_blocked_loops(bool last_resort) {
   std::array<std::vector<uint32_t>, 3> left, right;
   size_t changes = 0;
   for (const std::array<uint32_t, 3>& loop : loops) {
+    std::array<uint32_t, 3> key = loop;
+    std::sort(key.begin(), key.end());
+    if (!seen_loops.insert(key).second) continue;
     if (positions_.size() + 3 >= (size_t(1) << kPositionBits)) break;
     bool usable = true;
     for (uint32_t p : loop)
@@ -1394,16 +1420,18 @@ bool Simplifier::resolve_blocked_loops(bool last_resort) {
     const int sides = sides_meet(loop, left_faces, right_faces, closed);
     if (sides == kSidesMeet) {
       if (cut_handle(loop, left, right)) {
-        ++changes;
+        ++changes, ++handles_cut_;
         for (uint32_t p : loop) touched.insert(p);
       }
     } else if (sides != kSidesUnknown && closed.size() <= kMaxTipFaces) {
-      // The cap runs each loop edge the other way from the side that stays.
-      const auto& kept = sides == kLeftClosed ? right : left;
+      // The cap runs each loop edge the other way from the side that stays, and takes that
+      // side's wedges, those of its faces on the loop's edges (no seam across them).
       std::array<uint32_t, 3> cap{};
-      for (int i = 0; i < 3; ++i)
-        for (uint32_t w : triangles_[kept[i].front()])
+      for (int i = 0; i < 3; ++i) {
+        const uint32_t on_edge = sides == kLeftClosed ? right_face_on_loop(loop, i, right[i]) : left[i].front();
+        for (uint32_t w : triangles_[on_edge])
           if (wedge_position_[w] == loop[i]) cap[i] = w;
+      }
       if (sides == kRightClosed) std::swap(cap[1], cap[2]);
       const double error = tip_error(loop, closed);
       if (error <= max_error_internal_) tips.push_back({error, loop, cap, std::move(closed)});
@@ -1411,50 +1439,87 @@ bool Simplifier::resolve_blocked_loops(bool last_resort) {
   }
   if (last_resort)
     std::stable_sort(tips.begin(), tips.end(), [](const Tip& x, const Tip& y) { return x.error < y.error; });
-  for (const Tip& tip : tips) {
-    if (last_resort && live_triangles_ <= options_.target_triangles) break;
-    if (!last_resort && !(tip.error <= reached_error_)) continue;
-    bool usable = true;
-    for (uint32_t t : tip.faces)
-      for (uint32_t w : triangles_[t])
-        usable &= triangle_alive_[t] && !touched.count(wedge_position_[w]) &&
-                  wedge_position_[w] < adjacency_offset_.size() - 1;
-    if (!usable) continue;
-    remove_tip(tip.loop, tip.cap, tip.faces);
-    reached_error_ = std::max(reached_error_, tip.error);
-    for (uint32_t t : tip.faces)
-      for (uint32_t w : triangles_[t]) touched.insert(wedge_position_[w]);
-    ++changes;
+  // The last resort skips, at first, the tips that would take the surface more than 1% below
+  // the target; when only such tips are left, the cheapest of them goes.
+  const size_t target = options_.target_triangles, floor = target - target / 100;
+  for (int round = 0; round < (last_resort ? 2 : 1); ++round) {
+    for (const Tip& tip : tips) {
+      if (last_resort && (live_triangles_ <= target || (round == 1 && changes > 0))) break;
+      if (!last_resort && !(tip.error <= reached_error_)) continue;
+      if (last_resort && round == 0 && live_triangles_ + 1 < floor + tip.faces.size()) continue;
+      bool usable = true;
+      for (uint32_t t : tip.faces)
+        for (uint32_t w : triangles_[t])
+          usable &= triangle_alive_[t] && !touched.count(wedge_position_[w]) &&
+                    wedge_position_[w] < adjacency_offset_.size() - 1;
+      if (!usable) continue;
+      remove_tip(tip.loop, tip.cap, tip.faces);
+      reached_error_ = std::max(reached_error_, tip.error);
+      for (uint32_t t : tip.faces)
+        for (uint32_t w : triangles_[t]) touched.insert(wedge_position_[w]);
+      ++changes, ++tips_flattened_;
+    }
   }
   return changes > 0;
+}
+
+// Of the faces on the right of a loop at its position i, the one on the loop's edge from
+// position i + 1 (it runs i + 1 -> i).
+uint32_t Simplifier::right_face_on_loop(const std::array<uint32_t, 3>& loop, int i,
+                                        const std::vector<uint32_t>& right) const {
+  const uint32_t p = loop[i], next = loop[(i + 1) % 3];
+  for (uint32_t t : right)
+    for (int k = 0; k < 3; ++k)
+      if (wedge_position_[triangles_[t][k]] == next && wedge_position_[triangles_[t][(k + 1) % 3]] == p) return t;
+  return right.front();
 }
 
 // Cuts a loop round a handle: its positions are split, the faces on the right getting copies
 // (with copies of their wedges), and a triangle closes each side. The surface stays a closed
 // 2-manifold with one handle fewer. `left` and `right` are the faces at each loop position.
+// Not where the closing triangles would be slivers, or moving the sides apart would turn a
+// face too far (as try_collapse checks).
 bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::array<std::vector<uint32_t>, 3>& left,
                             const std::array<std::vector<uint32_t>, 3>& right) {
   // The two sides draw apart along the loop's normal, each by a twentieth of the loop's
   // mean edge, so that the triangles closing them do not lie on each other: the left side's
   // faces run a -> b -> c, so it lies on the side the normal points to.
   const Vec3d pa = position(loop[0]), pb = position(loop[1]), pc = position(loop[2]);
-  const Vec3d normal = (pb - pa).cross(pc - pa).normalized();
+  const Vec3d cross = (pb - pa).cross(pc - pa);
+  if (!(triangle_quality(pa, pb, pc, cross.norm()) >= options_.min_triangle_quality)) return false;
+  const Vec3d normal = cross.normalized();
   const double apart = ((pb - pa).norm() + (pc - pb).norm() + (pa - pc).norm()) / 60;
   // Every point of a closing triangle lies within this distance of a corner, which lay on
   // the surface so far: a bound of the cut's error.
   const Vec3d centroid = (pa + pb + pc) / 3;
   double error = 0;
   for (const Vec3d& p : {pa, pb, pc}) error = std::max(error, (p - centroid).norm() + apart);
-  if (!normal.allFinite() || !(error <= max_error_internal_)) return false;
+  if (!(error <= max_error_internal_)) return false;
+  for (int side = 0; side < 2; ++side)
+    for (const auto& faces : side == 0 ? left : right)
+      for (uint32_t t : faces) {
+        Vec3d before[3], after[3];
+        for (int k = 0; k < 3; ++k) {
+          const uint32_t q = wedge_position_[triangles_[t][k]];
+          before[k] = position(q);
+          const bool moves = q == loop[0] || q == loop[1] || q == loop[2];
+          after[k] = before[k] + (moves ? (side == 0 ? apart : -apart) : 0.0) * normal;
+        }
+        const Vec3d n0 = (before[1] - before[0]).cross(before[2] - before[0]);
+        const Vec3d n1 = (after[1] - after[0]).cross(after[2] - after[0]);
+        if (!(n0.dot(n1) >= cos_normal_change_ * n0.norm() * n1.norm()) || !(n1.norm() > 0)) return false;
+      }
 
   if (own_wedge_position_.empty()) {
-    own_wedge_position_ = *wedge_position_.list;
+    own_wedge_position_.reserve(wedge_position_.size() + spare_wedges_);
+    own_wedge_position_.assign(wedge_position_.list->begin(), wedge_position_.list->end());
     wedge_position_.list = &own_wedge_position_;
   }
   list_triangle_origins();
   std::array<uint32_t, 3> left_wedge{}, right_wedge{};
   for (int i = 0; i < 3; ++i) {
     const uint32_t p = loop[i], copy = static_cast<uint32_t>(positions_.size());
+    const uint32_t right_on_edge = right_face_on_loop(loop, i, right[i]);
     // Each quadric is centred on its position (quadric_at): it moves along.
     const Vec3d at = position(p);
     const Vec3f place = to_model(at - apart * normal), kept_place = to_model(at + apart * normal);
@@ -1488,9 +1553,20 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
         }
         w = it->second;
       }
+    // A seam is a position with more than one wedge: each side has its own now.
+    auto wedges_on = [&](const std::vector<uint32_t>& faces, uint32_t q) {
+      std::vector<uint32_t> wedges;
+      for (uint32_t t : faces)
+        for (uint32_t w : triangles_[t])
+          if (wedge_position_[w] == q && std::find(wedges.begin(), wedges.end(), w) == wedges.end())
+            wedges.push_back(w);
+      return wedges;
+    };
+    state_[p].on_seam = wedges_on(left[i], p).size() > 1;
+    state_[copy].on_seam = copied.size() > 1;
     for (uint32_t w : triangles_[left[i].front()])
       if (wedge_position_[w] == p) left_wedge[i] = w;
-    for (uint32_t w : triangles_[right[i].front()])
+    for (uint32_t w : triangles_[right_on_edge])
       if (wedge_position_[w] == copy) right_wedge[i] = w;
   }
   // The left side's faces run a -> b -> c, the right side's the other way.
@@ -1502,13 +1578,16 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
 
 // How far a tip's farthest position lies from the triangle of its loop; infinite for a tip
 // with a position that may not go (a non-manifold spot, a border) or that has faces outside
-// it (where a cut since the adjacency was built has cut the search for the tip short).
+// it (where a cut since the adjacency was built has cut the search for the tip short), with
+// no position off the loop, or whose triangle would be a sliver.
 double Simplifier::tip_error(const std::array<uint32_t, 3>& loop, const std::vector<uint32_t>& faces) const {
   const Vec3d a = position(loop[0]), b = position(loop[1]), c = position(loop[2]);
   const double unusable = std::numeric_limits<double>::infinity();
+  const double cap_area2 = (b - a).cross(c - a).norm();
+  if (!(triangle_quality(a, b, c, cap_area2) >= options_.min_triangle_quality)) return unusable;
   std::vector<uint32_t> sorted(faces);
   std::sort(sorted.begin(), sorted.end());
-  double error = 0;
+  double error = -1;  // no position off the loop: no tip (the loop has become a face)
   for (uint32_t t : faces)
     for (uint32_t w : triangles_[t]) {
       const uint32_t p = wedge_position_[w];
@@ -1519,7 +1598,7 @@ double Simplifier::tip_error(const std::array<uint32_t, 3>& loop, const std::vec
           return unusable;
       error = std::max(error, distance_to_triangle(position(p), a, b, c));
     }
-  return error;
+  return error >= 0 ? error : unusable;
 }
 
 // The tip's faces go and the triangle `cap` takes their place; its positions other than the
@@ -1947,6 +2026,8 @@ SimplifyResult Simplifier::finish() {
   result.error = reached_error_ * scale_;
   result.relative_error = reached_error_;
   result.collapses = collapses_;
+  result.handles_cut = handles_cut_;
+  result.tips_flattened = tips_flattened_;
   result.passes = passes_;
   return result;
 }
@@ -1957,8 +2038,9 @@ SimplifyResult Simplifier::run() {
   if (options_.allow_topology_change && options_.target_triangles > 0) drop_components(Removal::debris);
   while (!(options_.target_triangles > 0 && live_triangles_ <= options_.target_triangles))
     if (!run_pass()) {
-      // No collapse is left anywhere: the tips pinched off go, the cheapest first, which
-      // lets collapses go on; then components, whose removal never allows one elsewhere.
+      // No collapse is left anywhere: the handles and tips that blocked the last pass's
+      // collapses are cut, or go, the cheapest tips first, which lets collapses go on; then
+      // components, whose removal never allows one elsewhere.
       if (options_.allow_topology_change && options_.target_triangles > 0) {
         build_adjacency();
         if (resolve_blocked_loops(/*last_resort=*/true)) {

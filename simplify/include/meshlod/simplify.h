@@ -66,11 +66,14 @@ struct SimplifyOptions {
 struct SimplifyResult {
   Mesh mesh;
   // The largest error of any collapse performed (model units; see max_error), and the same
-  // as a fraction of the input's bounding-box diagonal. The fit, if any, comes after: these
-  // are the collapses' errors, and the measured distance is what the fit lowers.
+  // as a fraction of the input's bounding-box diagonal; with topology change also of any cut,
+  // flattened tip or removed component. The fit, if any, comes after: these are the
+  // collapses' errors, and the measured distance is what the fit lowers.
   double error = 0;
   double relative_error = 0;
   size_t collapses = 0, passes = 0;
+  // With topology change: handles cut and tips flattened (see allow_topology_change).
+  size_t handles_cut = 0, tips_flattened = 0;
   // Provenance: for each input position, the output position it merged into; for each output
   // triangle, the input triangle it descends from.
   std::vector<uint32_t> position_map;
