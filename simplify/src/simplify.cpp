@@ -1439,14 +1439,16 @@ bool Simplifier::resolve_blocked_loops(bool last_resort) {
   }
   if (last_resort)
     std::stable_sort(tips.begin(), tips.end(), [](const Tip& x, const Tip& y) { return x.error < y.error; });
-  // The last resort skips, at first, the tips that would take the surface more than 1% below
-  // the target; when only such tips are left, the cheapest of them goes.
+  // No tip goes that would take the surface below the target, except as the last resort: that
+  // skips, at first, those that would take it more than 1% below, and when only such tips are
+  // left, the cheapest of them goes.
   const size_t target = options_.target_triangles, floor = target - target / 100;
   for (int round = 0; round < (last_resort ? 2 : 1); ++round) {
     for (const Tip& tip : tips) {
       if (last_resort && (live_triangles_ <= target || (round == 1 && changes > 0))) break;
       if (!last_resort && !(tip.error <= reached_error_)) continue;
-      if (last_resort && round == 0 && live_triangles_ + 1 < floor + tip.faces.size()) continue;
+      const size_t after = live_triangles_ + 1 - tip.faces.size();
+      if (target > 0 && after < (last_resort ? floor : target) && round == 0) continue;
       bool usable = true;
       for (uint32_t t : tip.faces)
         for (uint32_t w : triangles_[t])
