@@ -471,8 +471,8 @@ void Simplifier::prepare() {
   // them before they are filled, where growing a full one would hold two copies at once.
   // Mapped memory that is never written costs nothing.
   if (options_.allow_topology_change) {
-    spare_positions_ = input_.positions.size() / 8 + 64;
-    spare_wedges_ = input_.wedge_count() / 8 + 64;
+    spare_positions_ = input_.positions.size() / 32 + 64;
+    spare_wedges_ = input_.wedge_count() / 32 + 64;
   }
   positions_.reserve(input_.positions.size() + spare_positions_);
   positions_.assign(input_.positions.begin(), input_.positions.end());
