@@ -451,6 +451,7 @@ class Simplifier {
   bool lists_trimmed_ = false;                    // by the first compaction (see compact_triangles)
   double kept_share_ = kPassShare + kKeptMargin;  // of the edges the pass lists, while cut
   double reached_error_ = 0;
+  double collapse_error_ = 0;  // of the collapses alone, which a tip may not exceed (resolve_blocked_loops)
   size_t collapses_ = 0, passes_ = 0, handles_cut_ = 0, tips_flattened_ = 0;
   size_t spare_positions_ = 0, spare_wedges_ = 0;  // room for cuts (see prepare)
   // Loops of three edges that no face closes, where the link condition kept an edge of the
@@ -1294,7 +1295,8 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   position_forward_[a] = b;
   state_[b].on_seam |= state_[a].on_seam;
   state_[b].kind = uint8_t(std::max(kind(a), kind(b)));
-  reached_error_ = std::max(reached_error_, quadric_distance(merged, Vec3d::Zero()));
+  collapse_error_ = std::max(collapse_error_, quadric_distance(merged, Vec3d::Zero()));
+  reached_error_ = std::max(reached_error_, collapse_error_);
   ++collapses_;
   return true;
 }
@@ -1441,26 +1443,36 @@ bool Simplifier::resolve_blocked_loops(bool last_resort) {
     std::stable_sort(tips.begin(), tips.end(), [](const Tip& x, const Tip& y) { return x.error < y.error; });
   // No tip goes that would take the surface below the target, except as the last resort: that
   // skips, at first, those that would take it more than 1% below, and when only such tips are
-  // left, the cheapest of them goes.
+  // left, the smallest of them goes.
   const size_t target = options_.target_triangles, floor = target - target / 100;
-  for (int round = 0; round < (last_resort ? 2 : 1); ++round) {
-    for (const Tip& tip : tips) {
-      if (last_resort && (live_triangles_ <= target || (round == 1 && changes > 0))) break;
-      if (!last_resort && !(tip.error <= reached_error_)) continue;
-      const size_t after = live_triangles_ + 1 - tip.faces.size();
-      if (target > 0 && after < (last_resort ? floor : target) && round == 0) continue;
-      bool usable = true;
-      for (uint32_t t : tip.faces)
-        for (uint32_t w : triangles_[t])
-          usable &= triangle_alive_[t] && !touched.count(wedge_position_[w]) &&
-                    wedge_position_[w] < adjacency_offset_.size() - 1;
-      if (!usable) continue;
-      remove_tip(tip.loop, tip.cap, tip.faces);
-      reached_error_ = std::max(reached_error_, tip.error);
-      for (uint32_t t : tip.faces)
-        for (uint32_t w : triangles_[t]) touched.insert(wedge_position_[w]);
-      ++changes, ++tips_flattened_;
-    }
+  auto usable = [&](const Tip& tip) {
+    for (uint32_t t : tip.faces)
+      for (uint32_t w : triangles_[t])
+        if (!triangle_alive_[t] || touched.count(wedge_position_[w]) ||
+            wedge_position_[w] >= adjacency_offset_.size() - 1)
+          return false;
+    return true;
+  };
+  auto flatten = [&](const Tip& tip) {
+    remove_tip(tip.loop, tip.cap, tip.faces);
+    reached_error_ = std::max(reached_error_, tip.error);
+    for (uint32_t t : tip.faces)
+      for (uint32_t w : triangles_[t]) touched.insert(wedge_position_[w]);
+    ++changes, ++tips_flattened_;
+  };
+  for (const Tip& tip : tips) {
+    if (last_resort && live_triangles_ <= target) break;
+    if (!last_resort && !(tip.error <= collapse_error_)) continue;
+    if (!usable(tip)) continue;
+    const size_t after = live_triangles_ + 1 - tip.faces.size();  // the tip's faces are all live
+    if (target > 0 && after < (last_resort ? floor : target)) continue;
+    flatten(tip);
+  }
+  if (last_resort && changes == 0 && live_triangles_ > target) {
+    const Tip* smallest = nullptr;
+    for (const Tip& tip : tips)
+      if (usable(tip) && (!smallest || tip.faces.size() < smallest->faces.size())) smallest = &tip;
+    if (smallest) flatten(*smallest);
   }
   return changes > 0;
 }
@@ -1518,10 +1530,11 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
     wedge_position_.list = &own_wedge_position_;
   }
   list_triangle_origins();
-  std::array<uint32_t, 3> left_wedge{}, right_wedge{};
+  // The right side's faces on the loop's edges, found before any corner is relabelled.
+  std::array<uint32_t, 3> left_wedge{}, right_wedge{}, right_on_edge{};
+  for (int i = 0; i < 3; ++i) right_on_edge[i] = right_face_on_loop(loop, i, right[i]);
   for (int i = 0; i < 3; ++i) {
     const uint32_t p = loop[i], copy = static_cast<uint32_t>(positions_.size());
-    const uint32_t right_on_edge = right_face_on_loop(loop, i, right[i]);
     // Each quadric is centred on its position (quadric_at): it moves along.
     const Vec3d at = position(p);
     const Vec3f place = to_model(at - apart * normal), kept_place = to_model(at + apart * normal);
@@ -1568,7 +1581,7 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
     state_[copy].on_seam = copied.size() > 1;
     for (uint32_t w : triangles_[left[i].front()])
       if (wedge_position_[w] == p) left_wedge[i] = w;
-    for (uint32_t w : triangles_[right_on_edge])
+    for (uint32_t w : triangles_[right_on_edge[i]])
       if (wedge_position_[w] == copy) right_wedge[i] = w;
   }
   // The left side's faces run a -> b -> c, the right side's the other way.
