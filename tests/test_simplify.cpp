@@ -179,6 +179,43 @@ TEST(Simplify, SeamsStayClosedOnTexturedCubeAndUvSphere) {
   EXPECT_LT(d.symmetric.max, 1e-4);
 }
 
+// A position where three or more UV charts meet never moves, but its neighbours collapse onto
+// it: the textured cube goes down to its 12 triangles, the cube exactly (before, an edge from
+// a seam position off its seam was priced as if both ends moved, then refused, and no collapse
+// onto a corner was ever tried: the cube stopped at 48). The banana's atlas reaches 10% (it
+// stopped at 2,304 triangles of a 1,573 target, Hausdorff 0.91% there; now 0.57% at 1,572).
+TEST(Simplify, NeighboursCollapseOntoSeamCorners) {
+  const Mesh cube = test::make_textured_cube(16);
+  SimplifyOptions options;
+  options.target_triangles = 12;
+  const SimplifyResult r = simplify(cube, options);
+  EXPECT_EQ(r.mesh.triangles.size(), 12u);
+  EXPECT_EQ(r.mesh.positions.size(), 8u);
+  EXPECT_EQ(r.mesh.wedge_count(), 24u);  // three charts at each corner
+  EXPECT_EQ(analyze_topology(r.mesh).boundary_edges, 0u);
+  EXPECT_LT(measure_distance(cube, r.mesh).symmetric.max, 1e-4);
+  for (const Vec3f& p : r.mesh.positions)
+    for (int k = 0; k < 3; ++k) EXPECT_TRUE(p[k] == 0 || p[k] == 1) << p.transpose();
+
+  MESHLOD_REQUIRE_SHARED(path, "ycb_011_banana/textured_simple_reoriented.obj");
+  LoadOptions load;
+  load.check_textures = false;
+  const Mesh banana = load_mesh(path, load);
+  SimplifyResult one_thread;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one_thread = simplify_to(banana, 0.1);
+  }
+  const SimplifyResult all = simplify_to(banana, 0.1);
+  const size_t target = banana.triangles.size() / 10;
+  EXPECT_LE(all.mesh.triangles.size(), target + target / 100);
+  EXPECT_EQ(all.mesh.triangles, one_thread.mesh.triangles);
+  EXPECT_EQ(all.mesh.uvs[0], one_thread.mesh.uvs[0]);
+  EXPECT_EQ(analyze_topology(all.mesh).boundary_edges, 0u);
+  const SurfaceDistance d = measure_distance(banana, all.mesh);
+  EXPECT_LT(d.percent(d.symmetric.max), 0.75);  // measured 0.566%
+}
+
 // UVs are carried: at points of the simplified sphere, the interpolated UV matches the UV of
 // the original surface at the closest point (texture distortion stays bounded).
 TEST(Simplify, UvSphereKeepsTextureCoordinates) {

@@ -220,16 +220,17 @@ enum class PositionKind : uint8_t { free, border, fixed };
 // merged (at most one collapse per position and pass).
 constexpr uint8_t kFree = 0, kPending = 1, kCollapsed = 2;
 
-// What the simplifier knows of a position, in one byte. Its kind is set by classify_positions,
+// What the simplifier knows of a position, in two bytes. Its kind is set by classify_positions,
 // then kept up by try_collapse and fill_triangle_holes.
 struct PositionState {
-  uint8_t kind : 2;           // PositionKind
-  uint8_t on_seam : 1;        // more than one wedge
-  uint8_t faces_changed : 1;  // a collapse of this pass has changed its faces
-  uint8_t pass : 2;           // kFree, kPending or kCollapsed in this pass
-  uint8_t mark : 2;           // try_collapse's neighbour marks, 0 outside it
+  uint16_t kind : 2;           // PositionKind
+  uint16_t on_seam : 1;        // more than one wedge
+  uint16_t seam_corner : 1;    // three or more wedges: never moves (see movable_ends)
+  uint16_t faces_changed : 1;  // a collapse of this pass has changed its faces
+  uint16_t pass : 2;           // kFree, kPending or kCollapsed in this pass
+  uint16_t mark : 2;           // try_collapse's neighbour marks, 0 outside it
 };
-static_assert(sizeof(PositionState) == 1);
+static_assert(sizeof(PositionState) == 2);
 // How many collapses ahead in a batch their faces are fetched (2 and 4 measured the same).
 constexpr size_t kPrefetchAhead = 4;
 // The share of its collapsible edges, the cheapest, that a pass collapses (see run_pass): a
@@ -356,7 +357,7 @@ class Simplifier {
   float estimate_cost_quantile(double share) const;
   size_t list_and_price_edges(float keep_up_to);
   Placement price(const Edge& e, const std::array<uint32_t, 2>& faces, const StarArea& a, const StarArea& b) const;
-  std::pair<bool, bool> movable_ends(const Edge& e) const;
+  std::pair<bool, bool> movable_ends(const Edge& e, const std::array<uint32_t, 2>& faces) const;
   SweptVolume swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces, const StarArea& a,
                            const StarArea& b) const;
   StarArea star_of(uint32_t p) const;
@@ -534,12 +535,15 @@ void Simplifier::prepare() {
   live_triangles_ = triangles_.size();
   state_.reserve(positions_.size() + spare_positions_);
   state_.assign(positions_.size(), PositionState{});
-  LargeVector<uint32_t> first_wedge(positions_.size(), UINT32_MAX);
+  LargeVector<uint32_t> first_wedge(positions_.size(), UINT32_MAX), second_wedge(positions_.size(), UINT32_MAX);
   for (const Triangle& t : triangles_)
     for (uint32_t w : t) {
-      uint32_t& first = first_wedge[wedge_position_[w]];
-      if (first == UINT32_MAX) first = w;
-      state_[wedge_position_[w]].on_seam |= first != w;
+      const uint32_t p = wedge_position_[w];
+      if (first_wedge[p] == UINT32_MAX) first_wedge[p] = w;
+      if (first_wedge[p] == w) continue;
+      if (second_wedge[p] == UINT32_MAX) second_wedge[p] = w;
+      state_[p].on_seam = 1;
+      state_[p].seam_corner |= second_wedge[p] != w;
     }
   position_forward_.reserve(positions_.size() + spare_positions_);
   position_forward_.resize(positions_.size());
@@ -904,10 +908,22 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
   return collapsible;
 }
 
-// Which ends of an edge may move: free positions anywhere, border ones only along a border.
-std::pair<bool, bool> Simplifier::movable_ends(const Edge& e) const {
+// Which ends of an edge may move: free positions anywhere, border ones only along a border;
+// and where a seam passes, only along it. A moving position's wedges must all pair with the
+// other end's through the faces on the edge (try_collapse): one on each face, so a position
+// with two wedges moves only where the two faces hold different ones, and one with three or
+// more, where UV charts or normal seams meet, never. The other end may still move onto it.
+// `faces` are the live triangles on the edge, as price takes them.
+std::pair<bool, bool> Simplifier::movable_ends(const Edge& e, const std::array<uint32_t, 2>& faces) const {
+  auto wedge_at = [&](uint32_t face, uint32_t p) {
+    for (uint32_t w : triangles_[face])
+      if (wedge_position_[w] == p) return w;
+    return UINT32_MAX;
+  };
   auto movable = [&](uint32_t p) {
-    return kind(p) == PositionKind::free || (kind(p) == PositionKind::border && e.faces == 1);
+    if (kind(p) != PositionKind::free && !(kind(p) == PositionKind::border && e.faces == 1)) return false;
+    if (!state_[p].on_seam) return true;
+    return !state_[p].seam_corner && faces[1] != UINT32_MAX && wedge_at(faces[0], p) != wedge_at(faces[1], p);
   };
   return {movable(e.a), movable(e.b)};
 }
@@ -920,7 +936,7 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
   Placement c{Vec3d::Zero(), std::numeric_limits<float>::infinity()};
   const bool border_edge = e.faces == 1;
   if (e.faces > 2) return c;
-  const auto [a_moves, b_moves] = movable_ends(e);
+  const auto [a_moves, b_moves] = movable_ends(e, faces);
   if (!a_moves && !b_moves) return c;
   // An interior edge joining two border positions would pinch the surface.
   if (!border_edge && kind(e.a) != PositionKind::free && kind(e.b) != PositionKind::free) return c;
@@ -1158,9 +1174,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   }
   std::sort(pairs.begin(), pairs.end());
   pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
-  for (size_t i = 1; i < pairs.size(); ++i)
-    if (pairs[i].first == pairs[i - 1].first) return false;  // one wedge of a split in two at b
-  const auto [a_moves, b_moves] = movable_ends(e);
+  const auto [a_moves, b_moves] = movable_ends(e, faces);
   auto all_paired = [&](const std::vector<uint32_t>& wedges, bool side_a) {
     for (uint32_t w : wedges) {
       bool found = false;
@@ -1171,10 +1185,18 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   };
   if (a_moves && !all_paired(a_wedges, true)) return false;
   if (b_moves && !all_paired(b_wedges, false)) return false;
-  // Two wedges of a merging into one of b would close a seam that ends at a.
+  // The position that goes is a, unless a stays where it is with wedges that b's do not all
+  // pair with (a seam corner, say): then b goes into a, which keeps them all.
+  const bool into_a = !a_moves && !all_paired(a_wedges, true);
+  const uint32_t from = into_a ? b : a, to = into_a ? a : b;
+  if (into_a)
+    for (auto& [wa, wb] : pairs) std::swap(wa, wb);
+  // The pairs must match wedges one to one: two wedges of `from` merging into one of `to`
+  // would close a seam that ends at `from`, and one wedge of `from` split in two at `to` would
+  // take one chart's attributes into another.
   for (size_t i = 0; i < pairs.size(); ++i)
     for (size_t j = i + 1; j < pairs.size(); ++j)
-      if (pairs[i].second == pairs[j].second) return false;
+      if (pairs[i].first == pairs[j].first || pairs[i].second == pairs[j].second) return false;
 
   // Link condition: a and b may share only the neighbours opposite the edge, one per face.
   if (common.size() != shared_faces) {
@@ -1245,7 +1267,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   }
 
   // Apply: each surviving wedge takes the attribute values its merged quadric prefers at v;
-  // a's wedges are replaced by b's.
+  // the wedges of `from` are replaced by those of `to` (pairs now run from -> to).
   for (const auto& [wa, wb] : pairs) {
     if (channels_.empty()) break;
     const double w = attribute_weight_[wa] + attribute_weight_[wb];
@@ -1263,38 +1285,38 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
     attribute_weight_[wb] = w;
     if (attributes_.has_normals() && attributes_.normals[wb].norm() > 0) attributes_.normals[wb].normalize();
   }
-  auto [first, last] = triangles_of(a);
+  // Every wedge of `from` is paired: it moves (checked above), or it stays with all its
+  // wedges paired, or it is b, which moves.
+  auto [first, last] = triangles_of(from);
   for (auto it = first; it != last; ++it) {
     if (!triangle_alive_[*it]) continue;
     Triangle& tri = triangles_[*it];
-    bool has_b = false;
-    for (uint32_t w : tri) has_b |= wedge_position_[w] == b;
-    if (has_b) {
+    bool on_edge = false;
+    for (uint32_t w : tri) on_edge |= wedge_position_[w] == to;
+    if (on_edge) {
       triangle_alive_[*it] = 0;
       --live_triangles_;
       for (uint32_t w : tri) --face_count_[wedge_position_[w]];
       continue;
     }
-    bool rewired = false;
     for (uint32_t& w : tri)
-      if (wedge_position_[w] == a)
+      if (wedge_position_[w] == from)
         for (const auto& pr : pairs)
           if (pr.first == w) {
             w = pr.second;
-            rewired = true;
             break;
           }
-    // A face keeping an unpaired wedge of a position that does not move stays at a.
-    if (rewired) --face_count_[a], ++face_count_[b];
+    --face_count_[from], ++face_count_[to];
   }
   for (uint32_t c : neighbours_a) state_[c].faces_changed = 1;
   for (uint32_t c : neighbours_b) state_[c].faces_changed = 1;
   const Quadric merged = quadric_at(a, v) + quadric_at(b, v);  // centred on v
-  quadrics_[b] = StoredQuadric(merged);
-  positions_[b] = stored;
-  position_forward_[a] = b;
-  state_[b].on_seam |= state_[a].on_seam;
-  state_[b].kind = uint8_t(std::max(kind(a), kind(b)));
+  quadrics_[to] = StoredQuadric(merged);
+  positions_[to] = stored;
+  position_forward_[from] = to;
+  state_[to].on_seam |= state_[from].on_seam;
+  state_[to].seam_corner |= state_[from].seam_corner;
+  state_[to].kind = uint8_t(std::max(kind(a), kind(b)));
   collapse_error_ = std::max(collapse_error_, quadric_distance(merged, Vec3d::Zero()));
   reached_error_ = std::max(reached_error_, collapse_error_);
   ++collapses_;
@@ -1577,8 +1599,9 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
             wedges.push_back(w);
       return wedges;
     };
-    state_[p].on_seam = wedges_on(left[i], p).size() > 1;
-    state_[copy].on_seam = copied.size() > 1;
+    const size_t kept_wedges = wedges_on(left[i], p).size();
+    state_[p].on_seam = kept_wedges > 1, state_[p].seam_corner = kept_wedges > 2;
+    state_[copy].on_seam = copied.size() > 1, state_[copy].seam_corner = copied.size() > 2;
     for (uint32_t w : triangles_[left[i].front()])
       if (wedge_position_[w] == p) left_wedge[i] = w;
     for (uint32_t w : triangles_[right_on_edge[i]])
@@ -2041,6 +2064,7 @@ SimplifyResult Simplifier::finish() {
   result.error = reached_error_ * scale_;
   result.relative_error = reached_error_;
   result.collapses = collapses_;
+  result.target_triangles = options_.target_triangles;
   result.handles_cut = handles_cut_;
   result.tips_flattened = tips_flattened_;
   result.passes = passes_;

@@ -72,6 +72,8 @@ struct SimplifyResult {
   double error = 0;
   double relative_error = 0;
   size_t collapses = 0, passes = 0;
+  // The triangle count the run was asked to stop at (SimplifyOptions::target_triangles; 0: none).
+  size_t target_triangles = 0;
   // With topology change: handles cut and tips flattened (see allow_topology_change).
   size_t handles_cut = 0, tips_flattened = 0;
   // Provenance: for each input position, the output position it merged into; for each output
