@@ -87,5 +87,43 @@ TEST(Cli, SimplifyFitLowersTheMeasuredError) {
   std::filesystem::remove_all(dir);
 }
 
+// A level that stops above its target says so, on stderr and in the report, with what holds
+// it: a textured cube's eight corners (three UV charts meet at each) and a torus's handle.
+TEST(Cli, SimplifyReportsWhatHoldsAShortfall) {
+  const std::string dir = test::make_temp_dir("cli-shortfall");
+  save_mesh(test::make_textured_cube(4), dir + "/cube.obj");
+  save_mesh(test::make_torus(16, 8), dir + "/torus.obj");
+  auto simplify = [&](const std::string& in, const std::string& stop) {
+    const auto r = test::run_command(meshlod_binary + " simplify " + dir + "/" + in + " " + dir + "/out.obj " + stop +
+                                     " --report " + dir + "/report.json");
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    std::ifstream report(dir + "/report.json");
+    return std::pair(r, nlohmann::json::parse(report)["level"]);
+  };
+  auto [cube, cube_level] = simplify("cube.obj", "--triangles 2");
+  EXPECT_EQ(cube_level["triangles"], 12);
+  EXPECT_EQ(cube_level["target_triangles"], 2);
+  EXPECT_EQ(cube_level["target_reached"], false);
+  EXPECT_EQ(cube_level["held_by"]["seam_corners"], 8);
+  EXPECT_EQ(cube_level["held_by"]["genus"], 0);
+  EXPECT_NE(cube.err.find("out.obj: warning: stopped at 12 triangles, above the target of 2"), std::string::npos)
+      << cube.err;
+  EXPECT_NE(cube.err.find("8 seam corners"), std::string::npos) << cube.err;
+  EXPECT_EQ(cube.err.find("--allow-topology-change"), std::string::npos) << cube.err;
+
+  auto [torus, torus_level] = simplify("torus.obj", "--triangles 4");
+  EXPECT_EQ(torus_level["target_reached"], false);
+  EXPECT_EQ(torus_level["held_by"]["seam_corners"], 0);
+  EXPECT_EQ(torus_level["held_by"]["genus"], 1);
+  EXPECT_NE(torus.err.find("genus 1; --allow-topology-change may let it go further"), std::string::npos) << torus.err;
+
+  auto [half, half_level] = simplify("torus.obj", "--ratio 0.5");
+  EXPECT_EQ(half_level["triangles"], 128);
+  EXPECT_EQ(half_level["target_reached"], true);
+  EXPECT_FALSE(half_level.contains("held_by"));
+  EXPECT_EQ(half.err.find("warning"), std::string::npos) << half.err;
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace meshlod

@@ -49,8 +49,10 @@ std::vector<Job> jobs_of(const BuildArguments& a) {
     if (a.inputs.empty()) throw UsageError("", "no input given");
     if (!a.output.empty() && a.inputs.size() != 1) throw UsageError("", "-o takes one input; use --outdir for several");
     for (const std::string& input : a.inputs)
-      jobs.push_back({input, a.output.empty() ? (fs::path(a.outdir) / (fs::path(input).stem().string() + ".glb")).string()
-                                              : a.output, ""});
+      jobs.push_back(
+          {input,
+           a.output.empty() ? (fs::path(a.outdir) / (fs::path(input).stem().string() + ".glb")).string() : a.output,
+           ""});
   }
   if (!a.report.empty() && jobs.size() != 1) throw UsageError("", "--report takes one input");
   for (Job& job : jobs) {
@@ -61,7 +63,7 @@ std::vector<Job> jobs_of(const BuildArguments& a) {
 }
 
 // The human-readable summary of one asset.
-std::string table(const BuiltAsset& asset, const std::vector<std::string>& outputs) {
+std::string table(const BuiltAsset& asset, const std::vector<std::string>& outputs, bool topology_change_allowed) {
   std::string text = fmt::format("{} -> {}\n", asset.input, fmt::join(outputs, ", "));
   for (const std::string& line : asset.repair.lines()) text += fmt::format("  repaired: {}\n", line);
   text += fmt::format("  {:<5} {:>10} {:>10} {:>12} {:>10} {:>10}\n", "level", "triangles", "vertices", "Hausdorff %",
@@ -76,6 +78,9 @@ std::string table(const BuiltAsset& asset, const std::vector<std::string>& outpu
                         level.measured.percent(level.measured.symmetric.max), level.measured.percent(rms),
                         asset.screen_coverage[i + 1]);
   }
+  for (size_t i = 0; i < asset.levels.size(); ++i)
+    if (const std::optional<Shortfall> shortfall = find_shortfall(asset.levels[i].result))
+      text += fmt::format("  LOD{} {}\n", i + 1, shortfall_line(*shortfall, topology_change_allowed));
   return text;
 }
 
@@ -123,10 +128,11 @@ void run_build(const BuildArguments& arguments) {
         if (scene) {
           write_scene(*scene, outputs);
           for (const std::vector<BuiltAsset>& chains : scene->primitives)
-            for (const BuiltAsset& chain : chains) outcome.text += table(chain, outputs);
+            for (const BuiltAsset& chain : chains)
+              outcome.text += table(chain, outputs, arguments.options.simplify.allow_topology_change);
         } else {
           write_asset(*asset, outputs);
-          outcome.text = table(*asset, outputs);
+          outcome.text = table(*asset, outputs, arguments.options.simplify.allow_topology_change);
         }
         write_file_atomically(job.report, report);
       } catch (const Error& e) {  // bad input or options: the message names the file

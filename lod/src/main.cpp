@@ -262,6 +262,9 @@ int run(int argc, char** argv) {
          fmt::print("{} -> {}: {} -> {} triangles, error {:.4g} ({:.4f}% of the diagonal), {:.3f} s\n", simplify_in,
                     simplify_out, mesh.triangles.size(), result.mesh.triangles.size(), result.error,
                     100.0 * result.relative_error, seconds);
+         if (const std::optional<Shortfall> shortfall = find_shortfall(result))
+           fmt::print(stderr, "{}: warning: {}\n", simplify_out,
+                      shortfall_line(*shortfall, options.allow_topology_change));
        }},
       {"chain", "Build an LOD chain, one file per level, and a JSON report",
        [&](CLI::App& sub) {
@@ -310,6 +313,9 @@ int run(int argc, char** argv) {
            fmt::print("lod{}: {} triangles, Hausdorff {:.4f}% of the diagonal, {:.3f} s\n", i + 1,
                       chain[i].result.mesh.triangles.size(), level["hausdorff"]["hausdorff_pct"].get<double>(),
                       chain[i].seconds);
+           if (const std::optional<Shortfall> shortfall = find_shortfall(chain[i].result))
+             fmt::print(stderr, "{}: warning: {}\n", file,
+                        shortfall_line(*shortfall, simplify_options.allow_topology_change));
          }
          write_file_atomically(report_path.empty() ? chain_out + "/report.json" : report_path, report.dump(2) + "\n");
        }},

@@ -9,6 +9,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <optional>
+#include <string>
+
 namespace meshlod {
 
 // `meshlod info`: counts, attributes, bounds, topology, and what loading changed.
@@ -30,7 +33,21 @@ struct SwitchThreshold {
 SwitchThreshold switch_threshold(double error, double diagonal, double viewport_height_pixels = 1080,
                                  double vertical_fov_degrees = 60);
 
-// One LOD level for the reports of `simplify`, `chain` and `build`.
+// What keeps a level that stopped above its triangle target from going lower: positions where
+// three or more wedges meet (the corners of UV charts and normal seams, which never move: see
+// SimplifyOptions), and the topology a collapse may not change.
+struct Shortfall {
+  size_t triangles = 0, target = 0;
+  size_t seam_corners = 0;
+  TopologyInfo topology;
+};
+// Empty when the level reached its target within 1% (or had none).
+std::optional<Shortfall> find_shortfall(const SimplifyResult& level);
+// One line for the terminal: "stopped at N triangles, above the target ...: held by ...".
+std::string shortfall_line(const Shortfall& shortfall, bool topology_change_allowed);
+
+// One LOD level for the reports of `simplify`, `chain` and `build`, with `target_reached` and,
+// when it was not, `held_by` (see Shortfall).
 nlohmann::ordered_json level_json(const SimplifyResult& level, double accumulated_error, double seconds,
                                   const SurfaceDistance& measured);
 
