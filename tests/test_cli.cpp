@@ -93,11 +93,13 @@ TEST(Cli, SimplifyReportsWhatHoldsAShortfall) {
   const std::string dir = test::make_temp_dir("cli-shortfall");
   save_mesh(test::make_textured_cube(4), dir + "/cube.obj");
   save_mesh(test::make_torus(16, 8), dir + "/torus.obj");
+  int run = 0;  // each run its own files: none reads an earlier run's report
   auto simplify = [&](const std::string& in, const std::string& stop) {
-    const auto r = test::run_command(meshlod_binary + " simplify " + dir + "/" + in + " " + dir + "/out.obj " + stop +
-                                     " --report " + dir + "/report.json");
+    const std::string out = dir + "/out" + std::to_string(++run), report_path = out + ".json";
+    const auto r = test::run_command(meshlod_binary + " simplify " + dir + "/" + in + " " + out + ".obj " + stop +
+                                     " --report " + report_path);
     EXPECT_EQ(r.exit_code, 0) << r.err;
-    std::ifstream report(dir + "/report.json");
+    std::ifstream report(report_path);
     return std::pair(r, nlohmann::json::parse(report)["level"]);
   };
   auto [cube, cube_level] = simplify("cube.obj", "--triangles 2");
@@ -106,9 +108,9 @@ TEST(Cli, SimplifyReportsWhatHoldsAShortfall) {
   EXPECT_EQ(cube_level["target_reached"], false);
   EXPECT_EQ(cube_level["held_by"]["seam_corners"], 8);
   EXPECT_EQ(cube_level["held_by"]["genus"], 0);
-  EXPECT_NE(cube.err.find("out.obj: warning: stopped at 12 triangles, above the target of 2"), std::string::npos)
+  EXPECT_NE(cube.err.find("out1.obj: warning: stopped at 12 triangles, above the target of 2"), std::string::npos)
       << cube.err;
-  EXPECT_NE(cube.err.find("8 seam corners"), std::string::npos) << cube.err;
+  EXPECT_NE(cube.err.find("what may hold it: 8 seam corners"), std::string::npos) << cube.err;
   EXPECT_EQ(cube.err.find("--allow-topology-change"), std::string::npos) << cube.err;
 
   auto [torus, torus_level] = simplify("torus.obj", "--triangles 4");
@@ -122,6 +124,18 @@ TEST(Cli, SimplifyReportsWhatHoldsAShortfall) {
   EXPECT_EQ(half_level["target_reached"], true);
   EXPECT_FALSE(half_level.contains("held_by"));
   EXPECT_EQ(half.err.find("warning"), std::string::npos) << half.err;
+
+  // build: on stderr, whatever --quiet says, and in the report.
+  const auto built = test::run_command(meshlod_binary + " build " + dir + "/torus.obj -o " + dir +
+                                       "/torus.glb --levels 0.5,0.01 --quiet --report " + dir + "/build.json");
+  ASSERT_EQ(built.exit_code, 0) << built.err;
+  EXPECT_NE(built.err.find("torus.obj: warning: LOD2 stopped at"), std::string::npos) << built.err;
+  EXPECT_EQ(built.err.find("LOD1"), std::string::npos) << built.err;
+  std::ifstream build_report(dir + "/build.json");
+  const auto levels = nlohmann::json::parse(build_report)["levels"];
+  EXPECT_EQ(levels[1]["target_reached"], true);
+  EXPECT_EQ(levels[2]["target_reached"], false);
+  EXPECT_EQ(levels[2]["held_by"]["genus"], 1);
   std::filesystem::remove_all(dir);
 }
 

@@ -192,6 +192,9 @@ TEST(Simplify, NeighboursCollapseOntoSeamCorners) {
   EXPECT_EQ(r.mesh.triangles.size(), 12u);
   EXPECT_EQ(r.mesh.positions.size(), 8u);
   EXPECT_EQ(r.mesh.wedge_count(), 24u);  // three charts at each corner
+  EXPECT_EQ(r.seam_corners, 8u);
+  ASSERT_EQ(r.position_map.size(), cube.positions.size());
+  for (uint32_t q : r.position_map) EXPECT_LT(q, r.mesh.positions.size());
   EXPECT_EQ(analyze_topology(r.mesh).boundary_edges, 0u);
   EXPECT_LT(measure_distance(cube, r.mesh).symmetric.max, 1e-4);
   for (const Vec3f& p : r.mesh.positions)

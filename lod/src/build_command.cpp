@@ -63,7 +63,7 @@ std::vector<Job> jobs_of(const BuildArguments& a) {
 }
 
 // The human-readable summary of one asset.
-std::string table(const BuiltAsset& asset, const std::vector<std::string>& outputs, bool topology_change_allowed) {
+std::string table(const BuiltAsset& asset, const std::vector<std::string>& outputs) {
   std::string text = fmt::format("{} -> {}\n", asset.input, fmt::join(outputs, ", "));
   for (const std::string& line : asset.repair.lines()) text += fmt::format("  repaired: {}\n", line);
   text += fmt::format("  {:<5} {:>10} {:>10} {:>12} {:>10} {:>10}\n", "level", "triangles", "vertices", "Hausdorff %",
@@ -78,9 +78,16 @@ std::string table(const BuiltAsset& asset, const std::vector<std::string>& outpu
                         level.measured.percent(level.measured.symmetric.max), level.measured.percent(rms),
                         asset.screen_coverage[i + 1]);
   }
+  return text;
+}
+
+// A line on stderr for each level that stopped above its triangle target.
+std::string shortfall_warnings(const BuiltAsset& asset, const SimplifyOptions& options) {
+  std::string text;
   for (size_t i = 0; i < asset.levels.size(); ++i)
-    if (const std::optional<Shortfall> shortfall = find_shortfall(asset.levels[i].result))
-      text += fmt::format("  LOD{} {}\n", i + 1, shortfall_line(*shortfall, topology_change_allowed));
+    if (asset.levels[i].shortfall)
+      text += fmt::format("{}: warning: LOD{} {}\n", asset.input, i + 1,
+                          shortfall_line(*asset.levels[i].shortfall, options));
   return text;
 }
 
@@ -93,7 +100,7 @@ void run_build(const BuildArguments& arguments) {
   const bool show_progress = !arguments.quiet && isatty(STDERR_FILENO) && jobs.size() == 1;
 
   struct Outcome {
-    std::string text, error;
+    std::string text, warnings, error;
     bool bad_input = false;
     std::exception_ptr exception;
   };
@@ -128,11 +135,14 @@ void run_build(const BuildArguments& arguments) {
         if (scene) {
           write_scene(*scene, outputs);
           for (const std::vector<BuiltAsset>& chains : scene->primitives)
-            for (const BuiltAsset& chain : chains)
-              outcome.text += table(chain, outputs, arguments.options.simplify.allow_topology_change);
+            for (const BuiltAsset& chain : chains) {
+              outcome.text += table(chain, outputs);
+              outcome.warnings += shortfall_warnings(chain, arguments.options.simplify);
+            }
         } else {
           write_asset(*asset, outputs);
-          outcome.text = table(*asset, outputs, arguments.options.simplify.allow_topology_change);
+          outcome.text = table(*asset, outputs);
+          outcome.warnings = shortfall_warnings(*asset, arguments.options.simplify);
         }
         write_file_atomically(job.report, report);
       } catch (const Error& e) {  // bad input or options: the message names the file
@@ -151,6 +161,7 @@ void run_build(const BuildArguments& arguments) {
   for (const Outcome& outcome : outcomes) {
     if (outcome.error.empty()) {
       if (!arguments.quiet) fmt::print("{}", outcome.text);
+      fmt::print(stderr, "{}", outcome.warnings);
       continue;
     }
     ++failed;

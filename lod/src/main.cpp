@@ -248,6 +248,7 @@ int run(int argc, char** argv) {
          const SimplifyResult result = simplify(mesh, options);
          const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
          check_no_new_non_manifold(analyze_topology(mesh), result.mesh, simplify_out);
+         const std::optional<Shortfall> shortfall = find_shortfall(result);
          save_mesh(result.mesh, simplify_out);
          if (!report_path.empty()) {
            nlohmann::ordered_json report;
@@ -256,15 +257,13 @@ int run(int argc, char** argv) {
                               {"vertices", mesh.positions.size()},
                               {"diagonal", diagonal},
                               {"repairs", repair.lines()}};
-           report["level"] = level_json(result, result.error, seconds, measure_distance(mesh, result.mesh));
+           report["level"] = level_json(result, result.error, seconds, measure_distance(mesh, result.mesh), shortfall);
            write_file_atomically(report_path, report.dump(2) + "\n");
          }
          fmt::print("{} -> {}: {} -> {} triangles, error {:.4g} ({:.4f}% of the diagonal), {:.3f} s\n", simplify_in,
                     simplify_out, mesh.triangles.size(), result.mesh.triangles.size(), result.error,
                     100.0 * result.relative_error, seconds);
-         if (const std::optional<Shortfall> shortfall = find_shortfall(result))
-           fmt::print(stderr, "{}: warning: {}\n", simplify_out,
-                      shortfall_line(*shortfall, options.allow_topology_change));
+         if (shortfall) fmt::print(stderr, "{}: warning: {}\n", simplify_out, shortfall_line(*shortfall, options));
        }},
       {"chain", "Build an LOD chain, one file per level, and a JSON report",
        [&](CLI::App& sub) {
@@ -306,16 +305,15 @@ int run(int argc, char** argv) {
          for (size_t i = 0; i < chain.size(); ++i) {
            const std::string file = fmt::format("{}/lod{}.{}", chain_out, i + 1, ext);
            save_mesh(chain[i].result.mesh, file);
+           const std::optional<Shortfall> shortfall = find_shortfall(chain[i].result);
            nlohmann::ordered_json level = level_json(chain[i].result, chain[i].accumulated_error, chain[i].seconds,
-                                                     measure_distance(mesh, chain[i].result.mesh));
+                                                     measure_distance(mesh, chain[i].result.mesh), shortfall);
            level["file"] = file;
            report["levels"].push_back(level);
            fmt::print("lod{}: {} triangles, Hausdorff {:.4f}% of the diagonal, {:.3f} s\n", i + 1,
                       chain[i].result.mesh.triangles.size(), level["hausdorff"]["hausdorff_pct"].get<double>(),
                       chain[i].seconds);
-           if (const std::optional<Shortfall> shortfall = find_shortfall(chain[i].result))
-             fmt::print(stderr, "{}: warning: {}\n", file,
-                        shortfall_line(*shortfall, simplify_options.allow_topology_change));
+           if (shortfall) fmt::print(stderr, "{}: warning: {}\n", file, shortfall_line(*shortfall, simplify_options));
          }
          write_file_atomically(report_path.empty() ? chain_out + "/report.json" : report_path, report.dump(2) + "\n");
        }},

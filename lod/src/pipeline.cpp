@@ -137,6 +137,7 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
     level.result = simplify(*previous, o);
     if (fitter) fitter->fit(level.result.mesh, o.lock_border, options.simplify.fit_iterations);
     level.simplify_seconds = seconds_since(start);
+    level.shortfall = find_shortfall(level.result);  // before any bake rewrites the wedges
     accumulated += level.result.error;
     level.accumulated_error = accumulated;
     report(fmt::format("measure LOD{}", i + 1), share + 0.4 / targets.size());
@@ -231,7 +232,7 @@ nlohmann::ordered_json build_report(const BuiltAsset& asset, const BuildOptions&
   for (size_t i = 0; i < asset.levels.size(); ++i) {
     const BuiltLevel& level = asset.levels[i];
     nlohmann::ordered_json entry =
-        level_json(level.result, level.accumulated_error, level.simplify_seconds, level.measured);
+        level_json(level.result, level.accumulated_error, level.simplify_seconds, level.measured, level.shortfall);
     entry.erase("simplify_seconds");
     entry.erase("switch");
     nlohmann::ordered_json out;

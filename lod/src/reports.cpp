@@ -95,41 +95,37 @@ SwitchThreshold switch_threshold(double error, double diagonal, double viewport_
 }
 
 std::optional<Shortfall> find_shortfall(const SimplifyResult& level) {
-  const Mesh& mesh = level.mesh;
-  const size_t target = level.target_triangles;
-  if (target == 0 || 100 * mesh.triangles.size() <= 101 * target) return std::nullopt;
-  Shortfall s;
-  s.triangles = mesh.triangles.size();
-  s.target = target;
-  // Wedges per position: a mesh's wedges are its distinct (position, attributes) pairs.
-  std::vector<uint32_t> wedges(mesh.positions.size(), 0);
-  for (uint32_t p : mesh.wedge_position) ++wedges[p];
-  for (uint32_t count : wedges) s.seam_corners += count >= 3;
-  s.topology = analyze_topology(mesh);
-  return s;
+  const size_t target = level.target_triangles, triangles = level.mesh.triangles.size();
+  if (target == 0 || 100 * triangles <= 101 * target) return std::nullopt;
+  return Shortfall{triangles, target, level.seam_corners, analyze_topology(level.mesh)};
 }
 
-std::string shortfall_line(const Shortfall& s, bool topology_change_allowed) {
+std::string shortfall_line(const Shortfall& s, const SimplifyOptions& options) {
+  auto count = [](size_t n, const char* one, const char* many) { return fmt::format("{} {}", n, n == 1 ? one : many); };
+  const TopologyInfo& t = s.topology;
   std::vector<std::string> held;
   if (s.seam_corners > 0)
-    held.push_back(
-        fmt::format("{} seam corners (positions with three or more wedges, which never move)", s.seam_corners));
-  const TopologyInfo& t = s.topology;
+    held.push_back(count(s.seam_corners, "seam corner", "seam corners") +
+                   " (positions with three or more wedges, which never move)");
   if (t.genus && *t.genus > 0) held.push_back(fmt::format("genus {}", *t.genus));
-  if (t.boundary_loops > 0) held.push_back(fmt::format("{} border loops", t.boundary_loops));
-  if (t.connected_components > 1) held.push_back(fmt::format("{} components", t.connected_components));
+  if (t.boundary_loops > 0) held.push_back(count(t.boundary_loops, "border loop", "border loops"));
+  if (t.connected_components > 1) held.push_back(count(t.connected_components, "component", "components"));
   if (t.non_manifold_vertices > 0)
-    held.push_back(fmt::format("{} non-manifold positions (which never move)", t.non_manifold_vertices));
-  std::string line =
-      fmt::format("stopped at {} triangles, above the target of {}: no edge left may collapse", s.triangles, s.target);
-  for (size_t i = 0; i < held.size(); ++i) line += (i == 0 ? "; held by " : ", ") + held[i];
-  const bool topology_holds = (t.genus && *t.genus > 0) || t.boundary_loops > 0 || t.connected_components > 1;
-  if (topology_holds && !topology_change_allowed) line += "; --allow-topology-change may let it go further";
+    held.push_back(count(t.non_manifold_vertices, "non-manifold position", "non-manifold positions") +
+                   " (which never move)");
+  std::string line = fmt::format(
+      "stopped at {} triangles, above the target of {}: no edge left may collapse within "
+      "the limits",
+      s.triangles, s.target);
+  for (size_t i = 0; i < held.size(); ++i) line += (i == 0 ? "; what may hold it: " : ", ") + held[i];
+  const bool topology_holds =
+      (t.genus && *t.genus > 0) || t.connected_components > 1 || (t.boundary_loops > 0 && !options.lock_border);
+  if (topology_holds && !options.allow_topology_change) line += "; --allow-topology-change may let it go further";
   return line;
 }
 
 nlohmann::ordered_json level_json(const SimplifyResult& level, double accumulated_error, double seconds,
-                                  const SurfaceDistance& measured) {
+                                  const SurfaceDistance& measured, const std::optional<Shortfall>& shortfall) {
   const SwitchThreshold threshold = switch_threshold(measured.symmetric.max, measured.diagonal);
   nlohmann::ordered_json doc;
   doc["triangles"] = level.mesh.triangles.size();
@@ -145,7 +141,6 @@ nlohmann::ordered_json level_json(const SimplifyResult& level, double accumulate
   doc["handles_cut"] = level.handles_cut;
   doc["tips_flattened"] = level.tips_flattened;
   doc["target_triangles"] = level.target_triangles > 0 ? nlohmann::ordered_json(level.target_triangles) : nullptr;
-  const std::optional<Shortfall> shortfall = find_shortfall(level);
   doc["target_reached"] = level.target_triangles > 0 ? nlohmann::ordered_json(!shortfall) : nullptr;
   if (shortfall) {
     const TopologyInfo& t = shortfall->topology;

@@ -200,6 +200,13 @@ double triangle_quality(const Vec3d& p0, const Vec3d& p1, const Vec3d& p2, doubl
   return lengths > 0 ? 4.0 * std::sqrt(3.0) * (0.5 * normal_length) / lengths : 0.0;
 }
 
+// Whether a face may go from normal n0 to n1 (cross products of its edges, of lengths l0 and
+// l1): it keeps some area and turns by at most the limit's angle (cosine `cos_limit`); a face
+// of no area may take any direction.
+bool turn_allowed(const Vec3d& n0, double l0, const Vec3d& n1, double l1, double cos_limit) {
+  return l1 > 0 && !(l0 > 0 && n0.dot(n1) < cos_limit * l0 * l1);
+}
+
 double distance_to_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
   const Eigen::Vector2d w = closest_on_triangle(p, a, b, c);
   return (a + w[0] * (b - a) + w[1] * (c - a) - p).norm();
@@ -223,7 +230,9 @@ constexpr uint8_t kFree = 0, kPending = 1, kCollapsed = 2;
 // What the simplifier knows of a position, in two bytes. Its kind is set by classify_positions,
 // then kept up by try_collapse and fill_triangle_holes.
 struct PositionState {
-  uint16_t kind : 2;           // PositionKind
+  uint16_t kind : 2;  // PositionKind
+  // Counted in prepare and again at each pass (recount_seams): a wedge whose last face goes
+  // leaves the flags of its position above the truth until then.
   uint16_t on_seam : 1;        // more than one wedge
   uint16_t seam_corner : 1;    // three or more wedges: never moves (see movable_ends)
   uint16_t faces_changed : 1;  // a collapse of this pass has changed its faces
@@ -362,6 +371,7 @@ class Simplifier {
                            const StarArea& b) const;
   StarArea star_of(uint32_t p) const;
   void reset_pass_marks();
+  void recount_seams();
   double swept_border_area(const Edge& e, const Vec3d& v) const;
   bool try_collapse(const Edge& e, float cost_limit);
   bool fill_triangle_holes();
@@ -1068,6 +1078,19 @@ Simplifier::StarArea Simplifier::star_of(uint32_t p) const {
   return {star, area};
 }
 
+// The seam flags of the positions that had them, from their live faces' wedges.
+void Simplifier::recount_seams() {
+  std::vector<uint32_t> wedges;
+  for (uint32_t p = 0; p < positions_.size(); ++p) {
+    if (!state_[p].on_seam) continue;
+    wedges.clear();
+    for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i)
+      for (uint32_t w : triangles_[adjacency_[i]])
+        if (wedge_position_[w] == p && std::find(wedges.begin(), wedges.end(), w) == wedges.end()) wedges.push_back(w);
+    state_[p].on_seam = wedges.size() > 1, state_[p].seam_corner = wedges.size() > 2;
+  }
+}
+
 void Simplifier::reset_pass_marks() {
   for (PositionState& state : state_) state.faces_changed = 0;
 }
@@ -1175,6 +1198,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   std::sort(pairs.begin(), pairs.end());
   pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
   const auto [a_moves, b_moves] = movable_ends(e, faces);
+  if (!a_moves && !b_moves) return false;
   auto all_paired = [&](const std::vector<uint32_t>& wedges, bool side_a) {
     for (uint32_t w : wedges) {
       bool found = false;
@@ -1258,8 +1282,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
       const Vec3d n0 = (before[1] - before[0]).cross(before[2] - before[0]);
       const Vec3d n1 = (after[1] - after[0]).cross(after[2] - after[0]);
       const double l0 = n0.norm(), l1 = n1.norm();
-      if (!(l1 > 0)) return false;
-      if (l0 > 0 && n0.dot(n1) < cos_normal_change_ * l0 * l1) return false;
+      if (!turn_allowed(n0, l0, n1, l1, cos_normal_change_)) return false;
       const double q1 = triangle_quality(after[0], after[1], after[2], l1);
       if (q1 < options_.min_triangle_quality && q1 < 0.5 * triangle_quality(before[0], before[1], before[2], l0))
         return false;
@@ -1314,8 +1337,8 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   quadrics_[to] = StoredQuadric(merged);
   positions_[to] = stored;
   position_forward_[from] = to;
-  state_[to].on_seam |= state_[from].on_seam;
-  state_[to].seam_corner |= state_[from].seam_corner;
+  // The seam flags of `to` stand: its wedges are those it had (all of those of `from` paired
+  // with them), less any whose last faces were on the edge.
   state_[to].kind = uint8_t(std::max(kind(a), kind(b)));
   collapse_error_ = std::max(collapse_error_, quadric_distance(merged, Vec3d::Zero()));
   reached_error_ = std::max(reached_error_, collapse_error_);
@@ -1543,7 +1566,7 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
         }
         const Vec3d n0 = (before[1] - before[0]).cross(before[2] - before[0]);
         const Vec3d n1 = (after[1] - after[0]).cross(after[2] - after[0]);
-        if (!(n0.dot(n1) >= cos_normal_change_ * n0.norm() * n1.norm()) || !(n1.norm() > 0)) return false;
+        if (!turn_allowed(n0, n0.norm(), n1, n1.norm(), cos_normal_change_)) return false;
       }
 
   if (own_wedge_position_.empty()) {
@@ -1871,6 +1894,7 @@ bool Simplifier::run_pass() {
     if (resolve_blocked_loops(/*last_resort=*/false)) build_adjacency();
     if (fill_triangle_holes()) build_adjacency();
   }
+  if (passes_ > 0) recount_seams();
   reset_pass_marks();
   face_count_.resize(positions_.size());
   for (size_t p = 0; p < positions_.size(); ++p) face_count_[p] = adjacency_offset_[p + 1] - adjacency_offset_[p];
@@ -2050,6 +2074,9 @@ SimplifyResult Simplifier::finish() {
       }
     }
   for (const Triangle& t : triangles_) out.triangles.push_back({new_wedge[t[0]], new_wedge[t[1]], new_wedge[t[2]]});
+  std::vector<uint8_t> wedges_at(out.positions.size(), 0);
+  for (uint32_t p : out.wedge_position) wedges_at[p] = uint8_t(std::min(3, wedges_at[p] + 1));
+  result.seam_corners = size_t(std::count(wedges_at.begin(), wedges_at.end(), uint8_t(3)));
   out.materials = input_.materials;
   if (!input_.triangle_material.empty())
     for (uint32_t origin : triangle_origin_) out.triangle_material.push_back(input_.triangle_material[origin]);
@@ -2080,7 +2107,7 @@ SimplifyResult Simplifier::run() {
       // No collapse is left anywhere: the handles and tips that blocked the last pass's
       // collapses are cut, or go, the cheapest tips first, which lets collapses go on; then
       // components, whose removal never allows one elsewhere.
-      if (options_.allow_topology_change && options_.target_triangles > 0) {
+      if (options_.allow_topology_change && options_.target_triangles > 0 && !handle_loops_.empty()) {
         build_adjacency();
         if (resolve_blocked_loops(/*last_resort=*/true)) {
           ++passes_;

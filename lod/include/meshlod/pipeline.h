@@ -13,6 +13,7 @@
 #include "meshlod/io.h"
 #include "meshlod/metrics.h"
 #include "meshlod/repair.h"
+#include "meshlod/reports.h"
 #include "meshlod/simplify.h"
 
 #include <nlohmann/json.hpp>
@@ -43,8 +44,9 @@ struct BuildOptions {
 struct BuiltLevel {
   SimplifyResult result;
   double accumulated_error = 0;
-  SurfaceDistance measured;      // against the original, both directions
-  bool baked = false;            // result.mesh then carries the baked maps as its material
+  SurfaceDistance measured;            // against the original, both directions
+  std::optional<Shortfall> shortfall;  // when it stopped above its triangle target
+  bool baked = false;                  // result.mesh then carries the baked maps as its material
   std::string atlas;
   BakeStats bake_stats;
   MipCleanliness mip_cleanliness;       // of the baked maps' mip chains

@@ -33,23 +33,25 @@ struct SwitchThreshold {
 SwitchThreshold switch_threshold(double error, double diagonal, double viewport_height_pixels = 1080,
                                  double vertical_fov_degrees = 60);
 
-// What keeps a level that stopped above its triangle target from going lower: positions where
-// three or more wedges meet (the corners of UV charts and normal seams, which never move: see
-// SimplifyOptions), and the topology a collapse may not change.
+// A level that stopped more than 1% above its triangle target, and what may keep it from going
+// lower: its seam corners (SimplifyResult::seam_corners, which never move) and the topology a
+// collapse may not change.
 struct Shortfall {
   size_t triangles = 0, target = 0;
   size_t seam_corners = 0;
   TopologyInfo topology;
 };
-// Empty when the level reached its target within 1% (or had none).
+// Empty when the level reached its target within 1% (or had none). `level.mesh` may have been
+// baked since: its positions and triangles are the simplifier's.
 std::optional<Shortfall> find_shortfall(const SimplifyResult& level);
-// One line for the terminal: "stopped at N triangles, above the target ...: held by ...".
-std::string shortfall_line(const Shortfall& shortfall, bool topology_change_allowed);
+// One line for the terminal: "stopped at N triangles, above the target of T: ...".
+std::string shortfall_line(const Shortfall& shortfall, const SimplifyOptions& options);
 
-// One LOD level for the reports of `simplify`, `chain` and `build`, with `target_reached` and,
-// when it was not, `held_by` (see Shortfall).
+// One LOD level for the reports of `simplify`, `chain` and `build`: `target_triangles` and
+// `target_reached` (null without a target; reached means at most 1% above it) and, when it
+// was not reached, `held_by` (see Shortfall).
 nlohmann::ordered_json level_json(const SimplifyResult& level, double accumulated_error, double seconds,
-                                  const SurfaceDistance& measured);
+                                  const SurfaceDistance& measured, const std::optional<Shortfall>& shortfall);
 
 // Exit codes of every meshlod command.
 enum ExitCode : int { exit_success = 0, exit_bad_input = 1, exit_bad_usage = 2, exit_internal_error = 3 };

@@ -74,6 +74,9 @@ struct SimplifyResult {
   size_t collapses = 0, passes = 0;
   // The triangle count the run was asked to stop at (SimplifyOptions::target_triangles; 0: none).
   size_t target_triangles = 0;
+  // Output positions with three or more wedges: UV chart corners and junctions of normal
+  // seams, which no collapse moves (see simplify), and so a floor for the triangle count.
+  size_t seam_corners = 0;
   // With topology change: handles cut and tips flattened (see allow_topology_change).
   size_t handles_cut = 0, tips_flattened = 0;
   // Provenance: for each input position, the output position it merged into; for each output
@@ -103,7 +106,10 @@ class SurfaceFitter {
 
 // Simplifies `mesh` until a stop condition of `options` holds or no collapse is allowed.
 // Faces with a repeated position are dropped first. Positions on non-manifold edges or with
-// more than one fan of faces never move. Deterministic: the same output for any thread count.
+// more than one fan of faces never move. Seams stay as they are: a position with two wedges
+// moves only along its seam, one with three or more (where UV charts or normal seams meet)
+// never, and in both cases its neighbours may collapse onto it. Deterministic: the same
+// output for any thread count.
 // Throws UsageError for options out of range, InputError for 2^30 positions or more.
 SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options);
 
