@@ -464,7 +464,7 @@ class Simplifier {
   double reached_error_ = 0;
   double collapse_error_ = 0;  // of the collapses alone, which a tip may not exceed (resolve_blocked_loops)
   size_t collapses_ = 0, passes_ = 0, handles_cut_ = 0, tips_flattened_ = 0;
-  size_t spare_positions_ = 0, spare_wedges_ = 0;  // room for cuts (see prepare)
+  size_t spare_positions_ = 0, spare_wedges_ = 0, spare_triangles_ = 0;  // room for cuts and fills (see prepare)
   // Loops of three edges that no face closes, where the link condition kept an edge of the
   // loop from collapsing (see resolve_blocked_loops).
   std::vector<std::array<uint32_t, 3>> handle_loops_;
@@ -479,12 +479,15 @@ void Simplifier::prepare() {
   centre_ = (0.5 * (box.min + box.max)).cast<double>();
   scale_ = std::max<double>(box.diagonal(), 1e-30);
   inverse_scale_ = 1.0 / scale_;
-  // Cuts add positions and wedges (cut_handle): with topology change the arrays get room for
-  // them before they are filled, where growing a full one would hold two copies at once.
-  // Mapped memory that is never written costs nothing.
+  // Cuts add positions, wedges and triangles (cut_handle), filled holes triangles
+  // (fill_triangle_holes, from the first pass, the run's peak): with topology change the
+  // arrays get room for them before they are filled, where growing a full one would hold two
+  // copies at once (the half-resolution dragon's 2,199 border loops: 170 -> 160 B per vertex
+  // at 10%). Mapped memory that is never written costs nothing.
   if (options_.allow_topology_change) {
     spare_positions_ = input_.positions.size() / 32 + 64;
     spare_wedges_ = input_.wedge_count() / 32 + 64;
+    spare_triangles_ = input_.triangles.size() / 32 + 64;
   }
   positions_.reserve(input_.positions.size() + spare_positions_);
   positions_.assign(input_.positions.begin(), input_.positions.end());
@@ -527,7 +530,7 @@ void Simplifier::prepare() {
     }
   }
   LargeVector<uint32_t>().swap(next_distinct);
-  triangles_.reserve(input_.triangles.size());
+  triangles_.reserve(input_.triangles.size() + spare_triangles_);
   bool identity = true;  // no face dropped so far
   for (size_t t = 0; t < input_.triangles.size(); ++t) {
     const Triangle p = input_.position_triangle(t);
@@ -541,6 +544,7 @@ void Simplifier::prepare() {
     triangles_.push_back({same_wedge[wedges[0]], same_wedge[wedges[1]], same_wedge[wedges[2]]});
   }
   LargeVector<uint32_t>().swap(same_wedge);
+  triangle_alive_.reserve(triangles_.size() + spare_triangles_);
   triangle_alive_.assign(triangles_.size(), 1);
   live_triangles_ = triangles_.size();
   state_.reserve(positions_.size() + spare_positions_);
@@ -2047,6 +2051,7 @@ void Simplifier::compact_triangles() {
 
 void Simplifier::list_triangle_origins() {
   if (!triangle_origin_.empty()) return;
+  triangle_origin_.reserve(triangles_.size() + spare_triangles_);
   triangle_origin_.resize(triangles_.size());
   std::iota(triangle_origin_.begin(), triangle_origin_.end(), 0u);
 }
