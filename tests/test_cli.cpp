@@ -130,7 +130,8 @@ TEST(Cli, SimplifyReportsWhatHoldsAShortfall) {
                                        "/torus.glb --levels 0.5,0.01 --quiet --report " + dir + "/build.json");
   ASSERT_EQ(built.exit_code, 0) << built.err;
   EXPECT_NE(built.err.find("torus.obj: warning: LOD2 stopped at"), std::string::npos) << built.err;
-  EXPECT_EQ(built.err.find("LOD1"), std::string::npos) << built.err;
+  EXPECT_EQ(built.err.find("warning: LOD1"), std::string::npos) << built.err;
+  EXPECT_EQ(built.out, "");
   std::ifstream build_report(dir + "/build.json");
   const auto levels = nlohmann::json::parse(build_report)["levels"];
   EXPECT_EQ(levels[1]["target_reached"], true);

@@ -106,13 +106,14 @@ std::string shortfall_line(const Shortfall& s, const SimplifyOptions& options) {
   std::vector<std::string> held;
   if (s.seam_corners > 0)
     held.push_back(count(s.seam_corners, "seam corner", "seam corners") +
-                   " (positions with three or more wedges, which never move)");
+                   (s.seam_corners == 1 ? " (a position with three or more wedges, which never moves)"
+                                        : " (positions with three or more wedges, which never move)"));
   if (t.genus && *t.genus > 0) held.push_back(fmt::format("genus {}", *t.genus));
   if (t.boundary_loops > 0) held.push_back(count(t.boundary_loops, "border loop", "border loops"));
   if (t.connected_components > 1) held.push_back(count(t.connected_components, "component", "components"));
   if (t.non_manifold_vertices > 0)
     held.push_back(count(t.non_manifold_vertices, "non-manifold position", "non-manifold positions") +
-                   " (which never move)");
+                   (t.non_manifold_vertices == 1 ? " (which never moves)" : " (which never move)"));
   std::string line = fmt::format(
       "stopped at {} triangles, above the target of {}: no edge left may collapse within "
       "the limits",

@@ -231,8 +231,9 @@ constexpr uint8_t kFree = 0, kPending = 1, kCollapsed = 2;
 // then kept up by try_collapse and fill_triangle_holes.
 struct PositionState {
   uint16_t kind : 2;  // PositionKind
-  // Counted in prepare and again at each pass (recount_seams): a wedge whose last face goes
-  // leaves the flags of its position above the truth until then.
+  // Counted in prepare, then again at each pass after the first (recount_seams; cut_handle
+  // sets those of the positions it splits): a wedge whose last face goes leaves the flags of
+  // its position above the truth until then. They never rise.
   uint16_t on_seam : 1;        // more than one wedge
   uint16_t seam_corner : 1;    // three or more wedges: never moves (see movable_ends)
   uint16_t faces_changed : 1;  // a collapse of this pass has changed its faces
@@ -1082,7 +1083,8 @@ Simplifier::StarArea Simplifier::star_of(uint32_t p) const {
   return {star, area};
 }
 
-// The seam flags of the positions that had them, from their live faces' wedges.
+// The seam flags of the positions that had them (no position gains a seam), from their faces'
+// wedges, on an adjacency just built (every face in it live).
 void Simplifier::recount_seams() {
   std::vector<uint32_t> wedges;
   for (uint32_t p = 0; p < positions_.size(); ++p) {
@@ -2033,7 +2035,7 @@ void Simplifier::compact_triangles() {
     lists_trimmed_ = true;
   }
   const bool identity = triangle_origin_.empty();
-  if (identity) triangle_origin_.reserve(live_triangles_);
+  if (identity) triangle_origin_.reserve(live_triangles_ + spare_triangles_);
   size_t kept = 0;
   for (size_t t = 0; t < triangles_.size(); ++t)
     if (triangle_alive_[t]) {

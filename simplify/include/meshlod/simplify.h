@@ -75,7 +75,7 @@ struct SimplifyResult {
   // The triangle count the run was asked to stop at (SimplifyOptions::target_triangles; 0: none).
   size_t target_triangles = 0;
   // Output positions with three or more wedges: UV chart corners and junctions of normal
-  // seams, which no collapse moves (see simplify), and so a floor for the triangle count.
+  // seams, which no collapse moves (see simplify): the faces between them must stay.
   size_t seam_corners = 0;
   // With topology change: handles cut and tips flattened (see allow_topology_change).
   size_t handles_cut = 0, tips_flattened = 0;
