@@ -7,6 +7,7 @@
 #include <tbb/task_arena.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -161,6 +162,7 @@ void run_build(const BuildArguments& arguments) {
   for (const Outcome& outcome : outcomes) {
     if (outcome.error.empty()) {
       if (!arguments.quiet) fmt::print("{}", outcome.text);
+      std::fflush(stdout);  // the warnings after the table they are about, also through a pipe
       fmt::print(stderr, "{}", outcome.warnings);
       continue;
     }

@@ -263,6 +263,7 @@ int run(int argc, char** argv) {
          fmt::print("{} -> {}: {} -> {} triangles, error {:.4g} ({:.4f}% of the diagonal), {:.3f} s\n", simplify_in,
                     simplify_out, mesh.triangles.size(), result.mesh.triangles.size(), result.error,
                     100.0 * result.relative_error, seconds);
+         std::fflush(stdout);  // the warning after the line it is about, also through a pipe
          if (shortfall) fmt::print(stderr, "{}: warning: {}\n", simplify_out, shortfall_line(*shortfall, options));
        }},
       {"chain", "Build an LOD chain, one file per level, and a JSON report",
@@ -313,6 +314,7 @@ int run(int argc, char** argv) {
            fmt::print("lod{}: {} triangles, Hausdorff {:.4f}% of the diagonal, {:.3f} s\n", i + 1,
                       chain[i].result.mesh.triangles.size(), level["hausdorff"]["hausdorff_pct"].get<double>(),
                       chain[i].seconds);
+           std::fflush(stdout);  // the warning after the line it is about, also through a pipe
            if (shortfall) fmt::print(stderr, "{}: warning: {}\n", file, shortfall_line(*shortfall, simplify_options));
          }
          write_file_atomically(report_path.empty() ? chain_out + "/report.json" : report_path, report.dump(2) + "\n");
