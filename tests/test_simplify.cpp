@@ -183,7 +183,7 @@ TEST(Simplify, SeamsStayClosedOnTexturedCubeAndUvSphere) {
 // it: the textured cube goes down to its 12 triangles, the cube exactly (before, an edge from
 // a seam position off its seam was priced as if both ends moved, then refused, and no collapse
 // onto a corner was ever tried: the cube stopped at 48). The banana's atlas reaches 10% (it
-// stopped at 2,304 triangles of a 1,573 target, Hausdorff 0.91% there; now 0.57% at 1,572).
+// stopped at 2,304 triangles of a 1,573 target, Hausdorff 0.91% there; now 0.41% at 1,572).
 TEST(Simplify, NeighboursCollapseOntoSeamCorners) {
   const Mesh cube = test::make_textured_cube(16);
   SimplifyOptions options;
@@ -216,7 +216,7 @@ TEST(Simplify, NeighboursCollapseOntoSeamCorners) {
   EXPECT_EQ(all.mesh.uvs[0], one_thread.mesh.uvs[0]);
   EXPECT_EQ(analyze_topology(all.mesh).boundary_edges, 0u);
   const SurfaceDistance d = measure_distance(banana, all.mesh);
-  EXPECT_LT(d.percent(d.symmetric.max), 0.75);  // measured 0.566%
+  EXPECT_LT(d.percent(d.symmetric.max), 0.75);  // measured 0.406%
 }
 
 // UVs are carried: at points of the simplified sphere, the interpolated UV matches the UV of
