@@ -373,6 +373,16 @@ class Simplifier {
   StarArea star_of(uint32_t p) const;
   void reset_pass_marks();
   void recount_seams();
+  // The distinct wedges of position p on the faces [first, last), and the seam flags they give.
+  template <class FaceIt>
+  size_t distinct_wedges(uint32_t p, FaceIt first, FaceIt last) const {
+    std::vector<uint32_t> wedges;
+    for (; first != last; ++first)
+      for (uint32_t w : triangles_[*first])
+        if (wedge_position_[w] == p && std::find(wedges.begin(), wedges.end(), w) == wedges.end()) wedges.push_back(w);
+    return wedges.size();
+  }
+  void set_seam_flags(uint32_t p, size_t wedges) { state_[p].on_seam = wedges > 1, state_[p].seam_corner = wedges > 2; }
   double swept_border_area(const Edge& e, const Vec3d& v) const;
   bool try_collapse(const Edge& e, float cost_limit);
   bool fill_triangle_holes();
@@ -1086,15 +1096,10 @@ Simplifier::StarArea Simplifier::star_of(uint32_t p) const {
 // The seam flags of the positions that had them (no position gains a seam), from their faces'
 // wedges, on an adjacency just built (every face in it live).
 void Simplifier::recount_seams() {
-  std::vector<uint32_t> wedges;
-  for (uint32_t p = 0; p < positions_.size(); ++p) {
-    if (!state_[p].on_seam) continue;
-    wedges.clear();
-    for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i)
-      for (uint32_t w : triangles_[adjacency_[i]])
-        if (wedge_position_[w] == p && std::find(wedges.begin(), wedges.end(), w) == wedges.end()) wedges.push_back(w);
-    state_[p].on_seam = wedges.size() > 1, state_[p].seam_corner = wedges.size() > 2;
-  }
+  for (uint32_t p = 0; p < positions_.size(); ++p)
+    if (state_[p].on_seam)
+      set_seam_flags(p, distinct_wedges(p, adjacency_.begin() + adjacency_offset_[p],
+                                        adjacency_.begin() + adjacency_offset_[p + 1]));
 }
 
 void Simplifier::reset_pass_marks() {
@@ -1620,17 +1625,8 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
         w = it->second;
       }
     // A seam is a position with more than one wedge: each side has its own now.
-    auto wedges_on = [&](const std::vector<uint32_t>& faces, uint32_t q) {
-      std::vector<uint32_t> wedges;
-      for (uint32_t t : faces)
-        for (uint32_t w : triangles_[t])
-          if (wedge_position_[w] == q && std::find(wedges.begin(), wedges.end(), w) == wedges.end())
-            wedges.push_back(w);
-      return wedges;
-    };
-    const size_t kept_wedges = wedges_on(left[i], p).size();
-    state_[p].on_seam = kept_wedges > 1, state_[p].seam_corner = kept_wedges > 2;
-    state_[copy].on_seam = copied.size() > 1, state_[copy].seam_corner = copied.size() > 2;
+    set_seam_flags(p, distinct_wedges(p, left[i].begin(), left[i].end()));
+    set_seam_flags(copy, copied.size());
     for (uint32_t w : triangles_[left[i].front()])
       if (wedge_position_[w] == p) left_wedge[i] = w;
     for (uint32_t w : triangles_[right_on_edge[i]])
