@@ -230,6 +230,49 @@ TEST(Build, BakesMapsOntoEveryLevel) {
   fs::remove_all(dir);
 }
 
+// A level baked into a new atlas is simplified without the original's UVs, whose seams would
+// hold it. Here every triangle of a sphere is its own UV chart, so that every position is a
+// seam corner: kept, the UVs let no edge collapse.
+TEST(Build, NewAtlasLetsTheLevelsLeaveTheUvSeams) {
+  const std::string dir = test::make_temp_dir("build-new-atlas");
+  const Mesh sphere = test::make_icosphere(3);
+  Mesh charts;
+  charts.positions = sphere.positions;
+  for (size_t t = 0; t < sphere.triangles.size(); ++t) {
+    Triangle corners;
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t p = sphere.position_triangle(t)[k];
+      corners[k] = uint32_t(charts.wedge_position.size());
+      charts.wedge_position.push_back(p);
+      charts.normals.push_back(charts.positions[p].normalized());
+      const float cell_u = float(t % 40) / 40, cell_v = float(t / 40) / 40;  // a chart's own cell
+      charts.uvs[0].emplace_back(cell_u + 0.02f * float(k == 1), cell_v + 0.02f * float(k == 2));
+    }
+    charts.triangles.push_back(corners);
+  }
+  save_mesh(charts, dir + "/charts.obj");
+  auto build = [&](const std::string& atlas) {
+    const auto r = test::run_command(meshlod_binary + " build " + dir + "/charts.obj -o " + dir + "/" + atlas +
+                                     ".glb --levels 0.25 --bake normal --texture-size 64 --atlas " + atlas +
+                                     " --no-timings --quiet");
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return std::pair(r.err, nlohmann::json::parse(read_bytes(dir + "/" + atlas + ".report.json"))["levels"][1]);
+  };
+  const auto [kept_warning, kept] = build("keep");
+  EXPECT_EQ(kept["triangles"], 1280);
+  EXPECT_EQ(kept["held_by"]["seam_corners"], 642);
+  EXPECT_NE(kept_warning.find("--atlas charts would simplify it without the UV seams"), std::string::npos)
+      << kept_warning;
+
+  const auto [packed_warning, packed] = build("charts");
+  EXPECT_EQ(packed["target_reached"], true);
+  EXPECT_LE(packed["triangles"].get<int>(), 320 + 3);
+  EXPECT_EQ(packed["bake"]["atlas"], "charts");
+  EXPECT_LT(packed["hausdorff"]["symmetric"]["max_pct"].get<double>(), 2.0);
+  EXPECT_EQ(packed_warning.find("warning"), std::string::npos) << packed_warning;
+  fs::remove_all(dir);
+}
+
 // --compress: every baked texture also references a DDS (BC5 normals, BC1 colour, mips
 // included) through MSFT_texture_dds, used but not required; the PNG stays its source. The
 // DDS files read back through OpenImageIO, the validator finds no error, and the report gives

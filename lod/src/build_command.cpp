@@ -82,13 +82,20 @@ std::string table(const BuiltAsset& asset, const std::vector<std::string>& outpu
   return text;
 }
 
-// A line on stderr for each level that stopped above its triangle target.
-std::string shortfall_warnings(const BuiltAsset& asset, const SimplifyOptions& options) {
+// A line on stderr for each level that stopped above its triangle target. Where UV seams
+// hold a baked level, a new atlas would let it go on (build_chain simplifies without them).
+std::string shortfall_warnings(const BuiltAsset& asset, const BuildOptions& options) {
+  const bool baked_in_kept_uvs = (options.bake_normal || options.bake_color) &&
+                                 (options.atlas == AtlasChoice::automatic || options.atlas == AtlasChoice::keep);
   std::string text;
-  for (size_t i = 0; i < asset.levels.size(); ++i)
-    if (asset.levels[i].shortfall)
-      text += fmt::format("{}: warning: LOD{} {}\n", asset.input, i + 1,
-                          shortfall_line(*asset.levels[i].shortfall, options));
+  for (size_t i = 0; i < asset.levels.size(); ++i) {
+    const BuiltLevel& level = asset.levels[i];
+    if (!level.shortfall) continue;
+    std::string line = shortfall_line(*level.shortfall, options.simplify);
+    if (baked_in_kept_uvs && level.atlas == "keep" && level.shortfall->seam_corners > 0)
+      line += "; --atlas charts would simplify it without the UV seams";
+    text += fmt::format("{}: warning: LOD{} {}\n", asset.input, i + 1, line);
+  }
   return text;
 }
 
@@ -138,12 +145,12 @@ void run_build(const BuildArguments& arguments) {
           for (const std::vector<BuiltAsset>& chains : scene->primitives)
             for (const BuiltAsset& chain : chains) {
               outcome.text += table(chain, outputs);
-              outcome.warnings += shortfall_warnings(chain, arguments.options.simplify);
+              outcome.warnings += shortfall_warnings(chain, arguments.options);
             }
         } else {
           write_asset(*asset, outputs);
           outcome.text = table(*asset, outputs);
-          outcome.warnings = shortfall_warnings(*asset, arguments.options.simplify);
+          outcome.warnings = shortfall_warnings(*asset, arguments.options);
         }
         write_file_atomically(job.report, report);
       } catch (const Error& e) {  // bad input or options: the message names the file

@@ -115,6 +115,19 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
   // Levels are simplified from the previous one; a level already at or below its target is a
   // copy of the previous one (a tiny input), so the chain always has the requested length.
   const Mesh* previous = &asset.original;
+  // A level baked into a new atlas (charts or triangles) gets its UVs from the packer: it is
+  // simplified without the original's, whose seams would hold it (the coral's chart corners
+  // stop it at 11,338 triangles for a 10% target, with Hausdorff 6.3% where 3.1% is reached
+  // at 10,000 without them).
+  const bool new_atlas = (options.bake_normal || options.bake_color) &&
+                         (options.atlas == AtlasChoice::charts || options.atlas == AtlasChoice::triangles);
+  Mesh without_uvs;
+  if (new_atlas && (asset.original.has_uvs(0) || asset.original.has_uvs(1))) {
+    without_uvs = asset.original;
+    for (auto& set : without_uvs.uvs) set.clear();
+    without_uvs.tangents.clear();
+    previous = &without_uvs;
+  }
   double accumulated = 0;
   // As simplify_chain does: every level fits to the original, not to the level above.
   if (!(options.simplify.fit_iterations >= 0 && options.simplify.fit_iterations <= 100))
@@ -146,6 +159,7 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
     level.measure_seconds = seconds_since(start);
     asset.levels.push_back(std::move(level));
     previous = &asset.levels.back().result.mesh;
+    without_uvs = Mesh();  // only the first level is simplified from it
   }
   // Integrity: no level may have non-manifold elements the repaired input did not have (save_mesh
   // checks the rest: indices in range, finite values). A failure is an internal error, never a
