@@ -424,7 +424,15 @@ class Simplifier {
   LargeVector<Triangle> triangles_;           // wedge indices
   // The input triangle each one comes from; empty while that is the identity (until the
   // first triangle goes), which spares the first pass, the run's peak, 4 bytes per triangle.
+  // Triangles added meanwhile (closing holes) are the last ones; their origins are listed in
+  // added_origin_ until then.
   LargeVector<uint32_t> triangle_origin_;
+  std::vector<uint32_t> added_origin_;
+  uint32_t origin_of(size_t t) const {
+    if (!triangle_origin_.empty()) return triangle_origin_[t];
+    const size_t identity = triangles_.size() - added_origin_.size();
+    return t < identity ? static_cast<uint32_t>(t) : added_origin_[t - identity];
+  }
   LargeVector<char> triangle_alive_;
   size_t live_triangles_ = 0;
   LargeVector<StoredQuadric> quadrics_;  // each centred on its position
@@ -1364,11 +1372,22 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
 // the positions' classes.
 bool Simplifier::fill_triangle_holes() {
   if (options_.lock_border) return false;
-  const uint32_t n = static_cast<uint32_t>(positions_.size());
-  // For each border position, its one outgoing border half-edge: the face and the corner.
-  LargeVector<uint32_t> next(n, UINT32_MAX), face_of(n, UINT32_MAX), wedge_of(n, UINT32_MAX);
-  for (uint32_t a = 0; a < n; ++a) {
-    if (kind(a) != PositionKind::border) continue;
+  // For each border position, its one outgoing border half-edge: the face and the corner. In
+  // arrays over the border positions only (in order, found by bisection): over all of them
+  // they would be the run's peak on a dirty scan (12 bytes per vertex).
+  LargeVector<uint32_t> border;
+  for (uint32_t a = 0; a < positions_.size(); ++a)
+    if (kind(a) == PositionKind::border) border.push_back(a);
+  LargeVector<uint32_t> next_of(border.size(), UINT32_MAX), face_of(border.size()), wedge_of(border.size());
+  auto slot = [&](uint32_t p) {  // of a border position
+    return size_t(std::lower_bound(border.begin(), border.end(), p) - border.begin());
+  };
+  auto next = [&](uint32_t p) {
+    const size_t s = slot(p);
+    return s < border.size() && border[s] == p ? next_of[s] : UINT32_MAX;
+  };
+  for (size_t s = 0; s < border.size(); ++s) {
+    const uint32_t a = border[s];
     int outgoing = 0;
     for (uint32_t i = adjacency_offset_[a]; i < adjacency_offset_[a + 1]; ++i) {
       const Triangle& t = triangles_[adjacency_[i]];
@@ -1382,36 +1401,32 @@ bool Simplifier::fill_triangle_holes() {
         }
         if (opposite) continue;
         ++outgoing;
-        next[a] = b, face_of[a] = adjacency_[i], wedge_of[a] = t[k];
+        next_of[s] = b, face_of[s] = adjacency_[i], wedge_of[s] = t[k];
       }
     }
-    if (outgoing != 1) next[a] = UINT32_MAX;
+    if (outgoing != 1) next_of[s] = UINT32_MAX;
   }
   // Each loop by its lowest position, found first so that the triangle arrays grow once, by
   // what they need (grown a face at a time, they would double, the old block held meanwhile).
-  std::vector<uint32_t> loops;
-  for (uint32_t a = 0; a < n; ++a) {
-    const uint32_t b = next[a];
+  std::vector<std::array<size_t, 3>> loops;  // the slots of a, b and c
+  for (size_t sa = 0; sa < border.size(); ++sa) {
+    const uint32_t a = border[sa], b = next_of[sa];
     if (b == UINT32_MAX || b < a) continue;
-    const uint32_t c = next[b];
-    if (c == UINT32_MAX || c < a || next[c] != a) continue;
+    const uint32_t c = next(b);
+    if (c == UINT32_MAX || c < a || next(c) != a) continue;
+    const size_t sb = slot(b), sc = slot(c);
     // Three faces, or the loop is a lone triangle's own border.
-    if (face_of[a] == face_of[b] || face_of[b] == face_of[c] || face_of[a] == face_of[c]) continue;
-    loops.push_back(a);
+    if (face_of[sa] == face_of[sb] || face_of[sb] == face_of[sc] || face_of[sa] == face_of[sc]) continue;
+    loops.push_back({sa, sb, sc});
   }
   if (loops.empty()) return false;
-  list_triangle_origins();
   triangles_.reserve(triangles_.size() + loops.size());
-  triangle_origin_.reserve(triangle_origin_.size() + loops.size());
   triangle_alive_.reserve(triangle_alive_.size() + loops.size());
-  for (uint32_t a : loops) {
-    const uint32_t b = next[a], c = next[b];
+  if (!triangle_origin_.empty()) triangle_origin_.reserve(triangle_origin_.size() + loops.size());
+  for (const auto& [sa, sb, sc] : loops) {
     // The new face runs each loop edge the other way: b -> a -> c.
-    triangles_.push_back({wedge_of[b], wedge_of[a], wedge_of[c]});
-    triangle_origin_.push_back(triangle_origin_[face_of[a]]);
-    triangle_alive_.push_back(1);
-    ++live_triangles_;
-    for (uint32_t p : {a, b, c}) state_[p].kind = uint8_t(PositionKind::free);
+    add_triangle({wedge_of[sb], wedge_of[sa], wedge_of[sc]}, origin_of(face_of[sa]));
+    for (size_t s : {sa, sb, sc}) state_[border[s]].kind = uint8_t(PositionKind::free);
   }
   return true;
 }
@@ -1685,8 +1700,11 @@ void Simplifier::remove_tip(const std::array<uint32_t, 3>& loop, const std::arra
 }
 
 void Simplifier::add_triangle(const Triangle& wedges, uint32_t origin) {
+  if (triangle_origin_.empty())
+    added_origin_.push_back(origin);
+  else
+    triangle_origin_.push_back(origin);
   triangles_.push_back(wedges);
-  triangle_origin_.push_back(origin);
   triangle_alive_.push_back(1);
   ++live_triangles_;
 }
@@ -1815,6 +1833,7 @@ bool Simplifier::drop_components(Removal which) {
   if (components.size() < 2) return false;
   for (uint32_t p = 0; p < n; ++p)
     if (component_of[find(p)] != UINT32_MAX) component_of[p] = component_of[find(p)];
+  LargeVector<uint32_t>().swap(parent);  // the rest needs component_of only
   size_t largest = 0;
   double total_area = 0;
   for (size_t i = 0; i < components.size(); ++i) {
@@ -1846,14 +1865,34 @@ bool Simplifier::drop_components(Removal which) {
   };
   std::vector<char> candidate(components.size(), 0);
   for (uint32_t i : candidates) candidate[i] = 1;
+  std::vector<std::vector<uint32_t>> members(components.size());  // of the candidates
+  for (uint32_t p = 0; p < n; ++p)
+    if (component_of[p] != UINT32_MAX && position_forward_[p] == p && candidate[component_of[p]])
+      members[component_of[p]].push_back(p);
+  // The grid holds only the cells a candidate's positions search, the 27 round each: a
+  // candidate is smaller than a cell, so it spans at most 2 x 2 x 2 of them and searches at
+  // most 64. A grid of every position would be the run's peak (16 bytes per vertex).
+  auto unique_sorted = [](LargeVector<uint64_t>& cells, size_t from) {
+    std::sort(cells.begin() + from, cells.end());
+    cells.erase(std::unique(cells.begin() + from, cells.end()), cells.end());
+  };
+  LargeVector<uint64_t> searched;
+  for (uint32_t i : candidates) {
+    const size_t from = searched.size();
+    for (uint32_t p : members[i])
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dz = -1; dz <= 1; ++dz) searched.push_back(cell_of(position(p) + radius * Vec3d(dx, dy, dz)));
+    unique_sorted(searched, from);
+  }
+  unique_sorted(searched, 0);
   LargeVector<std::pair<uint64_t, uint32_t>> grid;  // (cell, position) of the components that stay
   for (uint32_t p = 0; p < n; ++p)
-    if (component_of[p] != UINT32_MAX && position_forward_[p] == p && !candidate[component_of[p]])
-      grid.push_back({cell_of(position(p)), p});
+    if (component_of[p] != UINT32_MAX && position_forward_[p] == p && !candidate[component_of[p]]) {
+      const uint64_t cell = cell_of(position(p));
+      if (std::binary_search(searched.begin(), searched.end(), cell)) grid.push_back({cell, p});
+    }
   std::sort(grid.begin(), grid.end());
-  std::vector<std::vector<uint32_t>> members(components.size());
-  for (uint32_t p = 0; p < n; ++p)
-    if (component_of[p] != UINT32_MAX && position_forward_[p] == p) members[component_of[p]].push_back(p);
   std::vector<std::pair<double, uint32_t>> order;  // (cost, component)
   for (uint32_t i : candidates) {
     double nearest = std::numeric_limits<double>::infinity();
@@ -2031,17 +2070,19 @@ void Simplifier::compact_triangles() {
     lists_trimmed_ = true;
   }
   const bool identity = triangle_origin_.empty();
+  const size_t identity_end = triangles_.size() - added_origin_.size();  // while identity
   if (identity) triangle_origin_.reserve(live_triangles_ + spare_triangles_);
   size_t kept = 0;
   for (size_t t = 0; t < triangles_.size(); ++t)
     if (triangle_alive_[t]) {
       triangles_[kept] = triangles_[t];
       if (identity)
-        triangle_origin_.push_back(static_cast<uint32_t>(t));
+        triangle_origin_.push_back(t < identity_end ? static_cast<uint32_t>(t) : added_origin_[t - identity_end]);
       else
         triangle_origin_[kept] = triangle_origin_[t];
       ++kept;
     }
+  std::vector<uint32_t>().swap(added_origin_);
   triangles_.resize(kept);
   triangle_origin_.resize(kept);
   triangle_alive_.assign(kept, 1);
@@ -2049,9 +2090,12 @@ void Simplifier::compact_triangles() {
 
 void Simplifier::list_triangle_origins() {
   if (!triangle_origin_.empty()) return;
+  const size_t identity_end = triangles_.size() - added_origin_.size();
   triangle_origin_.reserve(triangles_.size() + spare_triangles_);
-  triangle_origin_.resize(triangles_.size());
+  triangle_origin_.resize(identity_end);
   std::iota(triangle_origin_.begin(), triangle_origin_.end(), 0u);
+  triangle_origin_.insert(triangle_origin_.end(), added_origin_.begin(), added_origin_.end());
+  std::vector<uint32_t>().swap(added_origin_);
 }
 
 SimplifyResult Simplifier::finish() {
