@@ -231,8 +231,9 @@ TEST(Build, BakesMapsOntoEveryLevel) {
 }
 
 // A level baked into a new atlas is simplified without the original's UVs, whose seams would
-// hold it. Here every triangle of a sphere is its own UV chart, so that every position is a
-// seam corner: kept, the UVs let no edge collapse.
+// hold it: always with `--atlas charts`, and with `auto` once they hold a level. Here every
+// triangle of a sphere is its own UV chart, so that every position is a seam corner: kept, the
+// UVs let no edge collapse.
 TEST(Build, NewAtlasLetsTheLevelsLeaveTheUvSeams) {
   const std::string dir = test::make_temp_dir("build-new-atlas");
   const Mesh sphere = test::make_icosphere(3);
@@ -264,12 +265,32 @@ TEST(Build, NewAtlasLetsTheLevelsLeaveTheUvSeams) {
   EXPECT_NE(kept_warning.find("--atlas charts would simplify it without the UV seams"), std::string::npos)
       << kept_warning;
 
-  const auto [packed_warning, packed] = build("charts");
-  EXPECT_EQ(packed["target_reached"], true);
-  EXPECT_LE(packed["triangles"].get<int>(), 320 + 3);
-  EXPECT_EQ(packed["bake"]["atlas"], "charts");
-  EXPECT_LT(packed["hausdorff"]["symmetric"]["max_pct"].get<double>(), 2.0);
-  EXPECT_EQ(packed_warning.find("warning"), std::string::npos) << packed_warning;
+  for (const std::string atlas : {"charts", "auto"}) {
+    const auto [packed_warning, packed] = build(atlas);
+    EXPECT_EQ(packed["target_reached"], true) << atlas;
+    EXPECT_LE(packed["triangles"].get<int>(), 320 + 3) << atlas;
+    EXPECT_EQ(packed["bake"]["atlas"], "charts") << atlas;
+    EXPECT_LT(packed["hausdorff"]["symmetric"]["max_pct"].get<double>(), 2.0) << atlas;
+    EXPECT_EQ(packed_warning.find("warning"), std::string::npos) << packed_warning;
+  }
+  fs::remove_all(dir);
+}
+
+// `auto` keeps the original's UVs on the levels that reach their targets with them: the YCB
+// banana's atlas lets it reach 25%, and holds it at 764 triangles for 3% (472).
+TEST(Build, AutoAtlasLeavesTheUvSeamsWhereTheyHoldALevel) {
+  MESHLOD_REQUIRE_SHARED(banana, "ycb_011_banana/textured_simple_reoriented.obj");
+  const std::string dir = test::make_temp_dir("build-auto-atlas");
+  const auto r = test::run_command(meshlod_binary + " build " + banana + " -o " + dir +
+                                   "/banana.glb --levels 0.25,0.03 --bake normal,color --texture-size 128 --quiet");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+  const nlohmann::json levels = nlohmann::json::parse(read_bytes(dir + "/banana.report.json"))["levels"];
+  EXPECT_EQ(levels[1]["bake"]["atlas"], "keep");
+  EXPECT_EQ(levels[1]["target_reached"], true);
+  EXPECT_EQ(levels[2]["bake"]["atlas"], "charts");
+  EXPECT_EQ(levels[2]["target_reached"], true);
+  EXPECT_LT(levels[2]["hausdorff"]["symmetric"]["max_pct"].get<double>(), 1.0);  // 0.40%
   fs::remove_all(dir);
 }
 

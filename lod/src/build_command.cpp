@@ -82,11 +82,11 @@ std::string table(const BuiltAsset& asset, const std::vector<std::string>& outpu
   return text;
 }
 
-// A line on stderr for each level that stopped above its triangle target. Where UV seams
-// hold a baked level, a new atlas would let it go on (build_chain simplifies without them).
+// A line on stderr for each level that stopped above its triangle target. Where the UV seams
+// that `--atlas keep` keeps hold a baked level, a new atlas would let it go on (build_chain
+// simplifies without them).
 std::string shortfall_warnings(const BuiltAsset& asset, const BuildOptions& options) {
-  const bool baked_in_kept_uvs = (options.bake_normal || options.bake_color) &&
-                                 (options.atlas == AtlasChoice::automatic || options.atlas == AtlasChoice::keep);
+  const bool baked_in_kept_uvs = (options.bake_normal || options.bake_color) && options.atlas == AtlasChoice::keep;
   std::string text;
   for (size_t i = 0; i < asset.levels.size(); ++i) {
     const BuiltLevel& level = asset.levels[i];

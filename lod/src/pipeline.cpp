@@ -83,6 +83,37 @@ void bake_level(const Mesh& original, BuiltLevel& level, const BuildOptions& opt
   level.bake_stats = baked.stats;
 }
 
+// Whether every position's wedges carry one normal (or there are none).
+bool normals_are_smooth(const Mesh& mesh) {
+  if (!mesh.has_normals()) return true;
+  std::vector<uint32_t> first_wedge(mesh.positions.size(), UINT32_MAX);
+  for (uint32_t w = 0; w < mesh.wedge_count(); ++w) {
+    uint32_t& first = first_wedge[mesh.wedge_position[w]];
+    if (first == UINT32_MAX)
+      first = w;
+    else if (mesh.normals[w] != mesh.normals[first])
+      return false;
+  }
+  return true;
+}
+
+// The mesh without its UVs and the tangents that follow them, for a level baked into a new
+// atlas. With `join_normals`, each position's wedges take one normal, the mean of theirs.
+Mesh without_uvs_of(const Mesh& mesh, bool join_normals) {
+  Mesh stripped = mesh;
+  for (auto& set : stripped.uvs) set.clear();
+  stripped.tangents.clear();
+  if (join_normals && stripped.has_normals()) {
+    std::vector<Vec3f> sum(stripped.positions.size(), Vec3f::Zero());
+    for (uint32_t w = 0; w < stripped.wedge_count(); ++w) sum[stripped.wedge_position[w]] += stripped.normals[w];
+    for (uint32_t w = 0; w < stripped.wedge_count(); ++w) {
+      const Vec3f& n = sum[stripped.wedge_position[w]];
+      if (n.squaredNorm() > 0) stripped.normals[w] = n.normalized();
+    }
+  }
+  return stripped;
+}
+
 // Per level, LOD0 first, the coverage at which it is shown, from the errors of the coarser
 // levels. Errors grow down the chain, so the coverages fall; above 1 means "fine even at full
 // screen", which engines read as 1.
@@ -115,17 +146,22 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
   // Levels are simplified from the previous one; a level already at or below its target is a
   // copy of the previous one (a tiny input), so the chain always has the requested length.
   const Mesh* previous = &asset.original;
-  // A level baked into a new atlas (charts or triangles) gets its UVs from the packer: it is
-  // simplified without the original's, whose seams would hold it (the coral's chart corners
-  // stop it at 11,338 triangles for a 10% target, with Hausdorff 6.3% where 3.1% is reached
-  // at 10,000 without them).
-  const bool new_atlas = (options.bake_normal || options.bake_color) &&
-                         (options.atlas == AtlasChoice::charts || options.atlas == AtlasChoice::triangles);
+  // A level baked into a new atlas gets its UVs from the packer: it is simplified without the
+  // original's, whose seams would hold it (the coral's chart corners stop it at 11,338
+  // triangles for a 10% target, with Hausdorff 6.3% where 3.1% is reached at 10,000 without
+  // them). The atlas `charts` or `triangles` is always new, `automatic` where the original's
+  // UVs leave [0,1]^2 and from the first level they hold above its target on.
+  const bool baked = options.bake_normal || options.bake_color;
+  const bool has_uvs = asset.original.has_uvs(0) || asset.original.has_uvs(1);
+  const bool automatic = options.atlas == AtlasChoice::automatic;
+  // A level's wedges at a position differ in their normals too, each wedge's taken at its own
+  // optimum: where the original's are smooth, they become one again.
+  const bool smooth_normals = normals_are_smooth(asset.original);
+  const bool packed_throughout = options.atlas == AtlasChoice::charts || options.atlas == AtlasChoice::triangles ||
+                                 (automatic && !uvs_inside_unit_square(asset.original));
   Mesh without_uvs;
-  if (new_atlas && (asset.original.has_uvs(0) || asset.original.has_uvs(1))) {
-    without_uvs = asset.original;
-    for (auto& set : without_uvs.uvs) set.clear();
-    without_uvs.tangents.clear();
+  if (baked && has_uvs && packed_throughout) {
+    without_uvs = without_uvs_of(asset.original, smooth_normals);
     previous = &without_uvs;
   }
   double accumulated = 0;
@@ -148,6 +184,11 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
     BuiltLevel level;
     start = std::chrono::steady_clock::now();
     level.result = simplify(*previous, o);
+    if (baked && automatic && previous->has_uvs(0) && level.result.seam_corners > 0 && find_shortfall(level.result)) {
+      without_uvs = without_uvs_of(*previous, smooth_normals);
+      SimplifyResult retry = simplify(without_uvs, o);
+      if (retry.mesh.triangles.size() < level.result.mesh.triangles.size()) level.result = std::move(retry);
+    }
     if (fitter) fitter->fit(level.result.mesh, o.lock_border, options.simplify.fit_iterations);
     level.simplify_seconds = seconds_since(start);
     level.shortfall = find_shortfall(level.result);  // before any bake rewrites the wedges
@@ -159,7 +200,7 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
     level.measure_seconds = seconds_since(start);
     asset.levels.push_back(std::move(level));
     previous = &asset.levels.back().result.mesh;
-    without_uvs = Mesh();  // only the first level is simplified from it
+    without_uvs = Mesh();  // the next level is simplified from this one
   }
   // Integrity: no level may have non-manifold elements the repaired input did not have (save_mesh
   // checks the rest: indices in range, finite values). A failure is an internal error, never a

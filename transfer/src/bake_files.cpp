@@ -14,16 +14,12 @@
 
 namespace meshlod {
 
-namespace {
-
 bool uvs_inside_unit_square(const Mesh& mesh) {
   if (!mesh.has_uvs(0)) return false;
   for (const Vec2f& uv : mesh.uvs[0])
     if (uv.minCoeff() < 0 || uv.maxCoeff() > 1) return false;
   return true;
 }
-
-}  // namespace
 
 std::string prepare_for_bake(Mesh& lod, AtlasChoice choice, int size, const std::string& name) {
   const bool keep = choice == AtlasChoice::keep || (choice == AtlasChoice::automatic && uvs_inside_unit_square(lod));

@@ -12,6 +12,10 @@ namespace meshlod {
 
 enum class AtlasChoice { automatic, keep, triangles, charts };
 
+// Whether the mesh has a first UV set and all of it lies inside [0,1]^2, where the atlas
+// `automatic` keeps it.
+bool uvs_inside_unit_square(const Mesh& mesh);
+
 // Gives `lod` what a bake needs: its atlas (automatic: keep its UVs when they lie inside
 // [0,1]^2, else charts), smooth normals when it has none, and MikkTSpace tangents. Returns the
 // atlas used ("keep", "triangles" or "charts"). Throws InputError naming `name`.
