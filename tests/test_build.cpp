@@ -262,8 +262,7 @@ TEST(Build, NewAtlasLetsTheLevelsLeaveTheUvSeams) {
   const auto [kept_warning, kept] = build("keep");
   EXPECT_EQ(kept["triangles"], 1280);
   EXPECT_EQ(kept["held_by"]["seam_corners"], 642);
-  EXPECT_NE(kept_warning.find("--atlas charts would simplify it without the UV seams"), std::string::npos)
-      << kept_warning;
+  EXPECT_NE(kept_warning.find("--atlas charts may let it go further"), std::string::npos) << kept_warning;
 
   for (const std::string atlas : {"charts", "auto"}) {
     const auto [packed_warning, packed] = build(atlas);
@@ -291,6 +290,16 @@ TEST(Build, AutoAtlasLeavesTheUvSeamsWhereTheyHoldALevel) {
   EXPECT_EQ(levels[2]["bake"]["atlas"], "charts");
   EXPECT_EQ(levels[2]["target_reached"], true);
   EXPECT_LT(levels[2]["hausdorff"]["symmetric"]["max_pct"].get<double>(), 1.0);  // 0.40%
+
+  // Without a colour map to replace it, the original's texture needs its UVs: they stay.
+  const auto normal_only = test::run_command(meshlod_binary + " build " + banana + " -o " + dir +
+                                             "/normal.glb --levels 0.25,0.03 --bake normal --texture-size 128 --quiet");
+  ASSERT_EQ(normal_only.exit_code, 0) << normal_only.err;
+  EXPECT_NE(normal_only.err.find("warning: LOD2 stopped at"), std::string::npos) << normal_only.err;
+  EXPECT_EQ(nlohmann::json::parse(read_bytes(dir + "/normal.report.json"))["levels"][2]["bake"]["atlas"], "keep");
+  const nlohmann::json gltf = glb_json(dir + "/normal.glb");
+  const auto& primitive = gltf["meshes"][2]["primitives"][0];
+  EXPECT_TRUE(gltf["materials"][primitive["material"].get<int>()]["pbrMetallicRoughness"].contains("baseColorTexture"));
   fs::remove_all(dir);
 }
 

@@ -93,7 +93,7 @@ std::string shortfall_warnings(const BuiltAsset& asset, const BuildOptions& opti
     if (!level.shortfall) continue;
     std::string line = shortfall_line(*level.shortfall, options.simplify);
     if (baked_in_kept_uvs && level.atlas == "keep" && level.shortfall->seam_corners > 0)
-      line += "; --atlas charts would simplify it without the UV seams";
+      line += "; --atlas charts may let it go further (it simplifies without the UV seams)";
     text += fmt::format("{}: warning: LOD{} {}\n", asset.input, i + 1, line);
   }
   return text;

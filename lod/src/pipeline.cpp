@@ -114,6 +114,26 @@ Mesh without_uvs_of(const Mesh& mesh, bool join_normals) {
   return stripped;
 }
 
+struct UvRetry {
+  bool allowed = false;       // --atlas auto with a bake that loses nothing with the UVs
+  bool join_normals = false;  // see without_uvs_of
+};
+
+// One level of the chain. Where `retry` allows it, a level that the UV seams it keeps hold
+// above its target is simplified again without them; that result is kept when it comes at
+// least halfway to the target, and the next levels, simplified from it, have no UVs either.
+SimplifyResult simplify_level(const Mesh& previous, const SimplifyOptions& options, const UvRetry& retry) {
+  SimplifyResult result = simplify(previous, options);
+  if (!retry.allowed || !previous.has_uvs(0) || result.seam_corners == 0 || !stopped_above_target(result))
+    return result;
+  SimplifyResult without_seams = simplify(without_uvs_of(previous, retry.join_normals), options);
+  const size_t target = options.target_triangles;
+  if (2 * (without_seams.mesh.triangles.size() - std::min(target, without_seams.mesh.triangles.size())) <=
+      result.mesh.triangles.size() - target)
+    return without_seams;
+  return result;
+}
+
 // Per level, LOD0 first, the coverage at which it is shown, from the errors of the coarser
 // levels. Errors grow down the chain, so the coverages fall; above 1 means "fine even at full
 // screen", which engines read as 1.
@@ -150,19 +170,24 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
   // original's, whose seams would hold it (the coral's chart corners stop it at 11,338
   // triangles for a 10% target, with Hausdorff 6.3% where 3.1% is reached at 10,000 without
   // them). The atlas `charts` or `triangles` is always new, `automatic` where the original's
-  // UVs leave [0,1]^2 and from the first level they hold above its target on.
+  // UVs leave [0,1]^2 and from the first level they hold above its target on (see
+  // simplify_level), unless that would lose a colour texture that no colour map replaces.
   const bool baked = options.bake_normal || options.bake_color;
   const bool has_uvs = asset.original.has_uvs(0) || asset.original.has_uvs(1);
   const bool automatic = options.atlas == AtlasChoice::automatic;
-  // A level's wedges at a position differ in their normals too, each wedge's taken at its own
-  // optimum: where the original's are smooth, they become one again.
-  const bool smooth_normals = normals_are_smooth(asset.original);
   const bool packed_throughout = options.atlas == AtlasChoice::charts || options.atlas == AtlasChoice::triangles ||
                                  (automatic && !uvs_inside_unit_square(asset.original));
-  Mesh without_uvs;
+  const bool colour_texture = std::any_of(asset.original.materials.begin(), asset.original.materials.end(),
+                                          [](const Material& m) { return !m.base_color_texture.empty(); });
+  UvRetry retry;
+  retry.allowed = baked && has_uvs && automatic && (options.bake_color || !colour_texture);
+  // A level's wedges at a position differ in their normals too, each taken at its own optimum:
+  // when the original's normals are all smooth, they are joined again.
+  retry.join_normals = retry.allowed && normals_are_smooth(asset.original);
+  std::optional<Mesh> original_without_uvs;
   if (baked && has_uvs && packed_throughout) {
-    without_uvs = without_uvs_of(asset.original, smooth_normals);
-    previous = &without_uvs;
+    original_without_uvs = without_uvs_of(asset.original, /*join_normals=*/false);
+    previous = &*original_without_uvs;
   }
   double accumulated = 0;
   // As simplify_chain does: every level fits to the original, not to the level above.
@@ -183,12 +208,8 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
     }
     BuiltLevel level;
     start = std::chrono::steady_clock::now();
-    level.result = simplify(*previous, o);
-    if (baked && automatic && previous->has_uvs(0) && level.result.seam_corners > 0 && find_shortfall(level.result)) {
-      without_uvs = without_uvs_of(*previous, smooth_normals);
-      SimplifyResult retry = simplify(without_uvs, o);
-      if (retry.mesh.triangles.size() < level.result.mesh.triangles.size()) level.result = std::move(retry);
-    }
+    level.result = simplify_level(*previous, o, retry);
+    original_without_uvs.reset();  // only the first level is simplified from it
     if (fitter) fitter->fit(level.result.mesh, o.lock_border, options.simplify.fit_iterations);
     level.simplify_seconds = seconds_since(start);
     level.shortfall = find_shortfall(level.result);  // before any bake rewrites the wedges
@@ -200,7 +221,6 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
     level.measure_seconds = seconds_since(start);
     asset.levels.push_back(std::move(level));
     previous = &asset.levels.back().result.mesh;
-    without_uvs = Mesh();  // the next level is simplified from this one
   }
   // Integrity: no level may have non-manifold elements the repaired input did not have (save_mesh
   // checks the rest: indices in range, finite values). A failure is an internal error, never a

@@ -94,10 +94,15 @@ SwitchThreshold switch_threshold(double error, double diagonal, double viewport_
   return t;
 }
 
+bool stopped_above_target(const SimplifyResult& level) {
+  const size_t target = level.target_triangles;
+  return target > 0 && 100 * level.mesh.triangles.size() > 101 * target;
+}
+
 std::optional<Shortfall> find_shortfall(const SimplifyResult& level) {
-  const size_t target = level.target_triangles, triangles = level.mesh.triangles.size();
-  if (target == 0 || 100 * triangles <= 101 * target) return std::nullopt;
-  return Shortfall{triangles, target, level.seam_corners, analyze_topology(level.mesh)};
+  if (!stopped_above_target(level)) return std::nullopt;
+  return Shortfall{level.mesh.triangles.size(), level.target_triangles, level.seam_corners,
+                   analyze_topology(level.mesh)};
 }
 
 std::string shortfall_line(const Shortfall& s, const SimplifyOptions& options) {

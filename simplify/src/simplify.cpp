@@ -1876,7 +1876,10 @@ bool Simplifier::drop_components(Removal which) {
     std::sort(cells.begin() + from, cells.end());
     cells.erase(std::unique(cells.begin() + from, cells.end()), cells.end());
   };
+  // Candidates of a few positions each search mostly the same cells: the list is made unique
+  // whenever it has doubled, so that it stays near the number of cells searched.
   LargeVector<uint64_t> searched;
+  size_t unique_size = 0;
   for (uint32_t i : candidates) {
     const size_t from = searched.size();
     for (uint32_t p : members[i])
@@ -1884,6 +1887,10 @@ bool Simplifier::drop_components(Removal which) {
         for (int dy = -1; dy <= 1; ++dy)
           for (int dz = -1; dz <= 1; ++dz) searched.push_back(cell_of(position(p) + radius * Vec3d(dx, dy, dz)));
     unique_sorted(searched, from);
+    if (searched.size() > 2 * unique_size + 4096) {
+      unique_sorted(searched, 0);
+      unique_size = searched.size();
+    }
   }
   unique_sorted(searched, 0);
   LargeVector<std::pair<uint64_t, uint32_t>> grid;  // (cell, position) of the components that stay

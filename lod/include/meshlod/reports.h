@@ -41,6 +41,8 @@ struct Shortfall {
   size_t seam_corners = 0;
   TopologyInfo topology;
 };
+// Whether the level stopped more than 1% above its triangle target (false without one).
+bool stopped_above_target(const SimplifyResult& level);
 // Empty when the level reached its target within 1% (or had none). `level.mesh` may have been
 // baked since: its positions and triangles are the simplifier's.
 std::optional<Shortfall> find_shortfall(const SimplifyResult& level);
