@@ -296,6 +296,7 @@ TEST(Build, AutoAtlasLeavesTheUvSeamsWhereTheyHoldALevel) {
                                              "/normal.glb --levels 0.25,0.03 --bake normal --texture-size 128 --quiet");
   ASSERT_EQ(normal_only.exit_code, 0) << normal_only.err;
   EXPECT_NE(normal_only.err.find("warning: LOD2 stopped at"), std::string::npos) << normal_only.err;
+  EXPECT_NE(normal_only.err.find("--bake normal,color may let it go further"), std::string::npos) << normal_only.err;
   EXPECT_EQ(nlohmann::json::parse(read_bytes(dir + "/normal.report.json"))["levels"][2]["bake"]["atlas"], "keep");
   const nlohmann::json gltf = glb_json(dir + "/normal.glb");
   const auto& primitive = gltf["meshes"][2]["primitives"][0];

@@ -82,18 +82,22 @@ std::string table(const BuiltAsset& asset, const std::vector<std::string>& outpu
   return text;
 }
 
-// A line on stderr for each level that stopped above its triangle target. Where the UV seams
-// that `--atlas keep` keeps hold a baked level, a new atlas would let it go on (build_chain
-// simplifies without them).
+// A line on stderr for each level that stopped above its triangle target. Where a baked level
+// kept UV seams that may hold it, what would let build_chain simplify it without them: a new
+// atlas, or with `auto` a colour map to replace the texture the UVs are kept for.
 std::string shortfall_warnings(const BuiltAsset& asset, const BuildOptions& options) {
-  const bool baked_in_kept_uvs = (options.bake_normal || options.bake_color) && options.atlas == AtlasChoice::keep;
+  const bool baked = options.bake_normal || options.bake_color;
   std::string text;
   for (size_t i = 0; i < asset.levels.size(); ++i) {
     const BuiltLevel& level = asset.levels[i];
     if (!level.shortfall) continue;
     std::string line = shortfall_line(*level.shortfall, options.simplify);
-    if (baked_in_kept_uvs && level.atlas == "keep" && level.shortfall->seam_corners > 0)
-      line += "; --atlas charts may let it go further (it simplifies without the UV seams)";
+    if (baked && level.atlas == "keep" && level.shortfall->seam_corners > 0) {
+      if (options.atlas == AtlasChoice::keep)
+        line += "; --atlas charts may let it go further (it simplifies without the UV seams)";
+      else if (options.atlas == AtlasChoice::automatic && !options.bake_color)
+        line += "; --bake normal,color may let it go further (its colour map replaces the texture)";
+    }
     text += fmt::format("{}: warning: LOD{} {}\n", asset.input, i + 1, line);
   }
   return text;

@@ -351,8 +351,8 @@ int run(int argc, char** argv) {
                         "Baked map width and height, 16..8192 (default 1024)")
              ->check(CLI::Range(16, 8192));
          sub.add_option("--atlas", build_atlas,
-                        "UVs to bake into: auto (default: the input's while they lie in [0,1] and let the levels reach "
-                        "their targets, else charts), keep, charts or triangles")
+                        "UVs to bake into: auto (default: the input's while they lie in [0,1] and let each level reach "
+                        "its target, or a colour texture needs them; else charts), keep, charts or triangles")
              ->check(CLI::IsMember({"auto", "keep", "charts", "triangles"}));
        },
        [&] {

@@ -177,6 +177,7 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
   const bool automatic = options.atlas == AtlasChoice::automatic;
   const bool packed_throughout = options.atlas == AtlasChoice::charts || options.atlas == AtlasChoice::triangles ||
                                  (automatic && !uvs_inside_unit_square(asset.original));
+  // The original's colour texture needs its UVs unless a colour map replaces it (bake_level).
   const bool colour_texture = std::any_of(asset.original.materials.begin(), asset.original.materials.end(),
                                           [](const Material& m) { return !m.base_color_texture.empty(); });
   UvRetry retry;
@@ -209,7 +210,10 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
     BuiltLevel level;
     start = std::chrono::steady_clock::now();
     level.result = simplify_level(*previous, o, retry);
-    original_without_uvs.reset();  // only the first level is simplified from it
+    if (original_without_uvs) {  // only the first level is simplified from it
+      previous = nullptr;
+      original_without_uvs.reset();
+    }
     if (fitter) fitter->fit(level.result.mesh, o.lock_border, options.simplify.fit_iterations);
     level.simplify_seconds = seconds_since(start);
     level.shortfall = find_shortfall(level.result);  // before any bake rewrites the wedges
