@@ -45,6 +45,11 @@ std::vector<uint8_t> encode_png(const BakedMap& map) {
   return bytes;
 }
 
+bool has_colour_texture(const Mesh& mesh) {
+  return std::any_of(mesh.materials.begin(), mesh.materials.end(),
+                     [](const Material& m) { return !m.base_color_texture.empty(); });
+}
+
 // Bakes the original onto `level` (its atlas, normals and tangents first) and gives it one
 // material with the maps embedded.
 void bake_level(const Mesh& original, BuiltLevel& level, const BuildOptions& options, const std::string& name) {
@@ -52,10 +57,7 @@ void bake_level(const Mesh& original, BuiltLevel& level, const BuildOptions& opt
   level.atlas = prepare_for_bake(lod, options.atlas, options.bake.size, name);
   BakeOptions bake_options = options.bake;
   bake_options.bake_normal = options.bake_normal;
-  bake_options.bake_color =
-      options.bake_color &&
-      (original.has_colors() || std::any_of(original.materials.begin(), original.materials.end(),
-                                            [](const Material& m) { return !m.base_color_texture.empty(); }));
+  bake_options.bake_color = options.bake_color && (original.has_colors() || has_colour_texture(original));
   bake_options.bake_displacement = false;
   bake_options.normal_space = NormalSpace::tangent;  // what glTF's normalTexture is
   const BakeResult baked = bake(original, lod, bake_options, "original", name);
@@ -178,10 +180,8 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
   const bool packed_throughout = options.atlas == AtlasChoice::charts || options.atlas == AtlasChoice::triangles ||
                                  (automatic && !uvs_inside_unit_square(asset.original));
   // The original's colour texture needs its UVs unless a colour map replaces it (bake_level).
-  const bool colour_texture = std::any_of(asset.original.materials.begin(), asset.original.materials.end(),
-                                          [](const Material& m) { return !m.base_color_texture.empty(); });
   UvRetry retry;
-  retry.allowed = baked && has_uvs && automatic && (options.bake_color || !colour_texture);
+  retry.allowed = baked && has_uvs && automatic && (options.bake_color || !has_colour_texture(asset.original));
   // A level's wedges at a position differ in their normals too, each taken at its own optimum:
   // when the original's normals are all smooth, they are joined again.
   retry.join_normals = retry.allowed && normals_are_smooth(asset.original);
