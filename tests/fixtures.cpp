@@ -170,6 +170,25 @@ Mesh make_icosphere(int subdivisions) {
   return m;
 }
 
+Mesh make_sphere_of_charts(int subdivisions) {
+  const Mesh sphere = make_icosphere(subdivisions);
+  Mesh charts;
+  charts.positions = sphere.positions;
+  for (size_t t = 0; t < sphere.triangles.size(); ++t) {
+    Triangle corners;
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t p = sphere.position_triangle(t)[k];
+      corners[k] = uint32_t(charts.wedge_position.size());
+      charts.wedge_position.push_back(p);
+      charts.normals.push_back(charts.positions[p].normalized());
+      const float cell_u = float(t % 40) / 40, cell_v = float(t / 40) / 40;
+      charts.uvs[0].emplace_back(cell_u + 0.02f * float(k == 1), cell_v + 0.02f * float(k == 2));
+    }
+    charts.triangles.push_back(corners);
+  }
+  return charts;
+}
+
 Mesh make_torus(int major_segments, int minor_segments, float R, float r) {
   Mesh m;
   for (int i = 0; i < major_segments; ++i)

@@ -23,6 +23,10 @@ Mesh make_uv_sphere(int rings, int segments, float radius = 1.0f);
 // faces) with new vertices projected onto the sphere.
 Mesh make_icosphere(int subdivisions);
 
+// make_icosphere(subdivisions) with every triangle a UV chart of its own (a cell of a 40 x 40
+// grid, for up to 1,600 triangles), so that every position is a seam corner; unit normals.
+Mesh make_sphere_of_charts(int subdivisions);
+
 // Torus with major radius R and minor radius r: genus 1, closed.
 Mesh make_torus(int major_segments, int minor_segments, float R = 1.0f, float r = 0.3f);
 

@@ -232,37 +232,27 @@ TEST(Build, BakesMapsOntoEveryLevel) {
 
 // A level baked into a new atlas is simplified without the original's UVs, whose seams would
 // hold it: always with `--atlas charts`, and with `auto` once they hold a level. Here every
-// triangle of a sphere is its own UV chart, so that every position is a seam corner: kept, the
-// UVs let no edge collapse.
+// triangle of a sphere is its own UV chart, so that every position is a seam corner: kept with
+// the corners locked, the UVs let no edge collapse; unlocked, the corners move along the seams
+// and each face keeps its chart's UVs.
 TEST(Build, NewAtlasLetsTheLevelsLeaveTheUvSeams) {
   const std::string dir = test::make_temp_dir("build-new-atlas");
-  const Mesh sphere = test::make_icosphere(3);
-  Mesh charts;
-  charts.positions = sphere.positions;
-  for (size_t t = 0; t < sphere.triangles.size(); ++t) {
-    Triangle corners;
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t p = sphere.position_triangle(t)[k];
-      corners[k] = uint32_t(charts.wedge_position.size());
-      charts.wedge_position.push_back(p);
-      charts.normals.push_back(charts.positions[p].normalized());
-      const float cell_u = float(t % 40) / 40, cell_v = float(t / 40) / 40;  // a chart's own cell
-      charts.uvs[0].emplace_back(cell_u + 0.02f * float(k == 1), cell_v + 0.02f * float(k == 2));
-    }
-    charts.triangles.push_back(corners);
-  }
-  save_mesh(charts, dir + "/charts.obj");
-  auto build = [&](const std::string& atlas) {
+  save_mesh(test::make_sphere_of_charts(3), dir + "/charts.obj");
+  auto build = [&](const std::string& atlas, const std::string& flags = "") {
     const auto r = test::run_command(meshlod_binary + " build " + dir + "/charts.obj -o " + dir + "/" + atlas +
                                      ".glb --levels 0.25 --bake normal --texture-size 64 --atlas " + atlas +
-                                     " --no-timings --quiet");
+                                     " --no-timings --quiet " + flags);
     EXPECT_EQ(r.exit_code, 0) << r.err;
     return std::pair(r.err, nlohmann::json::parse(read_bytes(dir + "/" + atlas + ".report.json"))["levels"][1]);
   };
+  const auto [locked_warning, locked] = build("keep", "--lock-seam-corners");
+  EXPECT_EQ(locked["triangles"], 1280);
+  EXPECT_EQ(locked["held_by"]["seam_corners"], 642);
+  EXPECT_NE(locked_warning.find("--atlas charts may let it go further"), std::string::npos) << locked_warning;
   const auto [kept_warning, kept] = build("keep");
-  EXPECT_EQ(kept["triangles"], 1280);
-  EXPECT_EQ(kept["held_by"]["seam_corners"], 642);
-  EXPECT_NE(kept_warning.find("--atlas charts may let it go further"), std::string::npos) << kept_warning;
+  EXPECT_EQ(kept["target_reached"], true);
+  EXPECT_EQ(kept["bake"]["atlas"], "keep");
+  EXPECT_EQ(kept_warning.find("warning"), std::string::npos) << kept_warning;
 
   for (const std::string atlas : {"charts", "auto"}) {
     const auto [packed_warning, packed] = build(atlas);
@@ -291,13 +281,22 @@ TEST(Build, AutoAtlasLeavesTheUvSeamsWhereTheyHoldALevel) {
   EXPECT_EQ(levels[2]["target_reached"], true);
   EXPECT_LT(levels[2]["hausdorff"]["symmetric"]["max_pct"].get<double>(), 1.0);  // 0.40%
 
-  // Without a colour map to replace it, the original's texture needs its UVs: they stay.
+  // Without a colour map to replace it, the original's texture needs its UVs: they stay, and
+  // the seam corners move along the seams instead.
   const auto normal_only = test::run_command(meshlod_binary + " build " + banana + " -o " + dir +
                                              "/normal.glb --levels 0.25,0.03 --bake normal --texture-size 128 --quiet");
   ASSERT_EQ(normal_only.exit_code, 0) << normal_only.err;
-  EXPECT_NE(normal_only.err.find("warning: LOD2 stopped at"), std::string::npos) << normal_only.err;
-  EXPECT_NE(normal_only.err.find("--bake normal,color may let it go further"), std::string::npos) << normal_only.err;
-  EXPECT_EQ(nlohmann::json::parse(read_bytes(dir + "/normal.report.json"))["levels"][2]["bake"]["atlas"], "keep");
+  EXPECT_EQ(normal_only.err.find("warning"), std::string::npos) << normal_only.err;
+  const nlohmann::json normal_levels = nlohmann::json::parse(read_bytes(dir + "/normal.report.json"))["levels"];
+  EXPECT_EQ(normal_levels[2]["bake"]["atlas"], "keep");
+  EXPECT_EQ(normal_levels[2]["target_reached"], true);
+  // With the corners locked, they hold it, and a colour map would let it go further.
+  const auto locked = test::run_command(meshlod_binary + " build " + banana + " -o " + dir +
+                                        "/locked.glb --levels 0.25,0.03 --bake normal --texture-size 128 --quiet "
+                                        "--lock-seam-corners");
+  ASSERT_EQ(locked.exit_code, 0) << locked.err;
+  EXPECT_NE(locked.err.find("warning: LOD2 stopped at"), std::string::npos) << locked.err;
+  EXPECT_NE(locked.err.find("--bake normal,color may let it go further"), std::string::npos) << locked.err;
   const nlohmann::json gltf = glb_json(dir + "/normal.glb");
   const auto& primitive = gltf["meshes"][2]["primitives"][0];
   EXPECT_TRUE(gltf["materials"][primitive["material"].get<int>()]["pbrMetallicRoughness"].contains("baseColorTexture"));

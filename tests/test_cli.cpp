@@ -88,7 +88,8 @@ TEST(Cli, SimplifyFitLowersTheMeasuredError) {
 }
 
 // A level that stops above its target says so, on stderr and in the report, with what holds
-// it: a textured cube's eight corners (three UV charts meet at each) and a torus's handle.
+// it: a textured cube's eight corners (three UV charts meet at each) when they are locked, and
+// a torus's handle. Unlocked, the corners move along the cube's edges down to a tetrahedron.
 TEST(Cli, SimplifyReportsWhatHoldsAShortfall) {
   const std::string dir = test::make_temp_dir("cli-shortfall");
   save_mesh(test::make_textured_cube(4), dir + "/cube.obj");
@@ -102,7 +103,7 @@ TEST(Cli, SimplifyReportsWhatHoldsAShortfall) {
     std::ifstream report(report_path);
     return std::pair(r, nlohmann::json::parse(report)["level"]);
   };
-  auto [cube, cube_level] = simplify("cube.obj", "--triangles 2");
+  auto [cube, cube_level] = simplify("cube.obj", "--triangles 2 --lock-seam-corners");
   EXPECT_EQ(cube_level["triangles"], 12);
   EXPECT_EQ(cube_level["target_triangles"], 2);
   EXPECT_EQ(cube_level["target_reached"], false);
@@ -111,7 +112,12 @@ TEST(Cli, SimplifyReportsWhatHoldsAShortfall) {
   EXPECT_NE(cube.err.find("out1.obj: warning: stopped at 12 triangles, above the target of 2"), std::string::npos)
       << cube.err;
   EXPECT_NE(cube.err.find("what may hold it: 8 seam corners"), std::string::npos) << cube.err;
+  EXPECT_NE(cube.err.find("; without --lock-seam-corners it may go further"), std::string::npos) << cube.err;
   EXPECT_EQ(cube.err.find("--allow-topology-change"), std::string::npos) << cube.err;
+  auto [unlocked, unlocked_level] = simplify("cube.obj", "--triangles 2");
+  EXPECT_EQ(unlocked_level["triangles"], 4);
+  EXPECT_EQ(unlocked_level["wedges"], 12);  // each face of the tetrahedron on a chart of its own
+  EXPECT_EQ(unlocked.err.find("--lock-seam-corners"), std::string::npos) << unlocked.err;
 
   auto [torus, torus_level] = simplify("torus.obj", "--triangles 4");
   EXPECT_EQ(torus_level["target_reached"], false);

@@ -219,6 +219,48 @@ TEST(Simplify, NeighboursCollapseOntoSeamCorners) {
   EXPECT_LT(d.percent(d.symmetric.max), 0.75);  // measured 0.406%
 }
 
+// Seam corners move along their seams, and the wedges of their other charts keep their UVs:
+// on a sphere whose every triangle is a UV chart of its own, where every position is a seam
+// corner, each face of the result keeps its original triangle's UVs, and no crack opens. With
+// the corners locked no edge may collapse.
+TEST(Simplify, SeamCornersMoveAlongTheirSeams) {
+  const Mesh charts = test::make_sphere_of_charts(3);
+  const SimplifyResult r = simplify_to(charts, 0.25);
+  EXPECT_LE(r.mesh.triangles.size(), charts.triangles.size() / 4 + 3);
+  EXPECT_GT(r.seam_corners, 0u);
+  const TopologyInfo topology = analyze_topology(r.mesh);
+  EXPECT_EQ(topology.boundary_edges, 0u);
+  EXPECT_EQ(topology.genus, 0L);
+  ASSERT_EQ(r.triangle_origin.size(), r.mesh.triangles.size());
+  for (size_t t = 0; t < r.mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k)
+      EXPECT_EQ(r.mesh.uvs[0][r.mesh.triangles[t][k]], charts.uvs[0][charts.triangles[r.triangle_origin[t]][k]]);
+  SimplifyOptions locked;
+  locked.lock_seam_corners = true;
+  EXPECT_EQ(simplify_to(charts, 0.25, locked).mesh.triangles.size(), charts.triangles.size());
+
+  // The coral's photogrammetry atlas has 4,400 chart corners: locked, they hold it at 11,338
+  // triangles for a 10% target (Hausdorff 6.3% of the diagonal); moving, it reaches the target
+  // (2.3%).
+  MESHLOD_REQUIRE_SHARED(path, "smithsonian_usnm1145291/usnm_1145291.glb");
+  LoadOptions load;
+  load.check_textures = false;
+  Mesh coral = load_mesh(path, load);
+  repair_mesh(coral);
+  const TopologyInfo before = analyze_topology(coral);
+  const size_t target = coral.triangles.size() / 10;
+  const SimplifyResult scan = simplify_to(coral, 0.1);
+  EXPECT_LE(scan.mesh.triangles.size(), target + target / 100);
+  EXPECT_EQ(scan.mesh.uvs[0].size(), scan.mesh.wedge_count());
+  const TopologyInfo after = analyze_topology(scan.mesh);
+  EXPECT_EQ(after.boundary_loops, before.boundary_loops);
+  EXPECT_EQ(after.genus, before.genus);
+  EXPECT_EQ(after.non_manifold_vertices, 0u);
+  const SurfaceDistance d = measure_distance(coral, scan.mesh);
+  EXPECT_LT(d.percent(d.symmetric.max), 3.5);
+  EXPECT_GT(simplify_to(coral, 0.1, locked).mesh.triangles.size(), target + target / 10);
+}
+
 // UVs are carried: at points of the simplified sphere, the interpolated UV matches the UV of
 // the original surface at the closest point (texture distortion stays bounded).
 TEST(Simplify, UvSphereKeepsTextureCoordinates) {

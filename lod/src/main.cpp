@@ -112,6 +112,9 @@ void add_level_options(CLI::App& sub, std::vector<double>& ratios, std::vector<d
 // The simplifier's switches that simplify, chain and build share.
 void add_simplify_flags(CLI::App& sub, SimplifyOptions& options) {
   sub.add_flag("--lock-border", options.lock_border, "Open borders do not move");
+  sub.add_flag("--lock-seam-corners", options.lock_seam_corners,
+               "Positions where three or more UV charts or normal seams meet do not move (otherwise they move "
+               "along a seam, their other charts' texture stretching over them)");
   sub.add_option("--fit", options.fit_iterations,
                  "Rounds of fitting the vertices to the input surface after simplifying (default 0)")
       ->check(CLI::Range(0, 100));

@@ -121,19 +121,24 @@ struct UvRetry {
   bool join_normals = false;  // see without_uvs_of
 };
 
-// One level of the chain. Where `retry` allows it, a level that the UV seams it keeps hold
-// above its target is simplified again without them; that result is kept when it comes at
-// least halfway to the target, and the next levels, simplified from it, have no UVs either.
+// One level of the chain. Where `retry` allows it and the level has a triangle target, it
+// keeps its seam corners in place: moved, they would stretch the texture of their charts,
+// where a new atlas can do without them. A level that they hold above its target is
+// simplified again without the UVs; that result is kept when it comes at least halfway to the
+// target, and the next levels, simplified from it, have no UVs either. Otherwise the corners
+// move, unless the options lock them.
 SimplifyResult simplify_level(const Mesh& previous, const SimplifyOptions& options, const UvRetry& retry) {
-  SimplifyResult result = simplify(previous, options);
-  if (!retry.allowed || !previous.has_uvs(0) || result.seam_corners == 0 || !stopped_above_target(result))
-    return result;
+  if (!retry.allowed || !previous.has_uvs(0) || options.target_triangles == 0) return simplify(previous, options);
+  SimplifyOptions locked = options;
+  locked.lock_seam_corners = true;
+  SimplifyResult result = simplify(previous, locked);
+  if (result.seam_corners == 0 || !stopped_above_target(result)) return result;
   SimplifyResult without_seams = simplify(without_uvs_of(previous, retry.join_normals), options);
   const size_t target = options.target_triangles;
   if (2 * (without_seams.mesh.triangles.size() - std::min(target, without_seams.mesh.triangles.size())) <=
       result.mesh.triangles.size() - target)
     return without_seams;
-  return result;
+  return options.lock_seam_corners ? result : simplify(previous, options);
 }
 
 // Per level, LOD0 first, the coverage at which it is shown, from the errors of the coarser

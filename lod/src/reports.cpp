@@ -110,9 +110,9 @@ std::string shortfall_line(const Shortfall& s, const SimplifyOptions& options) {
   const TopologyInfo& t = s.topology;
   std::vector<std::string> held;
   if (s.seam_corners > 0)
-    held.push_back(count(s.seam_corners, "seam corner", "seam corners") +
-                   (s.seam_corners == 1 ? " (a position with three or more wedges, which never moves)"
-                                        : " (positions with three or more wedges, which never move)"));
+    held.push_back(
+        count(s.seam_corners, "seam corner", "seam corners") +
+        (s.seam_corners == 1 ? " (a position with three or more wedges)" : " (positions with three or more wedges)"));
   if (t.genus && *t.genus > 0) held.push_back(fmt::format("genus {}", *t.genus));
   if (t.boundary_loops > 0) held.push_back(count(t.boundary_loops, "border loop", "border loops"));
   if (t.connected_components > 1) held.push_back(count(t.connected_components, "component", "components"));
@@ -127,6 +127,7 @@ std::string shortfall_line(const Shortfall& s, const SimplifyOptions& options) {
   const bool topology_holds =
       (t.genus && *t.genus > 0) || t.connected_components > 1 || (t.boundary_loops > 0 && !options.lock_border);
   if (topology_holds && !options.allow_topology_change) line += "; --allow-topology-change may let it go further";
+  if (s.seam_corners > 0 && options.lock_seam_corners) line += "; without --lock-seam-corners it may go further";
   return line;
 }
 

@@ -150,13 +150,23 @@ void add(AttributeChannel& a, const AttributeChannel& b) {
   a.gd += b.gd, a.e += b.e, a.dd += b.dd, a.f += b.f;
 }
 
+// sum a (g.v + d)^2 over a channel's faces: its error at v for the value 0.
+double channel_error_at_zero(const AttributeChannel& c, const Vec3d& v) {
+  const double vmv = c.m00 * v.x() * v.x() + 2 * c.m01 * v.x() * v.y() + 2 * c.m02 * v.x() * v.z() +
+                     c.m11 * v.y() * v.y() + 2 * c.m12 * v.y() * v.z() + c.m22 * v.z() * v.z();
+  return vmv + 2 * c.gd.dot(v) + c.dd;
+}
+
 // Value and leftover error of one channel at v, for total weight w.
 std::pair<double, double> channel_optimum(const AttributeChannel& c, double w, const Vec3d& v) {
   const double predicted = c.e.dot(v) + c.f;  // w * s*
-  const double vmv = c.m00 * v.x() * v.x() + 2 * c.m01 * v.x() * v.y() + 2 * c.m02 * v.x() * v.z() +
-                     c.m11 * v.y() * v.y() + 2 * c.m12 * v.y() * v.z() + c.m22 * v.z() * v.z();
-  const double error = vmv + 2 * c.gd.dot(v) + c.dd - predicted * predicted / w;
+  const double error = channel_error_at_zero(c, v) - predicted * predicted / w;
   return {predicted / w, std::max(0.0, error)};
+}
+
+// The error of one channel at v for the value s (pre-multiplied by the channel's weight).
+double channel_error(const AttributeChannel& c, double w, const Vec3d& v, double s) {
+  return std::max(0.0, channel_error_at_zero(c, v) - 2 * s * (c.e.dot(v) + c.f) + w * s * s);
 }
 
 // m^-1 r by cofactors for a symmetric 3x3 m, which is positive definite wherever it is used
@@ -233,9 +243,10 @@ struct PositionState {
   uint16_t kind : 2;  // PositionKind
   // Counted in prepare, then again at each pass after the first (recount_seams; cut_handle
   // sets those of the positions it splits): a wedge whose last face goes leaves the flags of
-  // its position above the truth until then. They never rise.
+  // its position above the truth until then. They rise only where a collapse gives a seam
+  // corner's wedges to the position that stays (try_collapse).
   uint16_t on_seam : 1;        // more than one wedge
-  uint16_t seam_corner : 1;    // three or more wedges: never moves (see movable_ends)
+  uint16_t seam_corner : 1;    // three or more wedges: moves only along a seam (see movable_ends)
   uint16_t faces_changed : 1;  // a collapse of this pass has changed its faces
   uint16_t pass : 2;           // kFree, kPending or kCollapsed in this pass
   uint16_t mark : 2;           // try_collapse's neighbour marks, 0 outside it
@@ -327,7 +338,8 @@ struct SweptVolume {
 };
 
 // The wedges' positions: the input's, until the first cut_handle, which adds wedges (for the
-// positions it adds) to a copy.
+// positions it adds), or the first collapse that gives a seam corner's wedges to the other end,
+// which work on a copy.
 struct WedgePositions {
   const std::vector<uint32_t>* list;
   uint32_t operator[](size_t w) const { return (*list)[w]; }
@@ -383,7 +395,17 @@ class Simplifier {
     return wedges.size();
   }
   void set_seam_flags(uint32_t p, size_t wedges) { state_[p].on_seam = wedges > 1, state_[p].seam_corner = wedges > 2; }
+  // The wedges' positions as a list of its own, copied from the input's on the first call.
+  std::vector<uint32_t>& own_wedge_positions() {
+    if (own_wedge_position_.empty()) {
+      own_wedge_position_.reserve(wedge_position_.size() + spare_wedges_);
+      own_wedge_position_.assign(wedge_position_.list->begin(), wedge_position_.list->end());
+      wedge_position_.list = &own_wedge_position_;
+    }
+    return own_wedge_position_;
+  }
   double swept_border_area(const Edge& e, const Vec3d& v) const;
+  double unpaired_wedge_error(uint32_t p, const std::array<uint32_t, 2>& faces, const Vec3d& v) const;
   bool try_collapse(const Edge& e, float cost_limit);
   bool fill_triangle_holes();
   bool resolve_blocked_loops(bool last_resort);
@@ -419,8 +441,8 @@ class Simplifier {
 
   // Working state, indexed by the input's numbering (and past it, the copies cut_handle adds).
   LargeVector<Vec3f> positions_;              // model units (see to_internal())
-  WedgePositions wedge_position_;             // a wedge's position never changes
-  std::vector<uint32_t> own_wedge_position_;  // the list once a handle is cut
+  WedgePositions wedge_position_;             // changes only for a seam corner's wedges (try_collapse)
+  std::vector<uint32_t> own_wedge_position_;  // the list once a handle is cut or such wedges move
   LargeVector<Triangle> triangles_;           // wedge indices
   // The input triangle each one comes from; empty while that is the identity (until the
   // first triangle goes), which spares the first pass, the run's peak, 4 bytes per triangle.
@@ -942,10 +964,10 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
 }
 
 // Which ends of an edge may move: free positions anywhere, border ones only along a border;
-// and where a seam passes, only along it. A moving position's wedges must all pair with the
-// other end's through the faces on the edge (try_collapse): one on each face, so a position
-// with two wedges moves only where the two faces hold different ones, and one with three or
-// more, where UV charts or normal seams meet, never. The other end may still move onto it.
+// and where a seam passes, only along it: where the two faces on the edge hold different
+// wedges of it. Those two pair with the other end's (try_collapse). A seam corner, where three
+// or more UV charts or normal seams meet, has wedges that no face on the edge pairs: it moves
+// with them, as the position that stays, so its other end must have none.
 // `faces` are the live triangles on the edge, as price takes them.
 std::pair<bool, bool> Simplifier::movable_ends(const Edge& e, const std::array<uint32_t, 2>& faces) const {
   auto wedge_at = [&](uint32_t face, uint32_t p) {
@@ -956,7 +978,8 @@ std::pair<bool, bool> Simplifier::movable_ends(const Edge& e, const std::array<u
   auto movable = [&](uint32_t p) {
     if (kind(p) != PositionKind::free && !(kind(p) == PositionKind::border && e.faces == 1)) return false;
     if (!state_[p].on_seam) return true;
-    return !state_[p].seam_corner && faces[1] != UINT32_MAX && wedge_at(faces[0], p) != wedge_at(faces[1], p);
+    if (state_[p].seam_corner && options_.lock_seam_corners) return false;
+    return faces[1] != UINT32_MAX && wedge_at(faces[0], p) != wedge_at(faces[1], p);
   };
   return {movable(e.a), movable(e.b)};
 }
@@ -1017,6 +1040,8 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
         squared += channel_optimum(merged, w, point).second / w;
       }
     }
+    for (uint32_t p : {e.a, e.b})
+      if (state_[p].seam_corner && (p == e.a ? a_moves : b_moves)) squared += unpaired_wedge_error(p, faces, point);
     cost += swept.area * swept.area * squared;
   }
   // How far the collapse moves the edge's ends off the surface, along the merged faces' mean
@@ -1034,6 +1059,34 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
   }
   c.cost = static_cast<float>(cube_root(std::sqrt(cost)) + kDistanceWeight * distance + kHeightWeight * height);
   return c;
+}
+
+// The attribute error of the wedges of seam corner p that the faces on an edge do not pair,
+// when p moves to v (see movable_ends): they keep their values, so that their charts' faces
+// stretch their texture over the new corner rather than reach outside the chart for it.
+double Simplifier::unpaired_wedge_error(uint32_t p, const std::array<uint32_t, 2>& faces, const Vec3d& v) const {
+  std::array<uint32_t, 2> paired{UINT32_MAX, UINT32_MAX};
+  for (int i = 0; i < 2; ++i)
+    for (int k = 0; k < 3 && faces[i] != UINT32_MAX; ++k)
+      if (wedge_position_[triangles_[faces[i]][k]] == p) paired[i] = triangles_[faces[i]][k];
+  std::vector<uint32_t> unpaired;
+  for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i) {
+    if (!triangle_alive_[adjacency_[i]]) continue;
+    for (uint32_t w : triangles_[adjacency_[i]])
+      if (wedge_position_[w] == p && w != paired[0] && w != paired[1] &&
+          std::find(unpaired.begin(), unpaired.end(), w) == unpaired.end())
+        unpaired.push_back(w);
+  }
+  double squared = 0;
+  for (uint32_t w : unpaired) {
+    const double weight = attribute_weight_[w];
+    if (!(weight > 0)) continue;
+    for (size_t j = 0; j < channels_.size(); ++j)
+      squared += channel_error(attribute_quadrics_[w * channels_.size() + j], weight, v,
+                               channels_[j].weight * channels_[j].get(w)) /
+                 weight;
+  }
+  return squared;
 }
 
 // The faces around a and b, as Lindstrom & Turk see them: moving a (or b) to v sweeps, for
@@ -1226,11 +1279,15 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
     }
     return true;
   };
-  if (a_moves && !all_paired(a_wedges, true)) return false;
-  if (b_moves && !all_paired(b_wedges, false)) return false;
-  // The position that goes is a, unless a stays where it is with wedges that b's do not all
-  // pair with (a seam corner, say): then b goes into a, which keeps them all.
-  const bool into_a = !a_moves && !all_paired(a_wedges, true);
+  // A moving position's wedges must all be paired, but for a seam corner's: the position that
+  // stays takes the wedges the edge does not pair, which keep their values.
+  const bool a_unpaired = !all_paired(a_wedges, true), b_unpaired = !all_paired(b_wedges, false);
+  if (a_moves && a_unpaired && !state_[a].seam_corner) return false;
+  if (b_moves && b_unpaired && !state_[b].seam_corner) return false;
+  // The position that goes is a, unless a has wedges that b's do not all pair with and b has
+  // none (a seam corner, say): then b goes into a, which keeps them all. Where both have
+  // such wedges, a's go to b.
+  const bool into_a = a_unpaired && !b_unpaired;
   const uint32_t from = into_a ? b : a, to = into_a ? a : b;
   if (into_a)
     for (auto& [wa, wb] : pairs) std::swap(wa, wb);
@@ -1327,8 +1384,9 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
     attribute_weight_[wb] = w;
     if (attributes_.has_normals() && attributes_.normals[wb].norm() > 0) attributes_.normals[wb].normalize();
   }
-  // Every wedge of `from` is paired: it moves (checked above), or it stays with all its
-  // wedges paired, or it is b, which moves.
+  // The faces of `from` take the wedges of `to` its own are paired with; the others, a seam
+  // corner's, become wedges of `to`.
+  const bool from_unpaired = into_a ? b_unpaired : a_unpaired;
   auto [first, last] = triangles_of(from);
   for (auto it = first; it != last; ++it) {
     if (!triangle_alive_[*it]) continue;
@@ -1349,6 +1407,12 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
             break;
           }
     --face_count_[from], ++face_count_[to];
+  }
+  if (from_unpaired) {
+    for (uint32_t w : into_a ? b_wedges : a_wedges)
+      if (std::none_of(pairs.begin(), pairs.end(), [&](const auto& pr) { return pr.first == w; }))
+        own_wedge_positions()[w] = to;
+    state_[to].on_seam = state_[to].seam_corner = 1;
   }
   for (uint32_t c : neighbours_a) state_[c].faces_changed = 1;
   for (uint32_t c : neighbours_b) state_[c].faces_changed = 1;
@@ -1595,11 +1659,7 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
         if (!turn_allowed(n0, n0.norm(), n1, n1.norm(), cos_normal_change_)) return false;
       }
 
-  if (own_wedge_position_.empty()) {
-    own_wedge_position_.reserve(wedge_position_.size() + spare_wedges_);
-    own_wedge_position_.assign(wedge_position_.list->begin(), wedge_position_.list->end());
-    wedge_position_.list = &own_wedge_position_;
-  }
+  own_wedge_positions();
   list_triangle_origins();
   // The right side's faces on the loop's edges, found before any corner is relabelled.
   std::array<uint32_t, 3> left_wedge{}, right_wedge{}, right_on_edge{};

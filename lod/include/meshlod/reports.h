@@ -34,8 +34,8 @@ SwitchThreshold switch_threshold(double error, double diagonal, double viewport_
                                  double vertical_fov_degrees = 60);
 
 // A level that stopped more than 1% above its triangle target, and what may keep it from going
-// lower: its seam corners (SimplifyResult::seam_corners, which never move) and the topology a
-// collapse may not change.
+// lower: its seam corners (SimplifyResult::seam_corners, which move only along a seam, or not
+// at all with SimplifyOptions::lock_seam_corners) and the topology a collapse may not change.
 struct Shortfall {
   size_t triangles = 0, target = 0;
   size_t seam_corners = 0;

@@ -24,6 +24,11 @@ struct SimplifyOptions {
   double max_error = std::numeric_limits<double>::infinity();
   // Open borders do not move at all (otherwise they move only along themselves).
   bool lock_border = false;
+  // Seam corners, where three or more UV charts or normal seams meet, do not move. Otherwise
+  // they move along one of their seams, and the wedges of their other charts keep their
+  // values: those charts' texture stretches over the moved corner, and a scan whose atlas has
+  // many small charts reaches its target (the coral's stopped at 11,338 triangles for 10,000).
+  bool lock_seam_corners = false;
   // Weight of the constraint planes along open borders and attribute seams, relative to the
   // faces' own planes (GH97 use a large factor; 10 keeps borders within a hair of their place).
   // Folds (thin fins' knife edges) get planes of their own weight, up to 300 each side, which
@@ -75,7 +80,7 @@ struct SimplifyResult {
   // The triangle count the run was asked to stop at (SimplifyOptions::target_triangles; 0: none).
   size_t target_triangles = 0;
   // Output positions with three or more wedges: UV chart corners and junctions of normal
-  // seams, which no collapse moves (see simplify): the faces between them must stay.
+  // seams, which move only along a seam, or not at all with lock_seam_corners (see simplify).
   size_t seam_corners = 0;
   // With topology change: handles cut and tips flattened (see allow_topology_change).
   size_t handles_cut = 0, tips_flattened = 0;
@@ -106,10 +111,10 @@ class SurfaceFitter {
 
 // Simplifies `mesh` until a stop condition of `options` holds or no collapse is allowed.
 // Faces with a repeated position are dropped first. Positions on non-manifold edges or with
-// more than one fan of faces never move. Seams stay as they are: a position with two wedges
-// moves only along its seam, one with three or more (where UV charts or normal seams meet)
-// never, and in both cases its neighbours may collapse onto it. Deterministic: the same
-// output for any thread count.
+// more than one fan of faces never move. Seams stay closed: a position with two wedges moves
+// only along its seam, one with three or more (where UV charts or normal seams meet) too,
+// unless `lock_seam_corners`, and in both cases its neighbours may collapse onto it.
+// Deterministic: the same output for any thread count.
 // Throws UsageError for options out of range, InputError for 2^30 positions or more.
 SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options);
 
