@@ -93,6 +93,7 @@ bool simplified_small_mesh(ByteReader& in, Mesh& original, Mesh& simplified) {
   const uint8_t switches = in.byte();
   options.lock_border = switches & 1;
   options.allow_topology_change = switches & 2;
+  options.lock_seam_corners = switches & 4;
   options.fit_iterations = in.byte() % 3;
   simplified = simplify(original, options).mesh;
   return true;

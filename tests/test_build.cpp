@@ -249,6 +249,7 @@ TEST(Build, NewAtlasLetsTheLevelsLeaveTheUvSeams) {
   EXPECT_EQ(locked["triangles"], 1280);
   EXPECT_EQ(locked["held_by"]["seam_corners"], 642);
   EXPECT_NE(locked_warning.find("--atlas charts may let it go further"), std::string::npos) << locked_warning;
+  EXPECT_NE(locked_warning.find("without --lock-seam-corners it may go further"), std::string::npos) << locked_warning;
   const auto [kept_warning, kept] = build("keep");
   EXPECT_EQ(kept["target_reached"], true);
   EXPECT_EQ(kept["bake"]["atlas"], "keep");

@@ -179,15 +179,17 @@ TEST(Simplify, SeamsStayClosedOnTexturedCubeAndUvSphere) {
   EXPECT_LT(d.symmetric.max, 1e-4);
 }
 
-// A position where three or more UV charts meet never moves, but its neighbours collapse onto
-// it: the textured cube goes down to its 12 triangles, the cube exactly (before, an edge from
-// a seam position off its seam was priced as if both ends moved, then refused, and no collapse
-// onto a corner was ever tried: the cube stopped at 48). The banana's atlas reaches 10% (it
-// stopped at 2,304 triangles of a 1,573 target, Hausdorff 0.91% there; now 0.41% at 1,572).
+// A locked seam corner, where three or more UV charts meet, does not move, but its neighbours
+// collapse onto it: the textured cube goes down to its 12 triangles, the cube exactly (before,
+// an edge from a seam position off its seam was priced as if both ends moved, then refused,
+// and no collapse onto a corner was ever tried: the cube stopped at 48). The banana's atlas
+// reaches 10% (it stopped at 2,304 triangles of a 1,573 target, Hausdorff 0.91% there; 0.41%
+// at 1,572 with its corners locked, 0.34% with them moving).
 TEST(Simplify, NeighboursCollapseOntoSeamCorners) {
   const Mesh cube = test::make_textured_cube(16);
   SimplifyOptions options;
   options.target_triangles = 12;
+  options.lock_seam_corners = true;
   const SimplifyResult r = simplify(cube, options);
   EXPECT_EQ(r.mesh.triangles.size(), 12u);
   EXPECT_EQ(r.mesh.positions.size(), 8u);
@@ -216,7 +218,7 @@ TEST(Simplify, NeighboursCollapseOntoSeamCorners) {
   EXPECT_EQ(all.mesh.uvs[0], one_thread.mesh.uvs[0]);
   EXPECT_EQ(analyze_topology(all.mesh).boundary_edges, 0u);
   const SurfaceDistance d = measure_distance(banana, all.mesh);
-  EXPECT_LT(d.percent(d.symmetric.max), 0.75);  // measured 0.406%
+  EXPECT_LT(d.percent(d.symmetric.max), 0.75);  // measured 0.335%
 }
 
 // Seam corners move along their seams, and the wedges of their other charts keep their UVs:
@@ -231,6 +233,8 @@ TEST(Simplify, SeamCornersMoveAlongTheirSeams) {
   const TopologyInfo topology = analyze_topology(r.mesh);
   EXPECT_EQ(topology.boundary_edges, 0u);
   EXPECT_EQ(topology.genus, 0L);
+  ASSERT_EQ(r.position_map.size(), charts.positions.size());
+  for (uint32_t q : r.position_map) EXPECT_LT(q, r.mesh.positions.size());
   ASSERT_EQ(r.triangle_origin.size(), r.mesh.triangles.size());
   for (size_t t = 0; t < r.mesh.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k)

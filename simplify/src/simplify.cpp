@@ -966,8 +966,8 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
 // Which ends of an edge may move: free positions anywhere, border ones only along a border;
 // and where a seam passes, only along it: where the two faces on the edge hold different
 // wedges of it. Those two pair with the other end's (try_collapse). A seam corner, where three
-// or more UV charts or normal seams meet, has wedges that no face on the edge pairs: it moves
-// with them, as the position that stays, so its other end must have none.
+// or more UV charts or normal seams meet, has wedges that no face on the edge pairs: they go
+// to the position that stays, keeping their values.
 // `faces` are the live triangles on the edge, as price takes them.
 std::pair<bool, bool> Simplifier::movable_ends(const Edge& e, const std::array<uint32_t, 2>& faces) const {
   auto wedge_at = [&](uint32_t face, uint32_t p) {
@@ -1065,22 +1065,24 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
 // when p moves to v (see movable_ends): they keep their values, so that their charts' faces
 // stretch their texture over the new corner rather than reach outside the chart for it.
 double Simplifier::unpaired_wedge_error(uint32_t p, const std::array<uint32_t, 2>& faces, const Vec3d& v) const {
-  std::array<uint32_t, 2> paired{UINT32_MAX, UINT32_MAX};
-  for (int i = 0; i < 2; ++i)
-    for (int k = 0; k < 3 && faces[i] != UINT32_MAX; ++k)
-      if (wedge_position_[triangles_[faces[i]][k]] == p) paired[i] = triangles_[faces[i]][k];
-  std::vector<uint32_t> unpaired;
+  auto wedge_at = [&](uint32_t face) {
+    if (face == UINT32_MAX) return UINT32_MAX;
+    for (uint32_t w : triangles_[face])
+      if (wedge_position_[w] == p) return w;
+    return UINT32_MAX;
+  };
+  const std::array<uint32_t, 2> paired{wedge_at(faces[0]), wedge_at(faces[1])};
+  // Each wedge once, at its first live face (no list: price runs in parallel, many times).
+  double squared = 0;
   for (uint32_t i = adjacency_offset_[p]; i < adjacency_offset_[p + 1]; ++i) {
     if (!triangle_alive_[adjacency_[i]]) continue;
-    for (uint32_t w : triangles_[adjacency_[i]])
-      if (wedge_position_[w] == p && w != paired[0] && w != paired[1] &&
-          std::find(unpaired.begin(), unpaired.end(), w) == unpaired.end())
-        unpaired.push_back(w);
-  }
-  double squared = 0;
-  for (uint32_t w : unpaired) {
+    const uint32_t w = wedge_at(adjacency_[i]);
+    if (w == UINT32_MAX || w == paired[0] || w == paired[1]) continue;
+    bool seen = false;
+    for (uint32_t j = adjacency_offset_[p]; j < i && !seen; ++j)
+      seen = triangle_alive_[adjacency_[j]] && wedge_at(adjacency_[j]) == w;
     const double weight = attribute_weight_[w];
-    if (!(weight > 0)) continue;
+    if (seen || !(weight > 0)) continue;
     for (size_t j = 0; j < channels_.size(); ++j)
       squared += channel_error(attribute_quadrics_[w * channels_.size() + j], weight, v,
                                channels_[j].weight * channels_[j].get(w)) /
@@ -1154,8 +1156,9 @@ Simplifier::StarArea Simplifier::star_of(uint32_t p) const {
   return {star, area};
 }
 
-// The seam flags of the positions that had them (no position gains a seam), from their faces'
-// wedges, on an adjacency just built (every face in it live).
+// The seam flags of the positions that had them (a position that gains wedges gets its flags
+// from try_collapse), from their faces' wedges, on an adjacency just built (every face in it
+// live).
 void Simplifier::recount_seams() {
   for (uint32_t p = 0; p < positions_.size(); ++p)
     if (state_[p].on_seam)
@@ -1201,7 +1204,8 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   };
 
   // Wedge pairing: every face on the edge pairs its wedge at a with its wedge at b. A moving
-  // position's wedges must all be paired, consistently, or a seam through it would be dragged.
+  // position's wedges must all be paired, consistently, or a seam through it would be dragged;
+  // all but a seam corner's, whose others keep their values (see movable_ends).
   auto& pairs = scratch_.pairs;  // (wedge at a, wedge at b)
   auto& a_wedges = scratch_.a_wedges;
   auto& b_wedges = scratch_.b_wedges;
@@ -1385,8 +1389,8 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
     if (attributes_.has_normals() && attributes_.normals[wb].norm() > 0) attributes_.normals[wb].normalize();
   }
   // The faces of `from` take the wedges of `to` its own are paired with; the others, a seam
-  // corner's, become wedges of `to`.
-  const bool from_unpaired = into_a ? b_unpaired : a_unpaired;
+  // corner's, become wedges of `to` (only a's can be left: into_a means b has none).
+  const bool from_unpaired = !into_a && a_unpaired;
   auto [first, last] = triangles_of(from);
   for (auto it = first; it != last; ++it) {
     if (!triangle_alive_[*it]) continue;
@@ -1409,7 +1413,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
     --face_count_[from], ++face_count_[to];
   }
   if (from_unpaired) {
-    for (uint32_t w : into_a ? b_wedges : a_wedges)
+    for (uint32_t w : a_wedges)
       if (std::none_of(pairs.begin(), pairs.end(), [&](const auto& pr) { return pr.first == w; }))
         own_wedge_positions()[w] = to;
     state_[to].on_seam = state_[to].seam_corner = 1;
@@ -1420,8 +1424,8 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   quadrics_[to] = StoredQuadric(merged);
   positions_[to] = stored;
   position_forward_[from] = to;
-  // The seam flags of `to` stand: its wedges are those it had (all of those of `from` paired
-  // with them), less any whose last faces were on the edge.
+  // The seam flags of `to` stand: its wedges are those it had, plus those of `from` that no face
+  // paired (flagged above), less any whose last faces were on the edge.
   state_[to].kind = uint8_t(std::max(kind(a), kind(b)));
   collapse_error_ = std::max(collapse_error_, quadric_distance(merged, Vec3d::Zero()));
   reached_error_ = std::max(reached_error_, collapse_error_);
