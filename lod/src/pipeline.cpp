@@ -176,9 +176,10 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
   // A level baked into a new atlas gets its UVs from the packer: it is simplified without the
   // original's, whose seams would hold it or, where their corners move, stretch the texture it
   // no longer needs (the coral's locked chart corners stop it at 11,338 triangles for a 10%
-  // target, with Hausdorff 6.3% where 3.1% is reached at 10,000 without them). The atlas `charts` or `triangles` is
-  // always new, `automatic` where the original's UVs leave [0,1]^2 and from the first level they hold above its target
-  // on (see simplify_level), unless that would lose a colour texture that no colour map replaces.
+  // target, with Hausdorff 6.3% where 3.1% is reached at 10,000 without them). The atlas
+  // `charts` or `triangles` is always new, `automatic` where the original's UVs leave [0,1]^2
+  // and from the first level they hold above its target on (see simplify_level), unless that
+  // would lose a colour texture that no colour map replaces.
   const bool baked = options.bake_normal || options.bake_color;
   const bool has_uvs = asset.original.has_uvs(0) || asset.original.has_uvs(1);
   const bool automatic = options.atlas == AtlasChoice::automatic;

@@ -27,7 +27,8 @@ struct SimplifyOptions {
   // Seam corners, where three or more UV charts or normal seams meet, do not move. Otherwise
   // they move along one of their seams, and the wedges of their other charts keep their
   // values: those charts' texture stretches over the moved corner, and a scan whose atlas has
-  // many small charts reaches its target (the coral's stopped at 11,338 triangles for 10,000).
+  // many small charts reaches its target (locked, the coral's stop at 11,338 triangles for a
+  // target of 10,000).
   bool lock_seam_corners = false;
   // Weight of the constraint planes along open borders and attribute seams, relative to the
   // faces' own planes (GH97 use a large factor; 10 keeps borders within a hair of their place).
