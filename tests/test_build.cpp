@@ -271,11 +271,14 @@ TEST(Build, NewAtlasLetsTheLevelsLeaveTheUvSeams) {
 TEST(Build, AutoAtlasLeavesTheUvSeamsWhereTheyHoldALevel) {
   MESHLOD_REQUIRE_SHARED(banana, "ycb_011_banana/textured_simple_reoriented.obj");
   const std::string dir = test::make_temp_dir("build-auto-atlas");
-  const auto r = test::run_command(meshlod_binary + " build " + banana + " -o " + dir +
-                                   "/banana.glb --levels 0.25,0.03 --bake normal,color --texture-size 128 --quiet");
-  ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
-  const nlohmann::json levels = nlohmann::json::parse(read_bytes(dir + "/banana.report.json"))["levels"];
+  auto build = [&](const std::string& name, const std::string& flags) {
+    const auto r = test::run_command(meshlod_binary + " build " + banana + " -o " + dir + "/" + name +
+                                     ".glb --levels 0.25,0.03 --texture-size 128 --quiet " + flags);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return std::pair(r.err, nlohmann::json::parse(read_bytes(dir + "/" + name + ".report.json"))["levels"]);
+  };
+  const auto [warnings, levels] = build("banana", "--bake normal,color");
+  EXPECT_EQ(warnings.find("warning"), std::string::npos) << warnings;
   EXPECT_EQ(levels[1]["bake"]["atlas"], "keep");
   EXPECT_EQ(levels[1]["target_reached"], true);
   EXPECT_EQ(levels[2]["bake"]["atlas"], "charts");
@@ -284,20 +287,15 @@ TEST(Build, AutoAtlasLeavesTheUvSeamsWhereTheyHoldALevel) {
 
   // Without a colour map to replace it, the original's texture needs its UVs: they stay, and
   // the seam corners move along the seams instead.
-  const auto normal_only = test::run_command(meshlod_binary + " build " + banana + " -o " + dir +
-                                             "/normal.glb --levels 0.25,0.03 --bake normal --texture-size 128 --quiet");
-  ASSERT_EQ(normal_only.exit_code, 0) << normal_only.err;
-  EXPECT_EQ(normal_only.err.find("warning"), std::string::npos) << normal_only.err;
-  const nlohmann::json normal_levels = nlohmann::json::parse(read_bytes(dir + "/normal.report.json"))["levels"];
+  const auto [normal_warnings, normal_levels] = build("normal", "--bake normal");
+  EXPECT_EQ(normal_warnings.find("warning"), std::string::npos) << normal_warnings;
   EXPECT_EQ(normal_levels[2]["bake"]["atlas"], "keep");
   EXPECT_EQ(normal_levels[2]["target_reached"], true);
   // With the corners locked, they hold it, and a colour map would let it go further.
-  const auto locked = test::run_command(meshlod_binary + " build " + banana + " -o " + dir +
-                                        "/locked.glb --levels 0.25,0.03 --bake normal --texture-size 128 --quiet "
-                                        "--lock-seam-corners");
-  ASSERT_EQ(locked.exit_code, 0) << locked.err;
-  EXPECT_NE(locked.err.find("warning: LOD2 stopped at"), std::string::npos) << locked.err;
-  EXPECT_NE(locked.err.find("--bake normal,color may let it go further"), std::string::npos) << locked.err;
+  const auto [locked_warnings, locked_levels] = build("locked", "--bake normal --lock-seam-corners");
+  EXPECT_EQ(locked_levels[2]["target_reached"], false);
+  EXPECT_NE(locked_warnings.find("warning: LOD2 stopped at"), std::string::npos) << locked_warnings;
+  EXPECT_NE(locked_warnings.find("--bake normal,color may let it go further"), std::string::npos) << locked_warnings;
   const nlohmann::json gltf = glb_json(dir + "/normal.glb");
   const auto& primitive = gltf["meshes"][2]["primitives"][0];
   EXPECT_TRUE(gltf["materials"][primitive["material"].get<int>()]["pbrMetallicRoughness"].contains("baseColorTexture"));
