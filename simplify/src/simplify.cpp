@@ -404,6 +404,12 @@ class Simplifier {
     }
     return own_wedge_position_;
   }
+  // The wedge of position p on face `face`, or UINT32_MAX when p is not one of its corners.
+  uint32_t wedge_of(uint32_t face, uint32_t p) const {
+    for (uint32_t w : triangles_[face])
+      if (wedge_position_[w] == p) return w;
+    return UINT32_MAX;
+  }
   double swept_border_area(const Edge& e, const Vec3d& v) const;
   double unpaired_wedge_error(uint32_t p, const std::array<uint32_t, 2>& faces, const Vec3d& v) const;
   bool try_collapse(const Edge& e, float cost_limit);
@@ -970,16 +976,11 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
 // to the position that stays, keeping their values.
 // `faces` are the live triangles on the edge, as price takes them.
 std::pair<bool, bool> Simplifier::movable_ends(const Edge& e, const std::array<uint32_t, 2>& faces) const {
-  auto wedge_at = [&](uint32_t face, uint32_t p) {
-    for (uint32_t w : triangles_[face])
-      if (wedge_position_[w] == p) return w;
-    return UINT32_MAX;
-  };
   auto movable = [&](uint32_t p) {
     if (kind(p) != PositionKind::free && !(kind(p) == PositionKind::border && e.faces == 1)) return false;
     if (!state_[p].on_seam) return true;
     if (state_[p].seam_corner && options_.lock_seam_corners) return false;
-    return faces[1] != UINT32_MAX && wedge_at(faces[0], p) != wedge_at(faces[1], p);
+    return faces[1] != UINT32_MAX && wedge_of(faces[0], p) != wedge_of(faces[1], p);
   };
   return {movable(e.a), movable(e.b)};
 }
@@ -1065,12 +1066,7 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
 // when p moves to v (see movable_ends): they keep their values, so that their charts' faces
 // stretch their texture over the new corner rather than reach outside the chart for it.
 double Simplifier::unpaired_wedge_error(uint32_t p, const std::array<uint32_t, 2>& faces, const Vec3d& v) const {
-  auto wedge_at = [&](uint32_t face) {
-    if (face == UINT32_MAX) return UINT32_MAX;
-    for (uint32_t w : triangles_[face])
-      if (wedge_position_[w] == p) return w;
-    return UINT32_MAX;
-  };
+  auto wedge_at = [&](uint32_t face) { return face == UINT32_MAX ? UINT32_MAX : wedge_of(face, p); };
   const std::array<uint32_t, 2> paired{wedge_at(faces[0]), wedge_at(faces[1])};
   // Each wedge once, at its first live face (no list: price runs in parallel, many times).
   double squared = 0;
