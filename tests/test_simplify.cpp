@@ -312,6 +312,22 @@ TEST(Simplify, AttributesTakeTheQuadricOptimum) {
         std::max({worst, double(std::abs(r.mesh.colors[w][0] - x)), double(std::abs(r.mesh.colors[w][1] - (1 - x)))});
   }
   EXPECT_LT(worst, 1e-3);
+
+  // The same for a UV that tiles a texture 40 times across the sheet, starting at u = 10000:
+  // the quadrics are kept in single precision, relative to each wedge's reference, where
+  // relative to the origin and to 0 the offsets of such a field (10000 + 40 x) would cancel.
+  Mesh tiled = sheet;
+  tiled.colors.clear();
+  auto tile = [](const Vec3f& p) { return Vec2f(10000 + 40 * p.x(), 40 * p.y()); };
+  for (uint32_t w = 0; w < tiled.wedge_count(); ++w)
+    tiled.uvs[0].push_back(tile(tiled.positions[tiled.wedge_position[w]]));
+  const SimplifyResult t = simplify_to(tiled, 0.1);
+  ASSERT_TRUE(t.mesh.has_uvs(0));
+  double worst_uv = 0;
+  for (uint32_t w = 0; w < t.mesh.wedge_count(); ++w)
+    worst_uv = std::max(worst_uv, double((t.mesh.uvs[0][w] - tile(t.mesh.positions[t.mesh.wedge_position[w]])).norm()));
+  // Double precision quadrics reach 0.009, single precision ones relative to the origin 0.03.
+  EXPECT_LT(worst_uv, 0.016);
   SimplifyOptions bad;
   bad.uv_weight = -1;
   EXPECT_THROW(simplify(sheet, bad), UsageError);

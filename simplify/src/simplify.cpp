@@ -150,24 +150,61 @@ void add(AttributeChannel& a, const AttributeChannel& b) {
   a.gd += b.gd, a.e += b.e, a.dd += b.dd, a.f += b.f;
 }
 
-// sum a (g.v + d)^2 over a channel's faces: its error at v for the value 0.
-double channel_error_at_zero(const AttributeChannel& c, const Vec3d& v) {
-  const double vmv = c.m00 * v.x() * v.x() + 2 * c.m01 * v.x() * v.y() + 2 * c.m02 * v.x() * v.z() +
-                     c.m11 * v.y() * v.y() + 2 * c.m12 * v.y() * v.z() + c.m22 * v.z() * v.z();
-  return vmv + 2 * c.gd.dot(v) + c.dd;
+// The same channel quadric, of total area `area`, for points and values taken relative to a
+// reference moved by (delta, value_delta): each face's offset d becomes d + g.delta - value_delta.
+AttributeChannel reframed(const AttributeChannel& c, double area, const Vec3d& delta, double value_delta) {
+  AttributeChannel r = c;
+  const Vec3d m_delta(c.m00 * delta.x() + c.m01 * delta.y() + c.m02 * delta.z(),
+                      c.m01 * delta.x() + c.m11 * delta.y() + c.m12 * delta.z(),
+                      c.m02 * delta.x() + c.m12 * delta.y() + c.m22 * delta.z());
+  const double e_delta = c.e.dot(delta);
+  r.dd = c.dd + 2 * (c.gd.dot(delta) - value_delta * c.f) + delta.dot(m_delta) - 2 * value_delta * e_delta +
+         value_delta * value_delta * area;
+  r.gd = c.gd + m_delta - value_delta * c.e;
+  r.f = c.f + e_delta - value_delta * area;
+  return r;
 }
 
-// Value and leftover error of one channel at v, for total weight w.
-std::pair<double, double> channel_optimum(const AttributeChannel& c, double w, const Vec3d& v) {
-  const double predicted = c.e.dot(v) + c.f;  // w * s*
-  const double error = channel_error_at_zero(c, v) - predicted * predicted / w;
-  return {predicted / w, std::max(0.0, error)};
-}
+// A channel quadric as stored per wedge, in single precision (56 bytes where the double one
+// takes 112: with normals and UVs, five of them per wedge made up three quarters of a textured
+// scan's working memory). Its points and values are taken relative to the wedge's reference,
+// the place and value of the input wedge it comes from (Simplifier::reference_wedge): there
+// its terms are of the size of the attribute's variation around the wedge, which single
+// precision keeps, where relative to the model's centre and to 0 the offsets d = s - g.p of a
+// small UV chart would be large and their squares cancel to a few digits.
+struct StoredChannel {
+  float m00 = 0, m01 = 0, m02 = 0, m11 = 0, m12 = 0, m22 = 0, gd[3] = {0, 0, 0}, e[3] = {0, 0, 0}, dd = 0, f = 0;
 
-// The error of one channel at v for the value s (pre-multiplied by the channel's weight).
-double channel_error(const AttributeChannel& c, double w, const Vec3d& v, double s) {
-  return std::max(0.0, channel_error_at_zero(c, v) - 2 * s * (c.e.dot(v) + c.f) + w * s * s);
-}
+  StoredChannel() = default;
+  explicit StoredChannel(const AttributeChannel& c)
+      : m00(float(c.m00)),
+        m01(float(c.m01)),
+        m02(float(c.m02)),
+        m11(float(c.m11)),
+        m12(float(c.m12)),
+        m22(float(c.m22)),
+        gd{float(c.gd.x()), float(c.gd.y()), float(c.gd.z())},
+        e{float(c.e.x()), float(c.e.y()), float(c.e.z())},
+        dd(float(c.dd)),
+        f(float(c.f)) {}
+  AttributeChannel expand() const {
+    return {m00, m01, m02, m11, m12, m22, Vec3d(gd[0], gd[1], gd[2]), Vec3d(e[0], e[1], e[2]), dd, f};
+  }
+  // sum a (g.v + d)^2 and sum a (g.v + d) over the channel's faces, straight from the floats
+  // (an expanded copy on the stack costs more to read back than the arithmetic).
+  std::pair<double, double> sums_at(const Vec3d& v) const {
+    const double x = v.x(), y = v.y(), z = v.z();
+    const double squares = double(m00) * x * x + 2 * double(m01) * x * y + 2 * double(m02) * x * z +
+                           double(m11) * y * y + 2 * double(m12) * y * z + double(m22) * z * z +
+                           2 * (double(gd[0]) * x + double(gd[1]) * y + double(gd[2]) * z) + double(dd);
+    return {squares, double(e[0]) * x + double(e[1]) * y + double(e[2]) * z + double(f)};
+  }
+  // The error at v for the value s (relative to the reference) of faces of total area `area`.
+  double error_at(const Vec3d& v, double s, double area) const {
+    const auto [squares, sum] = sums_at(v);
+    return std::max(0.0, squares - 2 * s * sum + area * s * s);
+  }
+};
 
 // m^-1 r by cofactors for a symmetric 3x3 m, which is positive definite wherever it is used
 // (regularised); NaN when singular.
@@ -475,22 +512,68 @@ class Simplifier {
   // Attribute channels (normal xyz, uv0, uv1, rgba) with their weights, and per wedge
   // `channels_.size()` attribute quadrics plus the area they stand for.
   struct Channel {
-    std::vector<Vec3f>* normals = nullptr;
-    std::vector<Vec2f>* uvs = nullptr;
-    std::vector<Vec4f>* colors = nullptr;
+    enum class Source { normal, uv0, uv1, color } source;
     int component = 0;
     double weight = 1;
     float low = 0, high = 0;  // the input's range
-    float get(uint32_t w) const {
-      return normals ? (*normals)[w][component] : uvs ? (*uvs)[w][component] : (*colors)[w][component];
-    }
-    void set(uint32_t w, float value) const {
-      (normals ? (*normals)[w][component] : uvs ? (*uvs)[w][component] : (*colors)[w][component]) = value;
+    // Its value at wedge w of `mesh` (Mesh or const Mesh): the working copy attributes_, or the input.
+    template <class MeshType>
+    auto& at(MeshType& mesh, uint32_t w) const {
+      switch (source) {
+        case Source::normal:
+          return mesh.normals[w][component];
+        case Source::uv0:
+          return mesh.uvs[0][w][component];
+        case Source::uv1:
+          return mesh.uvs[1][w][component];
+        default:
+          return mesh.colors[w][component];
+      }
     }
   };
-  std::vector<Channel> channels_;
-  LargeVector<AttributeChannel> attribute_quadrics_;  // wedge * channels + channel
-  LargeVector<double> attribute_weight_;              // per wedge
+  std::vector<Channel> channels_;  // at most kMaxChannels
+  static constexpr size_t kMaxChannels = 11;
+  LargeVector<StoredChannel> attribute_quadrics_;  // wedge * channels + channel
+  LargeVector<double> attribute_weight_;           // per wedge
+  // The input wedge whose place and values are the reference of wedge w's attribute quadrics
+  // (StoredChannel): itself, or for a wedge cut_handle adds, that of the wedge it copies.
+  std::vector<uint32_t> added_wedge_reference_;
+  uint32_t reference_wedge(uint32_t w) const {
+    const size_t inputs = input_.wedge_count();
+    return w < inputs ? w : added_wedge_reference_[w - inputs];
+  }
+  Vec3d reference_point(uint32_t w) const {
+    return to_internal(input_.positions[input_.wedge_position[reference_wedge(w)]]);
+  }
+  double reference_value(size_t j, uint32_t w) const {
+    return channels_[j].weight * channels_[j].at(input_, reference_wedge(w));
+  }
+  AttributeChannel channel_quadric(uint32_t w, size_t j) const {
+    return attribute_quadrics_[w * channels_.size() + j].expand();
+  }
+  // Where wedges wa and wb merge at a point v (`at_a` and `at_b`: v relative to their
+  // references), the value each channel takes (times its weight, into `values` when given)
+  // and the attribute error left there, summed over the channels. Each quadric is evaluated
+  // in its own frame, where no terms cancel. The wedges' areas must not sum to 0.
+  double merged_attributes(uint32_t wa, uint32_t wb, const Vec3d& at_a, const Vec3d& at_b,
+                           double* values = nullptr) const {
+    const double area_a = attribute_weight_[wa], area_b = attribute_weight_[wb];
+    const double inverse_area = 1.0 / (area_a + area_b);
+    double error = 0;
+    for (size_t j = 0; j < channels_.size(); ++j) {
+      const StoredChannel &qa = attribute_quadrics_[wa * channels_.size() + j],
+                          &qb = attribute_quadrics_[wb * channels_.size() + j];
+      const double ra = reference_value(j, wa), rb = reference_value(j, wb);
+      const auto [squares_a, sum_a] = qa.sums_at(at_a);
+      const auto [squares_b, sum_b] = qb.sums_at(at_b);
+      const double value = (sum_a + ra * area_a + sum_b + rb * area_b) * inverse_area;
+      const double sa = value - ra, sb = value - rb;
+      error += std::max(0.0, squares_a - 2 * sa * sum_a + area_a * sa * sa) +
+               std::max(0.0, squares_b - 2 * sb * sum_b + area_b * sb * sb);
+      if (values) values[j] = value;
+    }
+    return error;
+  }
 
   // Per pass. Most keep their memory from pass to pass; the edge list and the adjacency are
   // returned when the triangles are compacted (see compact_triangles).
@@ -546,16 +629,20 @@ void Simplifier::prepare() {
   copy_with_room(attributes_.normals, input_.normals);
   for (int s = 0; s < 2; ++s) copy_with_room(attributes_.uvs[s], input_.uvs[s]);
   copy_with_room(attributes_.colors, input_.colors);
+  using Source = Channel::Source;
   for (int k = 0; k < 3 && attributes_.has_normals(); ++k)
-    channels_.push_back({&attributes_.normals, nullptr, nullptr, k, options_.normal_weight});
-  for (auto& uv : attributes_.uvs)
-    for (int k = 0; k < 2 && !uv.empty(); ++k) channels_.push_back({nullptr, &uv, nullptr, k, options_.uv_weight});
+    channels_.push_back({Source::normal, k, options_.normal_weight});
+  for (int s = 0; s < 2; ++s)
+    for (int k = 0; k < 2 && attributes_.has_uvs(s); ++k)
+      channels_.push_back({s == 0 ? Source::uv0 : Source::uv1, k, options_.uv_weight});
   for (int k = 0; k < 4 && attributes_.has_colors(); ++k)
-    channels_.push_back({nullptr, nullptr, &attributes_.colors, k, options_.color_weight});
+    channels_.push_back({Source::color, k, options_.color_weight});
   for (Channel& channel : channels_) {
     channel.low = std::numeric_limits<float>::infinity(), channel.high = -channel.low;
-    for (uint32_t w = 0; w < wedge_position_.size(); ++w)
-      channel.low = std::min(channel.low, channel.get(w)), channel.high = std::max(channel.high, channel.get(w));
+    for (uint32_t w = 0; w < wedge_position_.size(); ++w) {
+      const float value = channel.at(input_, w);
+      channel.low = std::min(channel.low, value), channel.high = std::max(channel.high, value);
+    }
   }
   // Wedges of one position whose attributes are all equal split nothing (load_mesh joins them,
   // a mesh built in code may not): they become one, so that no seam holds the collapses to a
@@ -566,7 +653,7 @@ void Simplifier::prepare() {
     LargeVector<uint32_t> first_distinct(positions_.size(), UINT32_MAX);
     auto same_values = [&](uint32_t v, uint32_t w) {
       for (const Channel& channel : channels_)
-        if (!(channel.get(v) == channel.get(w))) return false;
+        if (!(channel.at(input_, v) == channel.at(input_, w))) return false;
       return true;
     };
     for (uint32_t w = 0; w < wedge_position_.size(); ++w) {
@@ -732,7 +819,7 @@ void Simplifier::compute_quadrics() {
   LargeVector<std::pair<uint32_t, uint32_t>>().swap(constraints_at);
   if (channels_.empty()) return;
   attribute_quadrics_.reserve((wedge_position_.size() + spare_wedges_) * channels_.size());
-  attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), AttributeChannel{});
+  attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), StoredChannel{});
   attribute_weight_.reserve(wedge_position_.size() + spare_wedges_);
   attribute_weight_.assign(wedge_position_.size(), 0.0);
   for (const Triangle& t : triangles_) {
@@ -749,17 +836,20 @@ void Simplifier::compute_quadrics() {
     if (!inverse.allFinite()) continue;
     for (size_t j = 0; j < channels_.size(); ++j) {
       const Channel& ch = channels_[j];
-      const double s0 = ch.weight * ch.get(t[0]), s1 = ch.weight * ch.get(t[1]), s2 = ch.weight * ch.get(t[2]);
+      const double s0 = ch.weight * ch.at(input_, t[0]), s1 = ch.weight * ch.at(input_, t[1]),
+                   s2 = ch.weight * ch.at(input_, t[2]);
       const Vec3d g = inverse * Vec3d(s1 - s0, s2 - s0, 0.0);
-      const double d = s0 - g.dot(p0);
       for (uint32_t w : t) {
-        AttributeChannel& c = attribute_quadrics_[w * channels_.size() + j];
+        // The face's field relative to the wedge's reference: s - r = g.(p - o) + d.
+        const double d = s0 - reference_value(j, w) - g.dot(p0 - reference_point(w));
+        AttributeChannel c = attribute_quadrics_[w * channels_.size() + j].expand();
         c.m00 += area * g.x() * g.x(), c.m01 += area * g.x() * g.y(), c.m02 += area * g.x() * g.z();
         c.m11 += area * g.y() * g.y(), c.m12 += area * g.y() * g.z(), c.m22 += area * g.z() * g.z();
         c.gd += area * d * g;
         c.e += area * g;
         c.dd += area * d * d;
         c.f += area * d;
+        attribute_quadrics_[w * channels_.size() + j] = StoredChannel(c);
       }
     }
     for (uint32_t w : t) attribute_weight_[w] += area;
@@ -1035,11 +1125,7 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
       const uint32_t wa = t[ka], wb = t[kb];
       const double w = attribute_weight_[wa] + attribute_weight_[wb];
       if (!(w > 0)) continue;
-      for (size_t j = 0; j < channels_.size(); ++j) {
-        AttributeChannel merged = attribute_quadrics_[wa * channels_.size() + j];
-        add(merged, attribute_quadrics_[wb * channels_.size() + j]);
-        squared += channel_optimum(merged, w, point).second / w;
-      }
+      squared += merged_attributes(wa, wb, point - reference_point(wa), point - reference_point(wb)) / w;
     }
     for (uint32_t p : {e.a, e.b})
       if (state_[p].seam_corner && (p == e.a ? a_moves : b_moves)) squared += unpaired_wedge_error(p, faces, point);
@@ -1079,9 +1165,10 @@ double Simplifier::unpaired_wedge_error(uint32_t p, const std::array<uint32_t, 2
       seen = triangle_alive_[adjacency_[j]] && wedge_at(adjacency_[j]) == w;
     const double weight = attribute_weight_[w];
     if (seen || !(weight > 0)) continue;
+    const Vec3d at_w = v - reference_point(w);
     for (size_t j = 0; j < channels_.size(); ++j)
-      squared += channel_error(attribute_quadrics_[w * channels_.size() + j], weight, v,
-                               channels_[j].weight * channels_[j].get(w)) /
+      squared += attribute_quadrics_[w * channels_.size() + j].error_at(
+                     at_w, channels_[j].weight * channels_[j].at(attributes_, w) - reference_value(j, w), weight) /
                  weight;
   }
   return squared;
@@ -1370,16 +1457,21 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   for (const auto& [wa, wb] : pairs) {
     if (channels_.empty()) break;
     const double w = attribute_weight_[wa] + attribute_weight_[wb];
+    const Vec3d origin_a = reference_point(wa), origin_b = reference_point(wb);
+    std::array<double, kMaxChannels> values;
+    if (w > 0) merged_attributes(wa, wb, v - origin_a, v - origin_b, values.data());
     for (size_t j = 0; j < channels_.size(); ++j) {
-      AttributeChannel& merged = attribute_quadrics_[wb * channels_.size() + j];
-      add(merged, attribute_quadrics_[wa * channels_.size() + j]);
       // The optimum, kept within the input's range of the channel: where the linear fields
       // extrapolate, a UV must not leave [0, 1] when the input's all lie inside, nor a colour
       // its range.
       if (w > 0 && channels_[j].weight > 0) {
-        const double value = channel_optimum(merged, w, v).first / channels_[j].weight;
-        channels_[j].set(wb, std::clamp(static_cast<float>(value), channels_[j].low, channels_[j].high));
+        const float value = static_cast<float>(values[j] / channels_[j].weight);
+        channels_[j].at(attributes_, wb) = std::clamp(value, channels_[j].low, channels_[j].high);
       }
+      AttributeChannel merged = channel_quadric(wb, j);
+      add(merged, reframed(channel_quadric(wa, j), attribute_weight_[wa], origin_b - origin_a,
+                           reference_value(j, wb) - reference_value(j, wa)));
+      attribute_quadrics_[wb * channels_.size() + j] = StoredChannel(merged);
     }
     attribute_weight_[wb] = w;
     if (attributes_.has_normals() && attributes_.normals[wb].norm() > 0) attributes_.normals[wb].normalize();
@@ -1692,7 +1784,8 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
           if (attributes_.has_colors()) attributes_.colors.push_back(Vec4f(attributes_.colors[w]));
           if (!channels_.empty()) {
             for (size_t j = 0; j < channels_.size(); ++j)
-              attribute_quadrics_.push_back(AttributeChannel(attribute_quadrics_[w * channels_.size() + j]));
+              attribute_quadrics_.push_back(StoredChannel(attribute_quadrics_[w * channels_.size() + j]));
+            added_wedge_reference_.push_back(reference_wedge(w));
             attribute_weight_.push_back(double(attribute_weight_[w]));
           }
           it = copied.insert(copied.end(), {w, fresh});
