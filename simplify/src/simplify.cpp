@@ -135,76 +135,82 @@ Vec3d optimal_point(const Quadric& q, const Vec3d& a, const Vec3d& b) {
 
 // Attribute quadrics after Hoppe ("New quadric metric for simplifying meshes with appearance
 // attributes", 1999): each face carries, per attribute channel j, the linear field
-// s_j(p) = g_j.p + d_j that interpolates its corners; a wedge sums area * (s_j(v) - s)^2 over
-// the faces around it. For a vertex at v the best attribute value is s_j* = (e_j.v + f_j) / w
-// and what is left is the attribute error. Channels are pre-multiplied by their weight.
-struct AttributeChannel {
-  double m00 = 0, m01 = 0, m02 = 0, m11 = 0, m12 = 0, m22 = 0;  // sum a g g^T
-  Vec3d gd = Vec3d::Zero();                                     // sum a d g
-  Vec3d e = Vec3d::Zero();                                      // sum a g
-  double dd = 0, f = 0;                                         // sum a d^2, sum a d
-};
+// s_j(p) = g_j.p + d_j that interpolates its corners; a wedge sums area * (s_j(v) - s_j)^2
+// over the faces around it and its channels. For a vertex at v the best value of channel j is
+// s_j* = (e_j.v + f_j) / w, with w the area, and what is left is the attribute error.
+// Channels are pre-multiplied by their weight. As in Hoppe's paper, the sums that do not meet
+// a channel's value s_j (of a g g^T, a d g and a d^2) are summed over the channels too, and
+// only e_j and f_j are kept per channel: 10 + 4 m numbers per wedge, where a quadric of its
+// own per channel would take 14 m.
+constexpr size_t kMaxChannels = 11;  // normal xyz, uv0 uv, uv1 uv, rgba
+struct AttributeQuadric {
+  static constexpr size_t kShared = 10;  // m, gd and dd
+  double m[6] = {0, 0, 0, 0, 0, 0};      // sum_j sum a g_j g_j^T: xx xy xz yy yz zz
+  double gd[3] = {0, 0, 0};              // sum_j sum a d_j g_j
+  double dd = 0;                         // sum_j sum a d_j^2
+  double e[kMaxChannels][3] = {};        // sum a g_j
+  double f[kMaxChannels] = {};           // sum a d_j
 
-void add(AttributeChannel& a, const AttributeChannel& b) {
-  a.m00 += b.m00, a.m01 += b.m01, a.m02 += b.m02, a.m11 += b.m11, a.m12 += b.m12, a.m22 += b.m22;
-  a.gd += b.gd, a.e += b.e, a.dd += b.dd, a.f += b.f;
-}
-
-// The same channel quadric, of total area `area`, for points and values taken relative to a
-// reference moved by (delta, value_delta): each face's offset d becomes d + g.delta - value_delta.
-AttributeChannel reframed(const AttributeChannel& c, double area, const Vec3d& delta, double value_delta) {
-  AttributeChannel r = c;
-  const Vec3d m_delta(c.m00 * delta.x() + c.m01 * delta.y() + c.m02 * delta.z(),
-                      c.m01 * delta.x() + c.m11 * delta.y() + c.m12 * delta.z(),
-                      c.m02 * delta.x() + c.m12 * delta.y() + c.m22 * delta.z());
-  const double e_delta = c.e.dot(delta);
-  r.dd = c.dd + 2 * (c.gd.dot(delta) - value_delta * c.f) + delta.dot(m_delta) - 2 * value_delta * e_delta +
-         value_delta * value_delta * area;
-  r.gd = c.gd + m_delta - value_delta * c.e;
-  r.f = c.f + e_delta - value_delta * area;
-  return r;
-}
-
-// A channel quadric as stored per wedge, in single precision (56 bytes where the double one
-// takes 112: with normals and UVs, five of them per wedge made up three quarters of a textured
-// scan's working memory). Its points and values are taken relative to the wedge's reference,
-// the place and value of the input wedge it comes from (Simplifier::reference_wedge): there
-// its terms are of the size of the attribute's variation around the wedge, which single
-// precision keeps, where relative to the model's centre and to 0 the offsets d = s - g.p of a
-// small UV chart would be large and their squares cancel to a few digits.
-struct StoredChannel {
-  float m00 = 0, m01 = 0, m02 = 0, m11 = 0, m12 = 0, m22 = 0, gd[3] = {0, 0, 0}, e[3] = {0, 0, 0}, dd = 0, f = 0;
-
-  StoredChannel() = default;
-  explicit StoredChannel(const AttributeChannel& c)
-      : m00(float(c.m00)),
-        m01(float(c.m01)),
-        m02(float(c.m02)),
-        m11(float(c.m11)),
-        m12(float(c.m12)),
-        m22(float(c.m22)),
-        gd{float(c.gd.x()), float(c.gd.y()), float(c.gd.z())},
-        e{float(c.e.x()), float(c.e.y()), float(c.e.z())},
-        dd(float(c.dd)),
-        f(float(c.f)) {}
-  AttributeChannel expand() const {
-    return {m00, m01, m02, m11, m12, m22, Vec3d(gd[0], gd[1], gd[2]), Vec3d(e[0], e[1], e[2]), dd, f};
+  static size_t floats(size_t channels) { return kShared + 4 * channels; }
+  // As stored, in single precision (see Simplifier::attribute_quadric).
+  void load(const float* q, size_t channels) {
+    std::copy(q, q + 6, m), std::copy(q + 6, q + 9, gd), dd = q[9];
+    for (size_t j = 0; j < channels; ++j)
+      std::copy(q + kShared + 4 * j, q + kShared + 4 * j + 3, e[j]), f[j] = q[kShared + 4 * j + 3];
   }
-  // sum a (g.v + d)^2 and sum a (g.v + d) over the channel's faces, straight from the floats
-  // (an expanded copy on the stack costs more to read back than the arithmetic).
-  std::pair<double, double> sums_at(const Vec3d& v) const {
-    const double x = v.x(), y = v.y(), z = v.z();
-    const double squares = double(m00) * x * x + 2 * double(m01) * x * y + 2 * double(m02) * x * z +
-                           double(m11) * y * y + 2 * double(m12) * y * z + double(m22) * z * z +
-                           2 * (double(gd[0]) * x + double(gd[1]) * y + double(gd[2]) * z) + double(dd);
-    return {squares, double(e[0]) * x + double(e[1]) * y + double(e[2]) * z + double(f)};
+  void store(float* q, size_t channels) const {
+    std::copy(m, m + 6, q), std::copy(gd, gd + 3, q + 6), q[9] = float(dd);
+    for (size_t j = 0; j < channels; ++j)
+      std::copy(e[j], e[j] + 3, q + kShared + 4 * j), q[kShared + 4 * j + 3] = float(f[j]);
   }
-  // The error at v for the value s (relative to the reference) of faces of total area `area`.
-  double error_at(const Vec3d& v, double s, double area) const {
-    const auto [squares, sum] = sums_at(v);
-    return std::max(0.0, squares - 2 * s * sum + area * s * s);
+  // One face's field g.p + d of channel j, over the area `area`.
+  void add_face(size_t j, const Vec3d& g, double d, double area) {
+    const double ag[3] = {area * g.x(), area * g.y(), area * g.z()};
+    m[0] += ag[0] * g.x(), m[1] += ag[0] * g.y(), m[2] += ag[0] * g.z();
+    m[3] += ag[1] * g.y(), m[4] += ag[1] * g.z(), m[5] += ag[2] * g.z();
+    for (int k = 0; k < 3; ++k) gd[k] += d * ag[k], e[j][k] += ag[k];
+    dd += area * d * d;
+    f[j] += area * d;
+  }
+  void add(const AttributeQuadric& o, size_t channels) {
+    for (int k = 0; k < 6; ++k) m[k] += o.m[k];
+    for (int k = 0; k < 3; ++k) gd[k] += o.gd[k];
+    dd += o.dd;
+    for (size_t j = 0; j < channels; ++j) {
+      for (int k = 0; k < 3; ++k) e[j][k] += o.e[j][k];
+      f[j] += o.f[j];
+    }
+  }
+  // The same quadric, of total area `area`, for points and values taken relative to a
+  // reference moved by delta and value_delta[j]: each face's d_j becomes
+  // d_j + g_j.delta - value_delta[j].
+  void reframe(double area, const Vec3d& delta, const double* value_delta, size_t channels) {
+    const double x = delta.x(), y = delta.y(), z = delta.z();
+    const double m_delta[3] = {m[0] * x + m[1] * y + m[2] * z, m[1] * x + m[3] * y + m[4] * z,
+                               m[2] * x + m[4] * y + m[5] * z};
+    dd += 2 * (gd[0] * x + gd[1] * y + gd[2] * z) + m_delta[0] * x + m_delta[1] * y + m_delta[2] * z;
+    for (int k = 0; k < 3; ++k) gd[k] += m_delta[k];
+    for (size_t j = 0; j < channels; ++j) {
+      const double rho = value_delta[j], e_delta = e[j][0] * x + e[j][1] * y + e[j][2] * z;
+      dd += -2 * rho * (f[j] + e_delta) + rho * rho * area;
+      for (int k = 0; k < 3; ++k) gd[k] -= rho * e[j][k];
+      f[j] += e_delta - rho * area;
+    }
   }
 };
+
+// Evaluations straight from the stored floats (an expanded copy on the stack costs more to
+// read back than the arithmetic): sum_j sum a (g_j.v + d_j)^2, and sum a (g_j.v + d_j).
+double attribute_squares(const float* q, const Vec3d& v) {
+  const double x = v.x(), y = v.y(), z = v.z();
+  return double(q[0]) * x * x + 2 * double(q[1]) * x * y + 2 * double(q[2]) * x * z + double(q[3]) * y * y +
+         2 * double(q[4]) * y * z + double(q[5]) * z * z +
+         2 * (double(q[6]) * x + double(q[7]) * y + double(q[8]) * z) + double(q[9]);
+}
+double attribute_sum(const float* q, size_t j, const Vec3d& v) {
+  const float* c = q + AttributeQuadric::kShared + 4 * j;
+  return double(c[0]) * v.x() + double(c[1]) * v.y() + double(c[2]) * v.z() + double(c[3]);
+}
 
 // m^-1 r by cofactors for a symmetric 3x3 m, which is positive definite wherever it is used
 // (regularised); NaN when singular.
@@ -509,8 +515,8 @@ class Simplifier {
   LargeVector<PositionState> state_;
   PositionKind kind(uint32_t p) const { return PositionKind(state_[p].kind); }
   Mesh attributes_;  // per-wedge attributes, updated on collapse
-  // Attribute channels (normal xyz, uv0, uv1, rgba) with their weights, and per wedge
-  // `channels_.size()` attribute quadrics plus the area they stand for.
+  // Attribute channels (normal xyz, uv0, uv1, rgba) with their weights, and per wedge an
+  // attribute quadric over them all plus the area it stands for.
   struct Channel {
     enum class Source { normal, uv0, uv1, color } source;
     int component = 0;
@@ -532,11 +538,19 @@ class Simplifier {
     }
   };
   std::vector<Channel> channels_;  // at most kMaxChannels
-  static constexpr size_t kMaxChannels = 11;
-  LargeVector<StoredChannel> attribute_quadrics_;  // wedge * channels + channel
-  LargeVector<double> attribute_weight_;           // per wedge
-  // The input wedge whose place and values are the reference of wedge w's attribute quadrics
-  // (StoredChannel): itself, or for a wedge cut_handle adds, that of the wedge it copies.
+  // Per wedge, its AttributeQuadric in AttributeQuadric::floats(channels_.size()) floats:
+  // single precision, relative to the wedge's reference (reference_wedge), where the terms
+  // are of the size of the attribute's variation around it. Relative to the model's centre
+  // and to 0, the offsets d = s - g.p of a small UV chart, or of UVs that tile a texture, would
+  // be large, and single precision would keep a few digits of their errors.
+  LargeVector<float> attribute_quadrics_;
+  LargeVector<double> attribute_weight_;  // per wedge: the area its quadric stands for
+  const float* attribute_quadric(uint32_t w) const {
+    return &attribute_quadrics_[w * AttributeQuadric::floats(channels_.size())];
+  }
+  float* attribute_quadric(uint32_t w) { return &attribute_quadrics_[w * AttributeQuadric::floats(channels_.size())]; }
+  // The input wedge whose place and values are the reference of wedge w's attribute quadric:
+  // itself, or for a wedge cut_handle adds, that of the wedge it copies.
   std::vector<uint32_t> added_wedge_reference_;
   uint32_t reference_wedge(uint32_t w) const {
     const size_t inputs = input_.wedge_count();
@@ -548,31 +562,25 @@ class Simplifier {
   double reference_value(size_t j, uint32_t w) const {
     return channels_[j].weight * channels_[j].at(input_, reference_wedge(w));
   }
-  AttributeChannel channel_quadric(uint32_t w, size_t j) const {
-    return attribute_quadrics_[w * channels_.size() + j].expand();
-  }
   // Where wedges wa and wb merge at a point v (`at_a` and `at_b`: v relative to their
   // references), the value each channel takes (times its weight, into `values` when given)
-  // and the attribute error left there, summed over the channels. Each quadric is evaluated
-  // in its own frame, where no terms cancel. The wedges' areas must not sum to 0.
+  // and the attribute error left there. Each quadric is evaluated in its own frame, where no
+  // terms cancel. The wedges' areas must not sum to 0.
   double merged_attributes(uint32_t wa, uint32_t wb, const Vec3d& at_a, const Vec3d& at_b,
                            double* values = nullptr) const {
+    const float *qa = attribute_quadric(wa), *qb = attribute_quadric(wb);
     const double area_a = attribute_weight_[wa], area_b = attribute_weight_[wb];
     const double inverse_area = 1.0 / (area_a + area_b);
-    double error = 0;
+    double error = attribute_squares(qa, at_a) + attribute_squares(qb, at_b);
     for (size_t j = 0; j < channels_.size(); ++j) {
-      const StoredChannel &qa = attribute_quadrics_[wa * channels_.size() + j],
-                          &qb = attribute_quadrics_[wb * channels_.size() + j];
       const double ra = reference_value(j, wa), rb = reference_value(j, wb);
-      const auto [squares_a, sum_a] = qa.sums_at(at_a);
-      const auto [squares_b, sum_b] = qb.sums_at(at_b);
+      const double sum_a = attribute_sum(qa, j, at_a), sum_b = attribute_sum(qb, j, at_b);
       const double value = (sum_a + ra * area_a + sum_b + rb * area_b) * inverse_area;
       const double sa = value - ra, sb = value - rb;
-      error += std::max(0.0, squares_a - 2 * sa * sum_a + area_a * sa * sa) +
-               std::max(0.0, squares_b - 2 * sb * sum_b + area_b * sb * sb);
+      error += area_a * sa * sa - 2 * sa * sum_a + area_b * sb * sb - 2 * sb * sum_b;
       if (values) values[j] = value;
     }
-    return error;
+    return std::max(0.0, error);
   }
 
   // Per pass. Most keep their memory from pass to pass; the edge list and the adjacency are
@@ -818,8 +826,9 @@ void Simplifier::compute_quadrics() {
   LargeVector<Constraint>().swap(constraints);
   LargeVector<std::pair<uint32_t, uint32_t>>().swap(constraints_at);
   if (channels_.empty()) return;
-  attribute_quadrics_.reserve((wedge_position_.size() + spare_wedges_) * channels_.size());
-  attribute_quadrics_.assign(wedge_position_.size() * channels_.size(), StoredChannel{});
+  const size_t floats = AttributeQuadric::floats(channels_.size());
+  attribute_quadrics_.reserve((wedge_position_.size() + spare_wedges_) * floats);
+  attribute_quadrics_.assign(wedge_position_.size() * floats, 0.0f);
   attribute_weight_.reserve(wedge_position_.size() + spare_wedges_);
   attribute_weight_.assign(wedge_position_.size(), 0.0);
   for (const Triangle& t : triangles_) {
@@ -834,23 +843,23 @@ void Simplifier::compute_quadrics() {
     frame.row(2) = n;
     const Eigen::Matrix3d inverse = frame.inverse();
     if (!inverse.allFinite()) continue;
+    std::array<Vec3d, kMaxChannels> gradient;
+    std::array<double, kMaxChannels> value_at_p0;
     for (size_t j = 0; j < channels_.size(); ++j) {
       const Channel& ch = channels_[j];
       const double s0 = ch.weight * ch.at(input_, t[0]), s1 = ch.weight * ch.at(input_, t[1]),
                    s2 = ch.weight * ch.at(input_, t[2]);
-      const Vec3d g = inverse * Vec3d(s1 - s0, s2 - s0, 0.0);
-      for (uint32_t w : t) {
-        // The face's field relative to the wedge's reference: s - r = g.(p - o) + d.
-        const double d = s0 - reference_value(j, w) - g.dot(p0 - reference_point(w));
-        AttributeChannel c = attribute_quadrics_[w * channels_.size() + j].expand();
-        c.m00 += area * g.x() * g.x(), c.m01 += area * g.x() * g.y(), c.m02 += area * g.x() * g.z();
-        c.m11 += area * g.y() * g.y(), c.m12 += area * g.y() * g.z(), c.m22 += area * g.z() * g.z();
-        c.gd += area * d * g;
-        c.e += area * g;
-        c.dd += area * d * d;
-        c.f += area * d;
-        attribute_quadrics_[w * channels_.size() + j] = StoredChannel(c);
-      }
+      gradient[j] = inverse * Vec3d(s1 - s0, s2 - s0, 0.0);
+      value_at_p0[j] = s0;
+    }
+    for (uint32_t w : t) {
+      AttributeQuadric q;
+      q.load(attribute_quadric(w), channels_.size());
+      const Vec3d from_reference = p0 - reference_point(w);
+      // The face's field relative to the wedge's reference: s - r = g.(p - o) + d.
+      for (size_t j = 0; j < channels_.size(); ++j)
+        q.add_face(j, gradient[j], value_at_p0[j] - reference_value(j, w) - gradient[j].dot(from_reference), area);
+      q.store(attribute_quadric(w), channels_.size());
     }
     for (uint32_t w : t) attribute_weight_[w] += area;
   }
@@ -1166,10 +1175,13 @@ double Simplifier::unpaired_wedge_error(uint32_t p, const std::array<uint32_t, 2
     const double weight = attribute_weight_[w];
     if (seen || !(weight > 0)) continue;
     const Vec3d at_w = v - reference_point(w);
-    for (size_t j = 0; j < channels_.size(); ++j)
-      squared += attribute_quadrics_[w * channels_.size() + j].error_at(
-                     at_w, channels_[j].weight * channels_[j].at(attributes_, w) - reference_value(j, w), weight) /
-                 weight;
+    const float* q = attribute_quadric(w);
+    double error = attribute_squares(q, at_w);
+    for (size_t j = 0; j < channels_.size(); ++j) {
+      const double value = channels_[j].weight * channels_[j].at(attributes_, w) - reference_value(j, w);
+      error += weight * value * value - 2 * value * attribute_sum(q, j, at_w);
+    }
+    squared += std::max(0.0, error) / weight;
   }
   return squared;
 }
@@ -1460,6 +1472,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
     const Vec3d origin_a = reference_point(wa), origin_b = reference_point(wb);
     std::array<double, kMaxChannels> values;
     if (w > 0) merged_attributes(wa, wb, v - origin_a, v - origin_b, values.data());
+    std::array<double, kMaxChannels> value_delta;
     for (size_t j = 0; j < channels_.size(); ++j) {
       // The optimum, kept within the input's range of the channel: where the linear fields
       // extrapolate, a UV must not leave [0, 1] when the input's all lie inside, nor a colour
@@ -1468,11 +1481,15 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
         const float value = static_cast<float>(values[j] / channels_[j].weight);
         channels_[j].at(attributes_, wb) = std::clamp(value, channels_[j].low, channels_[j].high);
       }
-      AttributeChannel merged = channel_quadric(wb, j);
-      add(merged, reframed(channel_quadric(wa, j), attribute_weight_[wa], origin_b - origin_a,
-                           reference_value(j, wb) - reference_value(j, wa)));
-      attribute_quadrics_[wb * channels_.size() + j] = StoredChannel(merged);
+      value_delta[j] = reference_value(j, wb) - reference_value(j, wa);
     }
+    // The merged quadric, relative to wb's reference.
+    AttributeQuadric merged, from_a;
+    merged.load(attribute_quadric(wb), channels_.size());
+    from_a.load(attribute_quadric(wa), channels_.size());
+    from_a.reframe(attribute_weight_[wa], origin_b - origin_a, value_delta.data(), channels_.size());
+    merged.add(from_a, channels_.size());
+    merged.store(attribute_quadric(wb), channels_.size());
     attribute_weight_[wb] = w;
     if (attributes_.has_normals() && attributes_.normals[wb].norm() > 0) attributes_.normals[wb].normalize();
   }
@@ -1783,8 +1800,9 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
             if (attributes_.has_uvs(s)) attributes_.uvs[s].push_back(Vec2f(attributes_.uvs[s][w]));
           if (attributes_.has_colors()) attributes_.colors.push_back(Vec4f(attributes_.colors[w]));
           if (!channels_.empty()) {
-            for (size_t j = 0; j < channels_.size(); ++j)
-              attribute_quadrics_.push_back(StoredChannel(attribute_quadrics_[w * channels_.size() + j]));
+            const size_t floats = AttributeQuadric::floats(channels_.size());
+            for (size_t k = 0; k < floats; ++k)
+              attribute_quadrics_.push_back(float(attribute_quadrics_[w * floats + k]));
             added_wedge_reference_.push_back(reference_wedge(w));
             attribute_weight_.push_back(double(attribute_weight_[w]));
           }
