@@ -326,7 +326,9 @@ TEST(Simplify, AttributesTakeTheQuadricOptimum) {
   double worst_uv = 0;
   for (uint32_t w = 0; w < t.mesh.wedge_count(); ++w)
     worst_uv = std::max(worst_uv, double((t.mesh.uvs[0][w] - tile(t.mesh.positions[t.mesh.wedge_position[w]])).norm()));
-  // Double precision quadrics reach 0.009, single precision ones relative to the origin 0.03.
+  // 0.008 here; 0.009 with the double-precision quadrics this replaced, 0.029 with
+  // single-precision ones relative to the origin and to 0. (The faces' in-plane gradients of
+  // a curved sheet leave 40 times the ramp's error above: geometry, not precision.)
   EXPECT_LT(worst_uv, 0.016);
   SimplifyOptions bad;
   bad.uv_weight = -1;

@@ -137,7 +137,9 @@ Vec3d optimal_point(const Quadric& q, const Vec3d& a, const Vec3d& b) {
 // attributes", 1999): each face carries, per attribute channel j, the linear field
 // s_j(p) = g_j.p + d_j that interpolates its corners; a wedge sums area * (s_j(v) - s_j)^2
 // over the faces around it and its channels. For a vertex at v the best value of channel j is
-// s_j* = (e_j.v + f_j) / w, with w the area, and what is left is the attribute error.
+// s_j* = (e_j.v + f_j) / w, with w the area, and what is left is the attribute error (with v
+// and s_j relative to the wedge's reference, as the stored quadrics are: see
+// Simplifier::attribute_quadrics_).
 // Channels are pre-multiplied by their weight. As in Hoppe's paper, the sums that do not meet
 // a channel's value s_j (of a g g^T, a d g and a d^2) are summed over the channels too, and
 // only e_j and f_j are kept per channel: 10 + 4 m numbers per wedge, where a quadric of its
