@@ -41,6 +41,46 @@ TEST(ClosestPoint, BothLayoutsFindTheExactDistance) {
   }
 }
 
+// A compact tree of more than 2^17 triangles is built in runs, one instanced scene each: its
+// answers are one scene's, and name triangles by their index in the whole mesh (a ray
+// through an edge may name either face).
+TEST(ClosestPoint, CompactTreeInRunsNamesTheMeshsTriangles) {
+  const Mesh torus = test::make_torus(512, 160, 1.0f, 0.3f);
+  ASSERT_GT(torus.triangles.size(), size_t(1) << 17);
+  const SurfaceQuery fast(torus), compact(torus, SurfaceQuery::Layout::compact);
+  auto distance_to = [&](uint32_t t, const Vec3f& p) {
+    const Triangle c = torus.position_triangle(t);
+    const Eigen::Vector3d a = torus.positions[c[0]].cast<double>(), b = torus.positions[c[1]].cast<double>(),
+                          d = torus.positions[c[2]].cast<double>();
+    const Eigen::Vector2d bc = closest_on_triangle(p.cast<double>(), a, b, d);
+    return (a + bc[0] * (b - a) + bc[1] * (d - a) - p.cast<double>()).norm();
+  };
+  std::mt19937 random(11);
+  std::uniform_real_distribution<float> across(-1.6f, 1.6f), up(-0.6f, 0.6f);
+  std::vector<Ray> rays;
+  for (int i = 0; i < 300; ++i) {
+    const Vec3f p(across(random), across(random), up(random));
+    const SurfacePoint a = fast.closest_point(p), b = compact.closest_point(p);
+    ASSERT_TRUE(a.valid() && b.valid());
+    EXPECT_NEAR(b.distance, a.distance, 1e-6) << p.transpose();
+    EXPECT_NEAR(distance_to(b.triangle, p), b.distance, 1e-5) << p.transpose();
+    // A point just off the surface, its ray through the surface there.
+    rays.push_back({p, (a.point - p).normalized(), 0.0f, 10.0f});
+  }
+  std::vector<SurfacePoint> fast_hits(rays.size()), compact_hits(rays.size());
+  fast.raycast(rays.data(), rays.size(), fast_hits.data());
+  compact.raycast(rays.data(), rays.size(), compact_hits.data());
+  for (size_t i = 0; i < rays.size(); ++i) {
+    ASSERT_TRUE(fast_hits[i].valid() && compact_hits[i].valid());
+    EXPECT_NEAR(compact_hits[i].distance, fast_hits[i].distance, 1e-5);
+    EXPECT_NEAR(distance_to(compact_hits[i].triangle, compact_hits[i].point), 0.0, 1e-5);
+    const SurfacePoint one = compact.raycast(rays[i].origin, rays[i].direction, rays[i].t_min, rays[i].t_max);
+    ASSERT_TRUE(one.valid());
+    EXPECT_NEAR(one.distance, compact_hits[i].distance, 1e-5);
+    EXPECT_NEAR(distance_to(one.triangle, one.point), 0.0, 1e-5);
+  }
+}
+
 TEST(Measure, IdenticalMeshesAreZeroApart) {
   const Mesh sphere = test::make_icosphere(3);
   const SurfaceDistance d = measure_distance(sphere, sphere);

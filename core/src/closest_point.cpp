@@ -70,14 +70,29 @@ Eigen::Vector2d closest_on_triangle(const Vec3d& p, const Vec3d& a, const Vec3d&
   return best;
 }
 
+namespace {
+// Each scene costs about 0.7 MB of Embree's blocks: runs of 2^16 or 2^15 triangles put the
+// bunny (69k) in two or three, and its fit's peak up by 20 B per vertex.
+constexpr uint32_t kChunkTriangles = 1u << 17;
+}  // namespace
+
 struct SurfaceQuery::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   std::string last_error;
-  // Embree's own buffers, which the scene keeps: the closest-point math reads its corners from
-  // there, in double (exactly the floats it was given), without a second copy of the mesh.
+  // The corners (padded for Embree's SIMD loads) and position triangles the scene reads, and
+  // the closest-point math too, in double (exactly the floats it was given).
+  std::vector<float> vertex_copy;
+  std::vector<uint32_t> index_copy;
   const float* vertices = nullptr;
   const uint32_t* indices = nullptr;  // three position indices per triangle
+  // The compact layout of a large mesh: one scene per run of kChunkTriangles triangles, each
+  // an instance in `scene`, so that Embree's build holds its 32 B per triangle of references
+  // for one run at a time. On the dragon (871k triangles, 7 runs) the build then peaks at
+  // what the tree holds, 103 B per vertex, where one scene peaked at 152; the fit's queries
+  // take as long. Hits through instance k name triangle first_triangle[k] + its index there.
+  std::vector<RTCScene> chunks;
+  std::vector<uint32_t> first_triangle{0};
 
   void check(const char* step) {
     if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !last_error.empty())
@@ -85,15 +100,22 @@ struct SurfaceQuery::Impl {
   }
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
+    for (RTCScene chunk : chunks) rtcReleaseScene(chunk);
     if (device) rtcReleaseDevice(device);
   }
 };
 
 namespace {
 
+// The triangle a hit through `instance` (or none) names.
+uint32_t triangle_of(const std::vector<uint32_t>& first_triangle, uint32_t instance, uint32_t primitive) {
+  return instance == RTC_INVALID_GEOMETRY_ID ? primitive : first_triangle[instance] + primitive;
+}
+
 struct PointQueryState {
   const float* vertices;
   const uint32_t* indices;
+  const std::vector<uint32_t>* first_triangle;
   Vec3d query;
   SurfacePoint* result;
   double best_distance2;
@@ -101,7 +123,8 @@ struct PointQueryState {
 
 bool point_query_callback(RTCPointQueryFunctionArguments* args) {
   auto* state = static_cast<PointQueryState*>(args->userPtr);
-  const uint32_t* t = state->indices + 3 * size_t(args->primID);
+  const uint32_t triangle = triangle_of(*state->first_triangle, args->context->instID[0], args->primID);
+  const uint32_t* t = state->indices + 3 * size_t(triangle);
   auto corner = [&](int k) {
     const float* v = state->vertices + 3 * size_t(t[k]);
     return Vec3d(v[0], v[1], v[2]);
@@ -116,7 +139,7 @@ bool point_query_callback(RTCPointQueryFunctionArguments* args) {
   args->query->radius = static_cast<float>(d);
   SurfacePoint& r = *state->result;
   r.point = point.cast<float>();
-  r.triangle = args->primID;
+  r.triangle = triangle;
   r.barycentric = bc.cast<float>();
   r.distance = static_cast<float>(d);
   return true;
@@ -129,37 +152,69 @@ SurfaceQuery::SurfaceQuery(const Mesh& mesh, Layout layout) : impl_(std::make_un
   s.device = rtcNewDevice(nullptr);
   if (!s.device) throw std::runtime_error("Embree: cannot create a device");
   rtcSetDeviceErrorFunction(s.device, record_error, &s.last_error);
-  s.scene = rtcNewScene(s.device);
-  rtcSetSceneFlags(s.scene,
-                   layout == Layout::compact ? RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT : RTC_SCENE_FLAG_ROBUST);
-  rtcSetSceneBuildQuality(s.scene, RTC_BUILD_QUALITY_HIGH);
 
-  RTCGeometry geometry = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  // Embree allocates these buffers itself, with the padding its SIMD loads need.
-  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                               3 * sizeof(float), mesh.positions.size()));
-  auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                                 3 * sizeof(uint32_t), mesh.triangles.size()));
-  try {
-    s.check("buffer allocation");
-  } catch (...) {
-    rtcReleaseGeometry(geometry);
-    throw;
-  }
-  advise_huge_pages(vertices, 3 * sizeof(float) * mesh.positions.size());
-  advise_huge_pages(indices, 3 * sizeof(uint32_t) * mesh.triangles.size());
+  reserve_on_huge_pages(s.vertex_copy, 3 * mesh.positions.size() + 1);
+  s.vertex_copy.resize(3 * mesh.positions.size() + 1);  // one float more: the padding
   for (size_t v = 0; v < mesh.positions.size(); ++v)
-    for (int k = 0; k < 3; ++k) vertices[3 * v + k] = mesh.positions[v][k];
-  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
-    const Triangle t = mesh.position_triangle(f);
-    for (int k = 0; k < 3; ++k) indices[3 * f + k] = t[k];
+    for (int k = 0; k < 3; ++k) s.vertex_copy[3 * v + k] = mesh.positions[v][k];
+  s.vertices = s.vertex_copy.data();
+  // The compact tree reads a mesh's own triangles where they index its positions (its wedges
+  // are its positions: a scan without attributes), saving 12 B per triangle.
+  bool wedges_are_positions =
+      layout == Layout::compact && !mesh.triangles.empty() && mesh.wedge_position.size() == mesh.positions.size();
+  for (size_t w = 0; w < mesh.wedge_position.size() && wedges_are_positions; ++w)
+    wedges_are_positions = mesh.wedge_position[w] == w;
+  if (wedges_are_positions) {
+    static_assert(sizeof(Triangle) == 3 * sizeof(uint32_t));
+    s.indices = mesh.triangles.front().data();
+  } else {
+    reserve_on_huge_pages(s.index_copy, 3 * mesh.triangles.size());
+    s.index_copy.resize(3 * mesh.triangles.size());
+    for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+      const Triangle t = mesh.position_triangle(f);
+      for (int k = 0; k < 3; ++k) s.index_copy[3 * f + k] = t[k];
+    }
+    s.indices = s.index_copy.data();
   }
-  s.vertices = vertices;
-  s.indices = indices;
-  rtcCommitGeometry(geometry);
-  rtcAttachGeometry(s.scene, geometry);
-  rtcReleaseGeometry(geometry);
-  rtcCommitScene(s.scene);
+
+  // A scene of the triangles [first, first + count).
+  auto triangle_scene = [&](uint32_t first, uint32_t count) {
+    RTCScene scene = rtcNewScene(s.device);
+    rtcSetSceneFlags(
+        scene, layout == Layout::compact ? RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT : RTC_SCENE_FLAG_ROBUST);
+    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    RTCGeometry geometry = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, s.vertices, 0, 3 * sizeof(float),
+                               mesh.positions.size());
+    rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, s.indices,
+                               3 * sizeof(uint32_t) * size_t(first), 3 * sizeof(uint32_t), count);
+    rtcCommitGeometry(geometry);
+    rtcAttachGeometry(scene, geometry);
+    rtcReleaseGeometry(geometry);
+    rtcCommitScene(scene);
+    return scene;
+  };
+  const uint32_t triangles = static_cast<uint32_t>(mesh.triangles.size());
+  if (layout == Layout::fast || triangles <= kChunkTriangles) {
+    s.scene = triangle_scene(0, triangles);
+  } else {
+    s.scene = rtcNewScene(s.device);
+    rtcSetSceneFlags(s.scene, RTC_SCENE_FLAG_ROBUST);
+    const float identity[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};  // 3x4, column major
+    s.first_triangle.clear();
+    for (uint32_t first = 0; first < triangles; first += kChunkTriangles) {
+      s.first_triangle.push_back(first);
+      s.chunks.push_back(triangle_scene(first, std::min(kChunkTriangles, triangles - first)));
+      s.check("scene build");
+      RTCGeometry instance = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_INSTANCE);
+      rtcSetGeometryInstancedScene(instance, s.chunks.back());
+      rtcSetGeometryTransform(instance, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, identity);
+      rtcCommitGeometry(instance);
+      rtcAttachGeometryByID(s.scene, instance, static_cast<unsigned>(s.chunks.size() - 1));
+      rtcReleaseGeometry(instance);
+    }
+    rtcCommitScene(s.scene);
+  }
   s.check("scene build");
 }
 
@@ -167,7 +222,11 @@ SurfaceQuery::~SurfaceQuery() = default;
 
 SurfacePoint SurfaceQuery::closest_point(const Vec3f& query, float max_distance) const {
   SurfacePoint result;
-  PointQueryState state{impl_->vertices, impl_->indices, query.cast<double>(), &result,
+  PointQueryState state{impl_->vertices,
+                        impl_->indices,
+                        &impl_->first_triangle,
+                        query.cast<double>(),
+                        &result,
                         std::isfinite(max_distance) ? double(max_distance) * max_distance : INFINITY};
   RTCPointQuery point_query;
   point_query.x = query.x();
@@ -199,10 +258,11 @@ SurfacePoint SurfaceQuery::raycast(const Vec3f& origin, const Vec3f& direction, 
   hit.ray.flags = 0;
   hit.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   hit.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  hit.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
   rtcIntersect1(impl_->scene, &context, &hit);
   SurfacePoint result;
   if (hit.hit.geomID == RTC_INVALID_GEOMETRY_ID) return result;
-  result.triangle = hit.hit.primID;
+  result.triangle = triangle_of(impl_->first_triangle, hit.hit.instID[0], hit.hit.primID);
   result.barycentric = Vec2f(hit.hit.u, hit.hit.v);
   result.distance = hit.ray.tfar * direction.norm();
   result.point = origin + hit.ray.tfar * direction;
@@ -235,6 +295,7 @@ void SurfaceQuery::raycast(const Ray* rays, size_t count, SurfacePoint* hits) co
       packet.ray.flags[i] = 0;
       packet.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
       packet.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
+      packet.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
     }
     rtcIntersect16(valid, impl_->scene, &context, &packet);
     for (size_t i = 0; i < n; ++i) {
@@ -242,7 +303,7 @@ void SurfaceQuery::raycast(const Ray* rays, size_t count, SurfacePoint* hits) co
       result = SurfacePoint();
       if (packet.hit.geomID[i] == RTC_INVALID_GEOMETRY_ID) continue;
       const Ray& r = rays[first + i];
-      result.triangle = packet.hit.primID[i];
+      result.triangle = triangle_of(impl_->first_triangle, packet.hit.instID[0][i], packet.hit.primID[i]);
       result.barycentric = Vec2f(packet.hit.u[i], packet.hit.v[i]);
       result.distance = packet.ray.tfar[i] * r.direction.norm();
       result.point = r.origin + packet.ray.tfar[i] * r.direction;

@@ -10,14 +10,15 @@
 // of a thin plate never pulls on the far one. Samples far off count more (weight 1 + 0.1 d^2 /
 // rms^2: a step towards the largest distance, which the Hausdorff maximum measures, at a
 // small cost in RMS). A small term keeps each vertex near where it was, so that the system
-// stays well posed where few samples land; the equations are solved exactly (sparse
-// Cholesky) and the correspondences found again for the next round. A step that would turn
+// stays well posed where few samples land; the equations are solved (conjugate gradients, to
+// 1e-9) and the correspondences found again for the next round. A step that would turn
 // a face more than 90 degrees from its normal after the collapses (fold it over) is undone at
 // its corners; the triangles themselves are never changed.
 #include "meshlod/simplify.h"
 
 #include <tbb/parallel_for.h>
 
+#include <Eigen/IterativeLinearSolvers>
 #include <Eigen/Sparse>
 
 #include <algorithm>
@@ -28,14 +29,16 @@ namespace meshlod {
 namespace {
 
 using Vec3d = Eigen::Vector3d;
+using PackedNormal = std::array<int8_t, 3>;  // as SurfaceFitter keeps them
 
 Vec3f face_normal(const Vec3f& a, const Vec3f& b, const Vec3f& c) {
   return (b - a).cross(c - a);
 }
 
-// Area-weighted normals per position, and each position's third of its faces' areas.
-void position_normals_and_areas(const Mesh& mesh, std::vector<Vec3f>& normals, std::vector<float>& areas) {
-  normals.assign(mesh.positions.size(), Vec3f::Zero());
+// Each position's area-weighted normal, as a direction in steps of 1/127 (3 bytes: only the
+// side a normal faces is asked of it), and a third of its faces' areas.
+void position_normals_and_areas(const Mesh& mesh, std::vector<PackedNormal>& packed, std::vector<float>& areas) {
+  std::vector<Vec3f> normals(mesh.positions.size(), Vec3f::Zero());
   areas.assign(mesh.positions.size(), 0.0f);
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
     const Triangle p = mesh.position_triangle(t);
@@ -45,25 +48,53 @@ void position_normals_and_areas(const Mesh& mesh, std::vector<Vec3f>& normals, s
       areas[q] += n.norm() / 6;
     }
   }
+  packed.resize(normals.size());
+  for (size_t q = 0; q < normals.size(); ++q) {
+    const float length = normals[q].norm();
+    for (int k = 0; k < 3; ++k)
+      packed[q][k] = length > 0 && std::isfinite(length) ? int8_t(std::lround(127 * normals[q][k] / length)) : 0;
+  }
 }
+
+Vec3f unpack(const PackedNormal& n) {
+  return {float(n[0]), float(n[1]), float(n[2])};
+}
+
+// Where a sample's closest point of the other surface lies, as a round's queries found it:
+// 8 bytes, as one is kept per original vertex. The point itself is found again from the
+// triangle when the equations are assembled (the same arithmetic, so the same point).
+struct Correspondence {
+  uint32_t triangle = UINT32_MAX;                           // none: no equation this round
+  float distance = std::numeric_limits<float>::infinity();  // infinite: nothing found
+};
+
+// Conjugate gradients stop at this residual relative to the right-hand side's: 6 to 11
+// iterations a coordinate on the dragon, and far below a float's precision.
+constexpr double kSolveTolerance = 1e-9;
 
 // One least-squares equation: sum_k weights[k] x[corners[k]] = target, counted `weight` times.
 struct Equation {
   Triangle corners{0, 0, 0};
   Vec3f weights{0, 0, 0};
-  Vec3f target{0, 0, 0};
-  float weight = 0;                                         // 0: no equation this round
-  float distance = std::numeric_limits<float>::infinity();  // to the closest point; infinite: none
+  Vec3d target{0, 0, 0};
+  double weight = 0;
 };
 
 // A point of the LOD that pulls it onto the original: a vertex, an edge midpoint or a
 // centroid, with its share of the area (the vertices and midpoints of each face a tenth of it
-// each, the centroid four tenths).
+// each, the centroid four tenths). The corners say which: {v, v, v}, {a, b, b} or a face's
+// three (20 bytes, where weights of their own took 32; a face with a repeated corner has no
+// area, so no weight).
 struct LodSample {
   Triangle corners;
-  Vec3f weights;
   float area_share;  // of the faces it belongs to, summed
   uint32_t face;     // one face it lies on: its normal decides which way the LOD faces there
+
+  Vec3f weights() const {
+    if (corners[0] == corners[1]) return {1, 0, 0};
+    if (corners[1] == corners[2]) return {0.5f, 0.5f, 0};
+    return Vec3f(1, 1, 1) / 3;
+  }
 };
 
 // The LOD's samples, and the pattern of the normal equations: a vertex couples with itself
@@ -80,21 +111,29 @@ LodLayout lod_layout(const Mesh& lod) {
   std::vector<std::pair<std::pair<uint32_t, uint32_t>, uint32_t>> edges;  // (ends, face)
   std::vector<float> vertex_area(lod.positions.size(), 0.0f);
   std::vector<uint32_t> vertex_face(lod.positions.size(), UINT32_MAX);
+  std::vector<float> face_area(lod.triangles.size());
+  edges.reserve(3 * lod.triangles.size());
   for (uint32_t t = 0; t < lod.triangles.size(); ++t) {
     const Triangle p = lod.position_triangle(t);
-    const float area = 0.5f * face_normal(lod.positions[p[0]], lod.positions[p[1]], lod.positions[p[2]]).norm();
-    samples.push_back({p, Vec3f(1, 1, 1) / 3, 0.4f * area, t});
+    face_area[t] = 0.5f * face_normal(lod.positions[p[0]], lod.positions[p[1]], lod.positions[p[2]]).norm();
     for (int k = 0; k < 3; ++k) {
-      vertex_area[p[k]] += 0.1f * area;
+      vertex_area[p[k]] += 0.1f * face_area[t];
       vertex_face[p[k]] = std::min(vertex_face[p[k]], t);
       edges.push_back({std::minmax(p[k], p[(k + 1) % 3]), t});
     }
   }
-  for (uint32_t v = 0; v < lod.positions.size(); ++v)
-    if (vertex_face[v] != UINT32_MAX) samples.push_back({{v, v, v}, Vec3f(1, 0, 0), vertex_area[v], vertex_face[v]});
   std::sort(edges.begin(), edges.end());
+  size_t unique_edges = 0;
+  for (size_t i = 0; i < edges.size(); ++i) unique_edges += i == 0 || edges[i].first != edges[i - 1].first;
+  // The samples are the fit's largest LOD-sized array: room for exactly them.
+  samples.reserve(lod.triangles.size() + lod.positions.size() + unique_edges);
+  for (uint32_t t = 0; t < lod.triangles.size(); ++t)
+    samples.push_back({lod.position_triangle(t), 0.4f * face_area[t], t});
+  for (uint32_t v = 0; v < lod.positions.size(); ++v)
+    if (vertex_face[v] != UINT32_MAX) samples.push_back({{v, v, v}, vertex_area[v], vertex_face[v]});
   layout.on_border.assign(lod.positions.size(), 0);
   std::vector<std::pair<uint32_t, uint32_t>> couplings;  // both directions, and the diagonal
+  couplings.reserve(lod.positions.size() + 2 * unique_edges);
   for (uint32_t v = 0; v < lod.positions.size(); ++v) couplings.push_back({v, v});
   for (size_t i = 0; i < edges.size();) {
     size_t j = i;
@@ -105,7 +144,7 @@ LodLayout lod_layout(const Mesh& lod) {
     }
     const auto [a, b] = edges[i].first;
     if (j - i == 1) layout.on_border[a] = layout.on_border[b] = 1;
-    samples.push_back({{a, b, b}, Vec3f(0.5f, 0.5f, 0), area, edges[i].second});
+    samples.push_back({{a, b, b}, area, edges[i].second});
     couplings.push_back({a, b});
     couplings.push_back({b, a});
     i = j;
@@ -114,16 +153,13 @@ LodLayout lod_layout(const Mesh& lod) {
   // A face with a repeated position would couple a vertex with itself twice.
   couplings.erase(std::unique(couplings.begin(), couplings.end()), couplings.end());
   layout.row_start.assign(lod.positions.size() + 1, 0);
+  layout.columns.reserve(couplings.size());
   for (const auto& [row, column] : couplings) {
     ++layout.row_start[row + 1];
     layout.columns.push_back(int(column));
   }
   for (size_t r = 0; r < lod.positions.size(); ++r) layout.row_start[r + 1] += layout.row_start[r];
   return layout;
-}
-
-Vec3f barycentric(const SurfacePoint& s) {
-  return {1 - s.barycentric.x() - s.barycentric.y(), s.barycentric.x(), s.barycentric.y()};
 }
 
 }  // namespace
@@ -147,60 +183,83 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
     collapse_normals[t] = face_normal(lod.positions[c[0]], lod.positions[c[1]], lod.positions[c[2]]);
   }
   const Mesh& original = original_;
-  std::vector<Equation> from_original(original.positions.size()), from_lod(samples.size());
+  std::vector<Correspondence> from_original(original.positions.size()), from_lod(samples.size());
   // No closest point is farther than last round's distance plus the largest step since: a
   // search radius that lets Embree cull most of the tree.
   float largest_step = std::numeric_limits<float>::infinity();
-  auto radius = [&](const Equation& last) { return last.distance + largest_step + 1e-6f * last.distance; };
+  auto radius = [&](const Correspondence& last) { return last.distance + largest_step + 1e-6f * last.distance; };
+  auto find = [&](const SurfaceQuery& query, const Vec3f& point, Correspondence& c) {
+    const float r = radius(c);
+    SurfacePoint s = query.closest_point(point, r);
+    if (!s.valid() && std::isfinite(r)) s = query.closest_point(point);
+    c = {s.triangle, s.distance};
+  };
+  auto sample_point = [&](const LodSample& sample) {
+    const Vec3f w = sample.weights();
+    return Vec3f(w[0] * lod.positions[sample.corners[0]] + w[1] * lod.positions[sample.corners[1]] +
+                 w[2] * lod.positions[sample.corners[2]]);
+  };
+  auto lod_normal = [&](uint32_t t) {
+    const Triangle c = lod.position_triangle(t);
+    return face_normal(lod.positions[c[0]], lod.positions[c[1]], lod.positions[c[2]]);
+  };
+  // A correspondence counts (with the sample's area as its weight) only where the two surfaces
+  // face the same way there; its equation is then found again from the triangle.
+  auto original_weight = [&](uint32_t p) {
+    const Correspondence& c = from_original[p];
+    return c.triangle != UINT32_MAX && lod_normal(c.triangle).dot(unpack(normals_[p])) > 0 ? areas_[p] : 0.0f;
+  };
+  auto lod_weight = [&](size_t i) {
+    const Correspondence& c = from_lod[i];
+    if (c.triangle == UINT32_MAX) return 0.0f;
+    const Triangle o = original.position_triangle(c.triangle);
+    const Vec3f facing = face_normal(original.positions[o[0]], original.positions[o[1]], original.positions[o[2]]);
+    return facing.dot(lod_normal(samples[i].face)) > 0 ? samples[i].area_share : 0.0f;
+  };
+  auto original_equation = [&](uint32_t p, float weight) {
+    const Triangle corners = lod.position_triangle(from_original[p].triangle);
+    const Vec3d q = original.positions[p].cast<double>();
+    const Eigen::Vector2d bc =
+        closest_on_triangle(q, lod.positions[corners[0]].cast<double>(), lod.positions[corners[1]].cast<double>(),
+                            lod.positions[corners[2]].cast<double>());
+    return Equation{corners, Vec3f(float(1 - bc[0] - bc[1]), float(bc[0]), float(bc[1])), q, weight};
+  };
+  auto lod_equation = [&](size_t i, float weight) {
+    const Triangle o = original.position_triangle(from_lod[i].triangle);
+    const Vec3d a = original.positions[o[0]].cast<double>(), b = original.positions[o[1]].cast<double>(),
+                c = original.positions[o[2]].cast<double>();
+    const Eigen::Vector2d bc = closest_on_triangle(sample_point(samples[i]).cast<double>(), a, b, c);
+    return Equation{samples[i].corners, samples[i].weights(), a + bc[0] * (b - a) + bc[1] * (c - a), weight};
+  };
   // Each LOD vertex's distance to the original, as the last round left it.
   std::vector<float> vertex_distance(n);
   tbb::parallel_for(size_t(0), n,
                     [&](size_t p) { vertex_distance[p] = query_.closest_point(lod.positions[p]).distance; });
   for (int iteration = 0; iteration < iterations; ++iteration) {
-    const SurfaceQuery lod_query(lod);
-    tbb::parallel_for(size_t(0), original.positions.size(), [&](size_t p) {
-      Equation& e = from_original[p];
-      const float r = radius(e);
-      e.weight = 0;
-      if (!(areas_[p] > 0)) return;
-      SurfacePoint s = lod_query.closest_point(original.positions[p], r);
-      if (!s.valid() && std::isfinite(r)) s = lod_query.closest_point(original.positions[p]);
-      e.distance = s.distance;
-      if (!s.valid()) return;
-      const Triangle corners = lod.position_triangle(s.triangle);
-      const Vec3f facing = face_normal(lod.positions[corners[0]], lod.positions[corners[1]], lod.positions[corners[2]]);
-      if (!(facing.dot(normals_[p]) > 0)) return;
-      e = {corners, barycentric(s), original.positions[p], areas_[p], s.distance};
-    });
+    {
+      const SurfaceQuery lod_query(lod, SurfaceQuery::Layout::compact);
+      tbb::parallel_for(size_t(0), original.positions.size(), [&](size_t p) {
+        if (areas_[p] > 0) find(lod_query, original.positions[p], from_original[p]);
+      });
+    }
     tbb::parallel_for(size_t(0), samples.size(), [&](size_t i) {
-      const LodSample& sample = samples[i];
-      Equation& e = from_lod[i];
-      const float r = radius(e);
-      e.weight = 0;
-      if (!(sample.area_share > 0)) return;
-      const Vec3f point = sample.weights[0] * lod.positions[sample.corners[0]] +
-                          sample.weights[1] * lod.positions[sample.corners[1]] +
-                          sample.weights[2] * lod.positions[sample.corners[2]];
-      SurfacePoint s = query_.closest_point(point, r);
-      if (!s.valid() && std::isfinite(r)) s = query_.closest_point(point);
-      e.distance = s.distance;
-      if (!s.valid()) return;
-      const Triangle o = original.position_triangle(s.triangle);
-      const Triangle f = lod.position_triangle(sample.face);
-      const Vec3f facing = face_normal(lod.positions[f[0]], lod.positions[f[1]], lod.positions[f[2]]);
-      if (!(face_normal(original.positions[o[0]], original.positions[o[1]], original.positions[o[2]]).dot(facing) > 0))
-        return;
-      e = {sample.corners, sample.weights, s.point, sample.area_share, s.distance};
+      if (samples[i].area_share > 0) find(query_, sample_point(samples[i]), from_lod[i]);
     });
 
     // Normal equations, assembled in a fixed order: the same result for any thread count.
     double weight_sum = 0, squared_sum = 0;
     float apart = 0;  // the largest distance found either way
-    for (const std::vector<Equation>* list : {&from_original, &from_lod})
-      for (const Equation& e : *list) {
-        if (std::isfinite(e.distance)) apart = std::max(apart, e.distance);
-        if (e.weight > 0) weight_sum += e.weight, squared_sum += double(e.weight) * e.distance * e.distance;
-      }
+    for (const std::vector<Correspondence>* list : {&from_original, &from_lod})
+      for (const Correspondence& c : *list)
+        if (std::isfinite(c.distance)) apart = std::max(apart, c.distance);
+    for (uint32_t p = 0; p < from_original.size(); ++p) {
+      const double weight = original_weight(p), distance = from_original[p].distance;
+      weight_sum += weight, squared_sum += weight > 0 ? weight * distance * distance : 0.0;
+    }
+    for (size_t i = 0; i < from_lod.size(); ++i) {
+      const double weight = lod_weight(i), distance = from_lod[i].distance;
+      weight_sum += weight, squared_sum += weight > 0 ? weight * distance * distance : 0.0;
+    }
     const double rms2 = weight_sum > 0 ? squared_sum / weight_sum : 0;
     // Straight into the compressed rows: a triangle's corners are edge neighbours.
     std::vector<double> values(layout.columns.size(), 0.0);
@@ -211,28 +270,31 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
     };
     Eigen::MatrixX3d rhs = Eigen::MatrixX3d::Zero(n, 3);
     std::vector<double> row_weight(n, 0.0);
-    for (const std::vector<Equation>* list : {&from_original, &from_lod})
-      for (const Equation& e : *list) {
-        if (!(e.weight > 0)) continue;
-        const double weight = e.weight * (rms2 > 0 ? 1 + 0.1 * e.distance * e.distance / rms2 : 1.0);
-        for (int i = 0; i < 3; ++i) {
-          const uint32_t r = e.corners[i];
-          if (!movable[r] || e.weights[i] == 0) continue;
-          const double wi = weight * e.weights[i];
-          Vec3d target = e.target.cast<double>();
-          for (int j = 0; j < 3; ++j) {
-            if (e.weights[j] == 0) continue;
-            const uint32_t c = e.corners[j];
-            // A fixed corner's share moves to the right-hand side: the system stays symmetric.
-            if (movable[c])
-              add(r, c, wi * e.weights[j]);
-            else
-              target -= double(e.weights[j]) * lod.positions[c].cast<double>();
-          }
-          rhs.row(r) += wi * target.transpose();
-          row_weight[r] += wi;
+    auto assemble = [&](const Equation& e, float distance) {
+      const double weight = e.weight * (rms2 > 0 ? 1 + 0.1 * distance * distance / rms2 : 1.0);
+      for (int i = 0; i < 3; ++i) {
+        const uint32_t r = e.corners[i];
+        if (!movable[r] || e.weights[i] == 0) continue;
+        const double wi = weight * e.weights[i];
+        Vec3d target = e.target;
+        for (int j = 0; j < 3; ++j) {
+          if (e.weights[j] == 0) continue;
+          const uint32_t c = e.corners[j];
+          // A fixed corner's share moves to the right-hand side: the system stays symmetric.
+          if (movable[c])
+            add(r, c, wi * e.weights[j]);
+          else
+            target -= double(e.weights[j]) * lod.positions[c].cast<double>();
         }
+        rhs.row(r) += wi * target.transpose();
+        row_weight[r] += wi;
       }
+    };
+    for (uint32_t p = 0; p < from_original.size(); ++p)
+      if (const float weight = original_weight(p); weight > 0)
+        assemble(original_equation(p, weight), from_original[p].distance);
+    for (size_t i = 0; i < from_lod.size(); ++i)
+      if (const float weight = lod_weight(i); weight > 0) assemble(lod_equation(i, weight), from_lod[i].distance);
     // Stay near the current position with a hundredth of the vertex's own weight; 1 for a
     // vertex that may not move or that no sample reached.
     for (uint32_t p = 0; p < n; ++p) {
@@ -240,19 +302,25 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
       add(p, p, keep);
       rhs.row(p) += keep * lod.positions[p].cast<double>().transpose();
     }
-    // Symmetric, so its compressed rows are also its compressed columns.
+    // Symmetric, so its compressed rows are also its compressed columns. Conjugate gradients
+    // from the current positions, a coordinate at a time: the system is a mass matrix (each
+    // sample spreads over its corners) plus the keep term, well conditioned, and the
+    // iteration needs no memory beyond a few vectors, where a Cholesky factor of a
+    // 44k-vertex LOD took about 120 B per input vertex of the dragon at 10%.
     const int size = static_cast<int>(n), nonzeros = static_cast<int>(values.size());
     const Eigen::Map<const Eigen::SparseMatrix<double>> system(size, size, nonzeros, layout.row_start.data(),
                                                                layout.columns.data(), values.data());
-    const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(system);
-    if (solver.info() != Eigen::Success) return;
-    const Eigen::MatrixX3d solution = solver.solve(rhs);
-    if (solver.info() != Eigen::Success || !solution.allFinite()) return;
-
+    Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> solver;
+    solver.setTolerance(kSolveTolerance);
+    solver.compute(system);
     std::vector<Vec3f> next(lod.positions);
-    for (uint32_t p = 0; p < n; ++p) {
-      const Vec3f moved = solution.row(p).transpose().cast<float>();
-      if (movable[p] && moved.allFinite()) next[p] = moved;
+    Eigen::VectorXd guess(n);
+    for (int k = 0; k < 3; ++k) {
+      for (uint32_t p = 0; p < n; ++p) guess[p] = lod.positions[p][k];
+      const Eigen::VectorXd coordinate = solver.solveWithGuess(rhs.col(k), guess);
+      if (!coordinate.allFinite()) return;
+      for (uint32_t p = 0; p < n; ++p)
+        if (movable[p]) next[p][k] = float(coordinate[p]);
     }
     // Undo the step of any vertex it would take farther from the original than the two
     // surfaces are apart (the farthest correspondence either way this round, or the farthest

@@ -34,12 +34,15 @@ class SurfaceQuery {
  public:
   // How Embree lays out the tree. `compact` keeps triangles as indices into the one copy of
   // the corners: on the dragon it saves about 60 B per vertex for a few per cent of query
-  // time, worth it where the tree is held for long (the fit holds the original's). Both
-  // answer every query; on ties (a point as close to two triangles) they may name different
+  // time, worth it where the tree is held for long (the fit holds the original's), and
+  // builds a large mesh's tree in runs of triangles, which keeps the build's peak at about
+  // what the tree holds. Both answer every query; on ties (a point as close to two triangles) they may name different
   // triangles at the same distance.
   enum class Layout { fast, compact };
 
-  // Keeps a copy of the mesh's positions and position triangles (padded as Embree requires).
+  // Keeps a copy of the mesh's positions (padded as Embree requires) and of its position
+  // triangles, except in the compact layout where its wedges are its positions: then the
+  // tree reads `mesh.triangles` itself, and the mesh must outlive the query unchanged.
   explicit SurfaceQuery(const Mesh& mesh, Layout layout = Layout::fast);
   ~SurfaceQuery();
   SurfaceQuery(const SurfaceQuery&) = delete;

@@ -106,8 +106,9 @@ class SurfaceFitter {
  private:
   const Mesh& original_;
   SurfaceQuery query_;
-  std::vector<Vec3f> normals_;  // per original position, area-weighted
-  std::vector<float> areas_;    // per original position, a third of its faces' areas
+  using PackedNormal = std::array<int8_t, 3>;
+  std::vector<PackedNormal> normals_;  // per original position: its area-weighted normal's direction
+  std::vector<float> areas_;           // per original position, a third of its faces' areas
 };
 
 // Simplifies `mesh` until a stop condition of `options` holds or no collapse is allowed.
