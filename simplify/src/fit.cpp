@@ -16,6 +16,8 @@
 // its corners; the triangles themselves are never changed.
 #include "meshlod/simplify.h"
 
+#include "meshlod/memory.h"
+
 #include <tbb/parallel_for.h>
 
 #include <Eigen/IterativeLinearSolvers>
@@ -162,10 +164,18 @@ LodLayout lod_layout(const Mesh& lod) {
   return layout;
 }
 
+// What the caller freed (the simplifier's arrays, say) goes back to the system before the
+// tree is built, and what Embree's build freed after: see fit().
+const Mesh& returning_free_memory(const Mesh& mesh) {
+  return_free_memory();
+  return mesh;
+}
+
 }  // namespace
 
 SurfaceFitter::SurfaceFitter(const Mesh& original)
-    : original_(original), query_(original, SurfaceQuery::Layout::compact) {
+    : original_(original), query_(returning_free_memory(original), SurfaceQuery::Layout::compact) {
+  return_free_memory();
   position_normals_and_areas(original, normals_, areas_);
 }
 
@@ -236,12 +246,18 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
   tbb::parallel_for(size_t(0), n,
                     [&](size_t p) { vertex_distance[p] = query_.closest_point(lod.positions[p]).distance; });
   for (int iteration = 0; iteration < iterations; ++iteration) {
+    // Each round frees its arrays and tree, and Embree its build's references: glibc keeps
+    // such memory resident in its heap, where later arrays do not always fit (the bunny's fit
+    // at 10% peaked at 160-197 B per input vertex from call to call without this).
+    return_free_memory();
     {
       const SurfaceQuery lod_query(lod, SurfaceQuery::Layout::compact);
+      return_free_memory();
       tbb::parallel_for(size_t(0), original.positions.size(), [&](size_t p) {
         if (areas_[p] > 0) find(lod_query, original.positions[p], from_original[p]);
       });
     }
+    return_free_memory();  // the result's tree, before the equations' arrays
     tbb::parallel_for(size_t(0), samples.size(), [&](size_t i) {
       if (samples[i].area_share > 0) find(query_, sample_point(samples[i]), from_lod[i]);
     });
