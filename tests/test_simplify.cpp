@@ -774,6 +774,33 @@ TEST(Simplify, FitLowersTheDistanceAndKeepsTheSurface) {
   for (const Vec3f& p : one_round.positions) EXPECT_LE(query.closest_point(p).distance, 1.05 * before.symmetric.max);
 }
 
+// The same shape in millimetres or in kilometres fits to the same shape: the solve stops at a
+// residual relative to the round's step, not to the positions (where a locked border's rows
+// of weight 1 would dwarf the others, weighted by area, in small units).
+TEST(Simplify, FitDoesNotDependOnUnits) {
+  Mesh grid = test::make_grid(40);
+  for (Vec3f& p : grid.positions) p.z() = 0.05f * std::sin(9 * p.x()) * std::sin(7 * p.y());
+  SimplifyOptions locked;
+  locked.lock_border = true;
+  const Mesh lod = simplify_to(grid, 0.1, locked).mesh;
+  auto fitted_at = [&](float scale) {
+    Mesh original = grid, level = lod;
+    for (Vec3f& p : original.positions) p *= scale;
+    for (Vec3f& p : level.positions) p *= scale;
+    SurfaceFitter(original).fit(level, /*lock_border=*/true, 3);
+    for (Vec3f& p : level.positions) p /= scale;
+    return level;
+  };
+  const Mesh metres = fitted_at(1.0f), millimetres = fitted_at(1e-3f), kilometres = fitted_at(1e3f);
+  float moved = 0;
+  for (size_t p = 0; p < lod.positions.size(); ++p) {
+    moved = std::max(moved, (metres.positions[p] - lod.positions[p]).norm());
+    EXPECT_LT((millimetres.positions[p] - metres.positions[p]).norm(), 1e-5f) << p;
+    EXPECT_LT((kilometres.positions[p] - metres.positions[p]).norm(), 1e-5f) << p;
+  }
+  EXPECT_GT(moved, 1e-3f);  // the fit did move vertices
+}
+
 TEST(Simplify, FitKeepsLockedBordersAndIsDeterministic) {
   Mesh grid = test::make_grid(40);
   for (Vec3f& p : grid.positions) p.z() = 0.05f * std::sin(9 * p.x()) * std::sin(7 * p.y());

@@ -166,7 +166,7 @@ SurfaceQuery::SurfaceQuery(const Mesh& mesh, Layout layout) : impl_(std::make_un
     wedges_are_positions = mesh.wedge_position[w] == w;
   if (wedges_are_positions) {
     static_assert(sizeof(Triangle) == 3 * sizeof(uint32_t));
-    s.indices = mesh.triangles.front().data();
+    s.indices = reinterpret_cast<const uint32_t*>(mesh.triangles.data());
   } else {
     reserve_on_huge_pages(s.index_copy, 3 * mesh.triangles.size());
     s.index_copy.resize(3 * mesh.triangles.size());

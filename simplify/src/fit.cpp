@@ -63,15 +63,14 @@ Vec3f unpack(const PackedNormal& n) {
 }
 
 // Where a sample's closest point of the other surface lies, as a round's queries found it:
-// 8 bytes, as one is kept per original vertex. The point itself is found again from the
+// 8 bytes, as one is kept per original vertex (and per sample of the LOD). The point itself is found again from the
 // triangle when the equations are assembled (the same arithmetic, so the same point).
 struct Correspondence {
   uint32_t triangle = UINT32_MAX;                           // none: no equation this round
   float distance = std::numeric_limits<float>::infinity();  // infinite: nothing found
 };
 
-// Conjugate gradients stop at this residual relative to the right-hand side's: 6 to 11
-// iterations a coordinate on the dragon, and far below a float's precision.
+// Conjugate gradients stop at this residual relative to the first (see fit()).
 constexpr double kSolveTolerance = 1e-9;
 
 // One least-squares equation: sum_k weights[k] x[corners[k]] = target, counted `weight` times.
@@ -318,11 +317,15 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
       add(p, p, keep);
       rhs.row(p) += keep * lod.positions[p].cast<double>().transpose();
     }
-    // Symmetric, so its compressed rows are also its compressed columns. Conjugate gradients
-    // from the current positions, a coordinate at a time: the system is a mass matrix (each
-    // sample spreads over its corners) plus the keep term, well conditioned, and the
-    // iteration needs no memory beyond a few vectors, where a Cholesky factor of a
-    // 44k-vertex LOD took about 120 B per input vertex of the dragon at 10%.
+    // Symmetric, so its compressed rows are also its compressed columns. Conjugate gradients,
+    // a coordinate at a time, for the step from the current positions: the residual they stop
+    // at is then relative to what the round moves, in any units (for the positions it would be
+    // relative to their size, and a fixed vertex's row of weight 1 would dwarf the others,
+    // weighted by area). The system is a mass matrix (each sample spreads over its corners)
+    // plus the keep term, well conditioned, and the iteration needs no memory beyond a few
+    // vectors, where a Cholesky factor of a 44k-vertex LOD took about 120 B per input vertex of
+    // the dragon at 10%. A solve stopped by the iteration limit still gives a better step than
+    // none, and is taken.
     const int size = static_cast<int>(n), nonzeros = static_cast<int>(values.size());
     const Eigen::Map<const Eigen::SparseMatrix<double>> system(size, size, nonzeros, layout.row_start.data(),
                                                                layout.columns.data(), values.data());
@@ -330,13 +333,14 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
     solver.setTolerance(kSolveTolerance);
     solver.compute(system);
     std::vector<Vec3f> next(lod.positions);
-    Eigen::VectorXd guess(n);
+    Eigen::VectorXd current(n);
     for (int k = 0; k < 3; ++k) {
-      for (uint32_t p = 0; p < n; ++p) guess[p] = lod.positions[p][k];
-      const Eigen::VectorXd coordinate = solver.solveWithGuess(rhs.col(k), guess);
-      if (!coordinate.allFinite()) return;
+      for (uint32_t p = 0; p < n; ++p) current[p] = lod.positions[p][k];
+      const Eigen::VectorXd residual = rhs.col(k) - system * current;
+      const Eigen::VectorXd step = solver.solveWithGuess(residual, Eigen::VectorXd::Zero(n));
+      if (!step.allFinite()) return;
       for (uint32_t p = 0; p < n; ++p)
-        if (movable[p]) next[p][k] = float(coordinate[p]);
+        if (movable[p]) next[p][k] = float(current[p] + step[p]);
     }
     // Undo the step of any vertex it would take farther from the original than the two
     // surfaces are apart (the farthest correspondence either way this round, or the farthest

@@ -93,7 +93,8 @@ struct SimplifyResult {
 
 // Fits simplified meshes of one original to it (SimplifyOptions::fit_iterations, after Hoppe
 // et al. 1993): holds the original's closest-point tree, so that every level of a chain fits
-// against it without building it again.
+// against it without building it again. The original must outlive the fitter unchanged (its
+// tree may read the original's triangles).
 class SurfaceFitter {
  public:
   explicit SurfaceFitter(const Mesh& original);
