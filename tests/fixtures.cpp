@@ -241,6 +241,11 @@ std::string make_temp_dir(const std::string& name) {
   return dir.string();
 }
 
+TempDir::~TempDir() {
+  std::error_code ignored;
+  fs::remove_all(path_, ignored);
+}
+
 std::string shared_data(const std::string& relative) {
   for (const char* root : {MESHLOD_SHARED_DATA_DIR, "../shared/data"}) {
     const fs::path path = fs::path(root) / relative;

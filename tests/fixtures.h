@@ -39,6 +39,20 @@ void append(Mesh& a, const Mesh& b);
 // A fresh empty directory under the system's temporary directory.
 std::string make_temp_dir(const std::string& name);
 
+// make_temp_dir's directory, removed with what it holds when the object goes, also when a
+// failed ASSERT returns early.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& name) : path_(make_temp_dir(name)) {}
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
 // Path of a scan in ../shared/data, or "" when that folder is absent.
 std::string shared_data(const std::string& relative);
 

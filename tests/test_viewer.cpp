@@ -30,9 +30,8 @@ bool have_display() {
   if (!have_display()) GTEST_SKIP() << "no X display (and no xvfb-run to make one): viewer test skipped"
 
 // An ellipsoid with axes 1.5, 1 and 0.7: convex, with a curvature that varies over the surface,
-// so the levels' errors do too. Returns the chain directory.
-std::string make_chain(const std::string& name) {
-  const std::string dir = make_temp_dir(name);
+// so the levels' errors do too, built in `dir`. Returns the chain directory.
+std::string make_chain(const std::string& dir) {
   Mesh ellipsoid = make_icosphere(4);
   for (Vec3f& p : ellipsoid.positions) p = p.cwiseProduct(Vec3f(1.5f, 1.0f, 0.7f));
   ellipsoid.normals.clear();
@@ -160,7 +159,8 @@ TEST(ErrorMap, DistancesAreExactInsideFacesAndTheSameForAnyThreadCount) {
 // A chain directory gives its files (found even after the directory moved) and the distances
 // the chain measured, which are `meshlod measure`'s.
 TEST(Viewer, ChainDirectoryGivesItsFilesAndMeasuredDistances) {
-  const std::string chain = make_chain("viewer_chain_dir");
+  const TempDir dir("viewer_chain_dir");
+  const std::string chain = make_chain(dir.path());
   const std::string moved = fs::path(chain).parent_path().string() + "/moved";
   fs::rename(chain, moved);
   const ViewerInputs inputs = read_chain_directory(moved);
@@ -177,7 +177,8 @@ TEST(Viewer, ChainDirectoryGivesItsFilesAndMeasuredDistances) {
 
 TEST(Viewer, ScreenshotsAreNotBlankAndDifferBetweenLevels) {
   MESHLOD_REQUIRE_DISPLAY();
-  const std::string chain = make_chain("viewer_screenshots");
+  const TempDir dir("viewer_screenshots");
+  const std::string chain = make_chain(dir.path());
   const std::string first = chain + "/../level1.png", last = chain + "/../level3.png";
   for (const auto& [level, path] : {std::pair{1, first}, std::pair{3, last}}) {
     const CommandResult run = run_viewer(chain + " --samples 20000 --size 720x420 --view iso --level " +
@@ -224,7 +225,8 @@ TEST_P(ViewerExtremes, AreDrawnAtTheEndsOfTheColourMap) {
   SessionOptions options;
   options.direction = GetParam();
   options.resample.target_points = 60000;
-  const ViewerSession session = open_session(read_chain_directory(make_chain("viewer_extremes")), options);
+  const TempDir dir("viewer_extremes");
+  const ViewerSession session = open_session(read_chain_directory(make_chain(dir.path())), options);
   ASSERT_EQ(session.levels.size(), size_t(chain_levels));
   // The default range ends at the chain's largest distance, found on one of its levels.
   size_t worst = 0;
@@ -274,7 +276,8 @@ INSTANTIATE_TEST_SUITE_P(Viewer, ViewerExtremes, ::testing::Values(ErrorDirectio
 // The baked look puts the level's texture on screen; a level without one still renders.
 TEST(Viewer, BakedAppearanceShowsTheTexturesAndDegradesWithoutThem) {
   MESHLOD_REQUIRE_DISPLAY();
-  const std::string dir = make_temp_dir("viewer_baked");
+  const TempDir temp("viewer_baked");
+  const std::string& dir = temp.path();
   write_checker_png(dir + "/checker.png", 64, 64);
   save_mesh(make_textured_cube(6, dir + "/checker.png"), dir + "/cube.obj");
   const CommandResult chain =
@@ -331,7 +334,8 @@ int count_montage_panels(const RenderedImage& image) {
 
 TEST(Viewer, MontageHasOnePanelPerLevel) {
   MESHLOD_REQUIRE_DISPLAY();
-  const std::string chain = make_chain("viewer_montage");
+  const TempDir dir("viewer_montage");
+  const std::string chain = make_chain(dir.path());
   const std::string whole = chain + "/../montage.png", two = chain + "/../montage-two.png";
   CommandResult run = run_viewer(chain + " --samples 20000 --direction original --montage " + whole);
   ASSERT_EQ(run.exit_code, 0) << run.err;
@@ -346,7 +350,8 @@ TEST(Viewer, MontageHasOnePanelPerLevel) {
 
 TEST(Viewer, ErrorsNameTheFileAndUseTheExitCodes) {
   MESHLOD_REQUIRE_DISPLAY();
-  const std::string dir = make_temp_dir("viewer_errors");
+  const TempDir temp("viewer_errors");
+  const std::string& dir = temp.path();
   save_mesh(make_icosphere(1), dir + "/sphere.ply");
   auto check = [](const CommandResult& r, int code, const std::string& start) {
     EXPECT_EQ(r.exit_code, code) << r.err;
@@ -368,7 +373,8 @@ TEST(Viewer, ErrorsNameTheFileAndUseTheExitCodes) {
 // its report; the levels, the original (LOD0) and the measured distances come from them.
 TEST(Viewer, BuildOutputsGiveTheirLevels) {
   MESHLOD_REQUIRE_DISPLAY();
-  const std::string dir = make_temp_dir("viewer_build");
+  const TempDir temp("viewer_build");
+  const std::string& dir = temp.path();
   Mesh ellipsoid = make_icosphere(3);
   for (Vec3f& p : ellipsoid.positions) p = p.cwiseProduct(Vec3f(1.5f, 1.0f, 0.7f));
   save_mesh(ellipsoid, dir + "/ellipsoid.ply");
