@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -242,8 +243,9 @@ std::string make_temp_dir(const std::string& name) {
 }
 
 TempDir::~TempDir() {
-  std::error_code ignored;
-  fs::remove_all(path_, ignored);
+  std::error_code error;
+  fs::remove_all(path_, error);
+  if (error) std::fprintf(stderr, "cannot remove %s: %s\n", path_.c_str(), error.message().c_str());
 }
 
 std::string shared_data(const std::string& relative) {
@@ -276,7 +278,8 @@ void write_checker_png(const std::string& path, int w, int h) {
 namespace meshlod::test {
 
 CommandResult run_command(const std::string& command) {
-  const std::string dir = make_temp_dir("cmd");
+  const TempDir temp("cmd");
+  const std::string& dir = temp.path();
   const std::string out = dir + "/out", err = dir + "/err";
   const std::string line = command + " >" + out + " 2>" + err;
   CommandResult result;
@@ -299,7 +302,6 @@ CommandResult run_command(const std::string& command) {
   };
   result.out = slurp(out);
   result.err = slurp(err);
-  fs::remove_all(dir);
   return result;
 }
 

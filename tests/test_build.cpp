@@ -36,7 +36,8 @@ nlohmann::json glb_json(const std::string& path) {
 }
 
 TEST(Build, WritesMsftLodGlbAndReport) {
-  const std::string dir = test::make_temp_dir("build-head");
+  const test::TempDir temp("build-head");
+  const std::string& dir = temp.path();
   const auto r =
       test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.25,0.05 --no-timings");
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -69,14 +70,14 @@ TEST(Build, WritesMsftLodGlbAndReport) {
   EXPECT_EQ(report["levels"][0]["screen_coverage"], coverage[0]);
   // A viewer that ignores MSFT_lod sees LOD0, the original.
   EXPECT_EQ(load_mesh(dir + "/head.glb").triangles.size(), input);
-  fs::remove_all(dir);
 }
 
 // --fit: every level lies closer to the original. The fit lowers the squared distances both
 // ways, which the symmetric RMS measures (over the samples of both surfaces), and with them
 // the largest distance; neither one-sided RMS may grow.
 TEST(Build, FitBringsEveryLevelCloser) {
-  const std::string dir = test::make_temp_dir("build-fit");
+  const test::TempDir temp("build-fit");
+  const std::string& dir = temp.path();
   double rms[2][2] = {}, max[2][2] = {}, one_sided[2][2][2] = {};  // [fit][level]([side])
   for (int fit : {0, 1}) {
     const std::string out = dir + "/head" + std::to_string(fit) + ".glb";
@@ -99,11 +100,11 @@ TEST(Build, FitBringsEveryLevelCloser) {
     EXPECT_LT(max[1][level], max[0][level]) << "LOD" << level + 1;
     for (int side : {0, 1}) EXPECT_LE(one_sided[1][level][side], one_sided[0][level][side]) << "LOD" << level + 1;
   }
-  fs::remove_all(dir);
 }
 
 TEST(Build, SameBytesForAnyRunAndThreadCount) {
-  const std::string dir = test::make_temp_dir("build-determinism");
+  const test::TempDir temp("build-determinism");
+  const std::string& dir = temp.path();
   // Runs into the same path, one after the other, so that the reports name the same output.
   std::vector<std::string> glbs, reports;
   for (int threads : {1, 2, 2}) {
@@ -119,11 +120,11 @@ TEST(Build, SameBytesForAnyRunAndThreadCount) {
     EXPECT_TRUE(glbs[i] == glbs[0]) << "run " << i;
     EXPECT_TRUE(reports[i] == reports[0]) << "run " << i;
   }
-  fs::remove_all(dir);
 }
 
 TEST(Build, SplitWritesOneFilePerLevel) {
-  const std::string dir = test::make_temp_dir("build-split");
+  const test::TempDir temp("build-split");
+  const std::string& dir = temp.path();
   const auto r = test::run_command(meshlod_binary + " build " + head + " -o " + dir +
                                    "/head.glb --levels 0.5,0.1 --split --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -134,13 +135,13 @@ TEST(Build, SplitWritesOneFilePerLevel) {
     ASSERT_TRUE(fs::exists(file)) << file;
     EXPECT_EQ(load_mesh(file).triangles.size(), report["levels"][level]["triangles"].get<size_t>());
   }
-  fs::remove_all(dir);
 }
 
 // One bad asset in a batch: its one-line error, a non-zero exit, nothing written for it, and
 // the good assets built all the same.
 TEST(Build, BatchReportsAFailedAssetAndBuildsTheOthers) {
-  const std::string dir = test::make_temp_dir("build-batch");
+  const test::TempDir temp("build-batch");
+  const std::string& dir = temp.path();
   save_mesh(test::make_torus(32, 16), dir + "/torus.ply");
   { std::ofstream(dir + "/broken.ply") << "ply\nformat ascii 1.0\nelement vertex 3\n"; }
   const auto r = test::run_command(meshlod_binary + " build " + dir + "/torus.ply " + dir + "/broken.ply " + dir +
@@ -166,7 +167,6 @@ TEST(Build, BatchReportsAFailedAssetAndBuildsTheOthers) {
   EXPECT_EQ(test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/t.glb --levels 0.5,0.7")
                 .exit_code,
             2);
-  fs::remove_all(dir);
 }
 
 // The Khronos validator, installed by scripts/install-deps.sh: an untextured asset, and the
@@ -174,7 +174,8 @@ TEST(Build, BatchReportsAFailedAssetAndBuildsTheOthers) {
 TEST(Build, GlbPassesTheKhronosValidator) {
   const std::string modules = std::string(MESHLOD_SOURCE_DIR) + "/.npm-tools/node_modules";
   if (!fs::exists(modules + "/gltf-validator")) GTEST_SKIP() << "gltf-validator missing: run scripts/install-deps.sh";
-  const std::string dir = test::make_temp_dir("build-validator");
+  const test::TempDir temp("build-validator");
+  const std::string& dir = temp.path();
   save_mesh(test::make_torus(48, 24), dir + "/torus.ply");
   ASSERT_EQ(
       test::run_command(meshlod_binary + " build " + dir + "/torus.ply -o " + dir + "/torus.glb --quiet").exit_code, 0);
@@ -191,13 +192,13 @@ TEST(Build, GlbPassesTheKhronosValidator) {
     EXPECT_EQ(result["errors"], 0) << name << ": " << v.out;
     EXPECT_EQ(result["warnings"], 0) << name << ": " << v.out;
   }
-  fs::remove_all(dir);
 }
 
 // --bake: each level below LOD0 gets its own material with a normal and a colour map baked from
 // the original, TANGENT, and bake statistics in the report.
 TEST(Build, BakesMapsOntoEveryLevel) {
-  const std::string dir = test::make_temp_dir("build-bake");
+  const test::TempDir temp("build-bake");
+  const std::string& dir = temp.path();
   const auto r =
       test::run_command(meshlod_binary + " build " + head + " -o " + dir +
                         "/head.glb --levels 0.1,0.02 --bake normal,color --texture-size 256 --no-timings --quiet");
@@ -227,7 +228,6 @@ TEST(Build, BakesMapsOntoEveryLevel) {
                 .exit_code,
             0);
   EXPECT_TRUE(read_bytes(dir + "/head.glb") == first);
-  fs::remove_all(dir);
 }
 
 // A level baked into a new atlas is simplified without the original's UVs, whose seams would
@@ -236,7 +236,8 @@ TEST(Build, BakesMapsOntoEveryLevel) {
 // the corners locked, the UVs let no edge collapse; unlocked, the corners move along the seams
 // and each face keeps its chart's UVs.
 TEST(Build, NewAtlasLetsTheLevelsLeaveTheUvSeams) {
-  const std::string dir = test::make_temp_dir("build-new-atlas");
+  const test::TempDir temp("build-new-atlas");
+  const std::string& dir = temp.path();
   save_mesh(test::make_sphere_of_charts(3), dir + "/charts.obj");
   auto build = [&](const std::string& atlas, const std::string& flags = "") {
     const auto r = test::run_command(meshlod_binary + " build " + dir + "/charts.obj -o " + dir + "/" + atlas +
@@ -263,14 +264,14 @@ TEST(Build, NewAtlasLetsTheLevelsLeaveTheUvSeams) {
     EXPECT_LT(packed["hausdorff"]["symmetric"]["max_pct"].get<double>(), 2.0) << atlas;
     EXPECT_EQ(packed_warning.find("warning"), std::string::npos) << packed_warning;
   }
-  fs::remove_all(dir);
 }
 
 // `auto` keeps the original's UVs on the levels that reach their targets with them: the YCB
 // banana's atlas lets it reach 25%, and holds it at 764 triangles for 3% (472).
 TEST(Build, AutoAtlasLeavesTheUvSeamsWhereTheyHoldALevel) {
   MESHLOD_REQUIRE_SHARED(banana, "ycb_011_banana/textured_simple_reoriented.obj");
-  const std::string dir = test::make_temp_dir("build-auto-atlas");
+  const test::TempDir temp("build-auto-atlas");
+  const std::string& dir = temp.path();
   auto build = [&](const std::string& name, const std::string& flags) {
     const auto r = test::run_command(meshlod_binary + " build " + banana + " -o " + dir + "/" + name +
                                      ".glb --levels 0.25,0.03 --texture-size 128 --quiet " + flags);
@@ -299,7 +300,6 @@ TEST(Build, AutoAtlasLeavesTheUvSeamsWhereTheyHoldALevel) {
   const nlohmann::json gltf = glb_json(dir + "/normal.glb");
   const auto& primitive = gltf["meshes"][2]["primitives"][0];
   EXPECT_TRUE(gltf["materials"][primitive["material"].get<int>()]["pbrMetallicRoughness"].contains("baseColorTexture"));
-  fs::remove_all(dir);
 }
 
 // --compress: every baked texture also references a DDS (BC5 normals, BC1 colour, mips
@@ -307,7 +307,8 @@ TEST(Build, AutoAtlasLeavesTheUvSeamsWhereTheyHoldALevel) {
 // DDS files read back through OpenImageIO, the validator finds no error, and the report gives
 // the compression errors per level.
 TEST(Build, CompressEmbedsDdsThroughMsftTextureDds) {
-  const std::string dir = test::make_temp_dir("build-compress");
+  const test::TempDir temp("build-compress");
+  const std::string& dir = temp.path();
   const std::string command =
       meshlod_binary + " build " + head + " -o " + dir +
       "/head.glb --levels 0.1,0.02 --bake normal,color --texture-size 256 --compress --no-timings --quiet";
@@ -377,13 +378,13 @@ TEST(Build, CompressEmbedsDdsThroughMsftTextureDds) {
   EXPECT_TRUE(read_bytes(dir + "/head.glb") == first) << "byte-identical across thread counts";
   EXPECT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/x.glb --compress").exit_code, 2)
       << "--compress needs --bake";
-  fs::remove_all(dir);
 }
 
 // cmake/MeshLOD.cmake in a tiny Ninja project: the first build makes the LODs, the second does
 // nothing, and an options change builds them again.
 TEST(Build, CMakeModuleRebuildsOnlyWhenSomethingChanged) {
-  const std::string dir = test::make_temp_dir("build-cmake");
+  const test::TempDir temp("build-cmake");
+  const std::string& dir = temp.path();
   save_mesh(test::make_torus(32, 16), dir + "/torus.ply");
   const std::string source = std::string(MESHLOD_SOURCE_DIR);
   auto configure = [&](const std::string& options) {
@@ -406,7 +407,6 @@ TEST(Build, CMakeModuleRebuildsOnlyWhenSomethingChanged) {
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   EXPECT_NE(r.out.find("meshlod: LODs of"), std::string::npos) << r.out;
   EXPECT_EQ(nlohmann::json::parse(read_bytes(dir + "/build/asset.report.json"))["levels"].size(), 3u);
-  fs::remove_all(dir);
 }
 
 // A real engine: Babylon.js's glTF loader (NullEngine, under node) loads the MSFT_lod GLB level
@@ -414,7 +414,8 @@ TEST(Build, CMakeModuleRebuildsOnlyWhenSomethingChanged) {
 TEST(Build, BabylonLoadsEveryLevel) {
   const std::string modules = std::string(MESHLOD_SOURCE_DIR) + "/.npm-tools/node_modules";
   if (!fs::exists(modules + "/@babylonjs/loaders")) GTEST_SKIP() << "Babylon.js missing: run scripts/install-deps.sh";
-  const std::string dir = test::make_temp_dir("build-babylon");
+  const test::TempDir temp("build-babylon");
+  const std::string& dir = temp.path();
   ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir + "/head.glb --levels 0.25,0.05 --quiet")
                 .exit_code,
             0);
@@ -428,7 +429,6 @@ TEST(Build, BabylonLoadsEveryLevel) {
   const nlohmann::json report = nlohmann::json::parse(read_bytes(dir + "/head.report.json"));
   EXPECT_EQ(loaded["meshes"][0]["triangles"], report["levels"][0]["triangles"]);
   EXPECT_EQ(loaded["meshes"][0]["textures"], 2);
-  fs::remove_all(dir);
 }
 
 // A glTF scene written by hand (its JSON and a .bin beside it), not by meshlod:
@@ -510,7 +510,8 @@ std::vector<size_t> primitive_triangles(const nlohmann::json& gltf, int mesh) {
 // Every primitive of a glTF gets its own chain, and the output keeps the nodes (names,
 // transforms, hierarchy, a mesh shared by two nodes) with MSFT_lod on each node with a mesh.
 TEST(Build, GltfSceneGetsOneChainPerPrimitive) {
-  const std::string dir = test::make_temp_dir("build-scene");
+  const test::TempDir temp("build-scene");
+  const std::string& dir = temp.path();
   write_scene_gltf(dir + "/scene.gltf");
   const auto r = test::run_command(meshlod_binary + " build " + dir + "/scene.gltf -o " + dir +
                                    "/scene.glb --levels 0.5,0.2 --no-timings");
@@ -608,7 +609,6 @@ TEST(Build, GltfSceneGetsOneChainPerPrimitive) {
       EXPECT_EQ(result["errors"], 0) << name << ": " << v.out;
       EXPECT_EQ(result["warnings"], 0) << name << ": " << v.out;
     }
-  fs::remove_all(dir);
 }
 
 // Runs babylon_chromium.mjs on `glb`: headless Chromium, Babylon.js on WebGL, the GLB served on
@@ -639,7 +639,8 @@ bool chromium_available(std::string& why) {
 TEST(Build, ChromiumBabylonStreamsEveryLevel) {
   std::string why;
   if (!chromium_available(why)) GTEST_SKIP() << why;
-  const std::string dir = test::make_temp_dir("build-chromium");
+  const test::TempDir temp("build-chromium");
+  const std::string& dir = temp.path();
   ASSERT_EQ(test::run_command(meshlod_binary + " build " + head + " -o " + dir +
                               "/head.glb --levels 0.25,0.05 --bake normal,color --texture-size 256 --quiet")
                 .exit_code,
@@ -672,7 +673,6 @@ TEST(Build, ChromiumBabylonStreamsEveryLevel) {
   EXPECT_GT(seen["covered_fraction"].get<double>(), 0.02);  // the head is on screen, lit
   const std::string png = read_bytes(screenshot);
   EXPECT_EQ(png.substr(0, 8), "\x89PNG\r\n\x1a\n");
-  fs::remove_all(dir);
 }
 
 // The hand-written scene in the browser: at every level Babylon shows each node's own level,
@@ -681,7 +681,8 @@ TEST(Build, ChromiumBabylonStreamsEveryLevel) {
 TEST(Build, ChromiumBabylonStreamsEveryNodeOfAScene) {
   std::string why;
   if (!chromium_available(why)) GTEST_SKIP() << why;
-  const std::string dir = test::make_temp_dir("build-chromium-scene");
+  const test::TempDir temp("build-chromium-scene");
+  const std::string& dir = temp.path();
   write_scene_gltf(dir + "/scene.gltf");
   ASSERT_EQ(test::run_command(meshlod_binary + " build " + dir + "/scene.gltf -o " + dir +
                               "/scene.glb --levels 0.5,0.2 --quiet")
@@ -707,7 +708,6 @@ TEST(Build, ChromiumBabylonStreamsEveryNodeOfAScene) {
     EXPECT_EQ(shown, expected) << "LOD" << level << ": " << seen["loads"][i].dump();
   }
   EXPECT_GT(seen["covered_fraction"].get<double>(), 0.01);
-  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -16,7 +16,8 @@ namespace {
 const std::string meshlod_binary = MESHLOD_BINARY;
 
 TEST(Cli, InfoJsonOnATorus) {
-  const std::string dir = test::make_temp_dir("cli-info");
+  const test::TempDir temp("cli-info");
+  const std::string& dir = temp.path();
   save_mesh(test::make_torus(16, 8), dir + "/torus.obj");
   const auto r = test::run_command(meshlod_binary + " info --json " + dir + "/torus.obj");
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -28,11 +29,11 @@ TEST(Cli, InfoJsonOnATorus) {
   EXPECT_EQ(info["topology"]["boundary_loops"], 0);
   EXPECT_EQ(info["topology"]["closed_manifold"], true);
   EXPECT_GT(info["bounding_box"]["diagonal"].get<double>(), 2.0);
-  std::filesystem::remove_all(dir);
 }
 
 TEST(Cli, MeasureJsonHasTopLevelHausdorff) {
-  const std::string dir = test::make_temp_dir("cli-measure");
+  const test::TempDir temp("cli-measure");
+  const std::string& dir = temp.path();
   Mesh a = test::make_grid(4), b = a;
   for (Vec3f& p : b.positions) p.z() += 0.25f;
   save_mesh(a, dir + "/a.ply");
@@ -45,7 +46,6 @@ TEST(Cli, MeasureJsonHasTopLevelHausdorff) {
   for (const char* side : {"a_to_b", "b_to_a"})
     for (const char* key : {"max", "mean", "rms", "max_pct", "mean_pct", "rms_pct"})
       EXPECT_TRUE(m[side].contains(key)) << side << "." << key;
-  std::filesystem::remove_all(dir);
 }
 
 TEST(Cli, ExitCodesAndOneLineErrors) {
@@ -64,7 +64,8 @@ TEST(Cli, ExitCodesAndOneLineErrors) {
 // --fit N: the report's measured distance falls, the file keeps its triangles; a negative
 // count is a usage error.
 TEST(Cli, SimplifyFitLowersTheMeasuredError) {
-  const std::string dir = test::make_temp_dir("cli-fit");
+  const test::TempDir temp("cli-fit");
+  const std::string& dir = temp.path();
   Mesh sphere = test::make_icosphere(4);
   for (Vec3f& p : sphere.positions) p *= 1 + 0.1f * std::sin(7 * p.x()) * std::sin(5 * p.y());
   save_mesh(sphere, dir + "/in.ply");
@@ -84,14 +85,14 @@ TEST(Cli, SimplifyFitLowersTheMeasuredError) {
       test::run_command(meshlod_binary + " simplify " + dir + "/in.ply " + dir + "/bad.ply --ratio 0.05 --fit -1");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_FALSE(std::filesystem::exists(dir + "/bad.ply"));
-  std::filesystem::remove_all(dir);
 }
 
 // A level that stops above its target says so, on stderr and in the report, with what holds
 // it: a textured cube's eight corners (three UV charts meet at each) when they are locked, and
 // a torus's handle. Unlocked, the corners move along the cube's edges down to a tetrahedron.
 TEST(Cli, SimplifyReportsWhatHoldsAShortfall) {
-  const std::string dir = test::make_temp_dir("cli-shortfall");
+  const test::TempDir temp("cli-shortfall");
+  const std::string& dir = temp.path();
   save_mesh(test::make_textured_cube(4), dir + "/cube.obj");
   save_mesh(test::make_torus(16, 8), dir + "/torus.obj");
   int run = 0;  // each run its own files: none reads an earlier run's report
@@ -143,7 +144,6 @@ TEST(Cli, SimplifyReportsWhatHoldsAShortfall) {
   EXPECT_EQ(levels[1]["target_reached"], true);
   EXPECT_EQ(levels[2]["target_reached"], false);
   EXPECT_EQ(levels[2]["held_by"]["genus"], 1);
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

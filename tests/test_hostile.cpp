@@ -83,7 +83,8 @@ class Hostile : public testing::TestWithParam<Case> {};
 
 TEST_P(Hostile, GivesTheDocumentedOutcome) {
   const Case& c = GetParam();
-  const std::string out = test::make_temp_dir("hostile");
+  const test::TempDir temp("hostile");
+  const std::string& out = temp.path();
   const std::string arguments = replace_all(replace_all(c.arguments, "{in}", hostile_dir()), "{out}", out);
   const auto r = test::run_command(std::string(kMemoryLimit) + "timeout 30 " + MESHLOD_BINARY + " " + arguments);
   SCOPED_TRACE("meshlod " + arguments + "\nstdout: " + r.out + "\nstderr: " + r.err);
@@ -118,7 +119,6 @@ TEST_P(Hostile, GivesTheDocumentedOutcome) {
       EXPECT_LE(after["topology"][key].get<size_t>(), before["topology"][key].get<size_t>()) << file << " " << key;
     EXPECT_GT(after["triangles"].get<size_t>(), 0u) << file;
   }
-  fs::remove_all(out);
 }
 
 // A missing or mangled list would otherwise pass by generating no tests at all.

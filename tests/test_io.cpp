@@ -33,7 +33,8 @@ Counts counts(const Mesh& m) {
 class RoundTrip : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(RoundTrip, TexturedCubeKeepsSeamsAttributesAndMaterial) {
-  const std::string dir = test::make_temp_dir("roundtrip-cube-" + GetParam());
+  const test::TempDir temp("roundtrip-cube-" + GetParam());
+  const std::string& dir = temp.path();
   test::write_checker_png(dir + "/checker.png", 64, 64);
   const Mesh cube = test::make_cube(true, dir + "/checker.png");
   const std::string path = dir + "/cube." + GetParam();
@@ -58,11 +59,11 @@ TEST_P(RoundTrip, TexturedCubeKeepsSeamsAttributesAndMaterial) {
   }
   const TopologyInfo topology = analyze_topology(back);
   EXPECT_TRUE(topology.is_closed_manifold());  // seams do not open the surface
-  fs::remove_all(dir);
 }
 
 TEST_P(RoundTrip, SphereKeepsCountsAndValues) {
-  const std::string dir = test::make_temp_dir("roundtrip-sphere-" + GetParam());
+  const test::TempDir temp("roundtrip-sphere-" + GetParam());
+  const std::string& dir = temp.path();
   const Mesh sphere = test::make_uv_sphere(12, 24);
   // Loading welds nothing here (every wedge differs by UV or normal) but drops the two pole
   // wedges no triangle uses.
@@ -74,13 +75,13 @@ TEST_P(RoundTrip, SphereKeepsCountsAndValues) {
   EXPECT_EQ(counts(back), expected);
   for (size_t t = 0; t < back.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k) EXPECT_EQ(back.corner_position(t, k), sphere.corner_position(t, k));
-  fs::remove_all(dir);
 }
 
 INSTANTIATE_TEST_SUITE_P(Formats, RoundTrip, ::testing::Values("ply", "obj", "glb"));
 
 TEST(ReadObj, PolygonsNegativeIndicesAndMaterials) {
-  const std::string dir = test::make_temp_dir("obj");
+  const test::TempDir temp("obj");
+  const std::string& dir = temp.path();
   test::write_checker_png(dir + "/tex.png", 8, 8);
   write_text(dir + "/m.mtl", "newmtl red\nKd 1 0 0\nmap_Kd tex.png\n");
   write_text(dir + "/quad.obj",
@@ -96,11 +97,11 @@ TEST(ReadObj, PolygonsNegativeIndicesAndMaterials) {
   EXPECT_EQ(m.materials[0].base_color_texture.path, dir + "/tex.png");
   // OBJ's v = 0 (bottom) becomes glTF's v = 1.
   EXPECT_FLOAT_EQ(m.uvs[0][m.triangles[0][0]].y(), 1.0f);
-  fs::remove_all(dir);
 }
 
 TEST(ReadPly, AsciiColorsAndBigEndianBinary) {
-  const std::string dir = test::make_temp_dir("ply");
+  const test::TempDir temp("ply");
+  const std::string& dir = temp.path();
   write_text(dir + "/a.ply",
              "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
              "property uchar red\nproperty uchar green\nproperty uchar blue\nelement face 1\n"
@@ -132,11 +133,11 @@ TEST(ReadPly, AsciiColorsAndBigEndianBinary) {
   ASSERT_EQ(b.triangles.size(), 1u);
   EXPECT_EQ(b.corner_position(0, 1), Vec3f(2, 0, 0));
   EXPECT_EQ(b.corner_position(0, 2), Vec3f(0, 3, 0));
-  fs::remove_all(dir);
 }
 
 TEST(ReadStlAndOff, WeldsTriangleSoupAndReadsOff) {
-  const std::string dir = test::make_temp_dir("stl");
+  const test::TempDir temp("stl");
+  const std::string& dir = temp.path();
   // Two facets sharing an edge: six corners, four distinct positions after welding.
   write_text(dir + "/s.stl",
              "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 1 1 0\nendloop\nendfacet\n"
@@ -166,11 +167,11 @@ TEST(ReadStlAndOff, WeldsTriangleSoupAndReadsOff) {
   const Mesh o = load_mesh(dir + "/t.off");
   EXPECT_EQ(o.triangles.size(), 2u);
   EXPECT_EQ(o.positions.size(), 4u);
-  fs::remove_all(dir);
 }
 
 TEST(ReadGltf, AppliesNodeTransformsToPositionsAndNormals) {
-  const std::string dir = test::make_temp_dir("gltf");
+  const test::TempDir temp("gltf");
+  const std::string& dir = temp.path();
   // One triangle in a data URI: positions (0,0,0) (1,0,0) (0,1,0), normals +z; the node
   // scales x by -2 (a mirror, so the winding must flip) and translates by (10, 0, 0).
   const float data[18] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 1, 0, 0, 1};
@@ -199,11 +200,11 @@ TEST(ReadGltf, AppliesNodeTransformsToPositionsAndNormals) {
   EXPECT_EQ(m.corner_position(0, 1), Vec3f(10, 1, 0));
   EXPECT_EQ(m.corner_position(0, 2), Vec3f(8, 0, 0));
   EXPECT_GT(triangle_area_vector(m, 0).dot(m.normals[m.triangles[0][0]]), 0.0f);
-  fs::remove_all(dir);
 }
 
 TEST(Load, DropsDegenerateFacesOnlyWhenAsked) {
-  const std::string dir = test::make_temp_dir("degenerate");
+  const test::TempDir temp("degenerate");
+  const std::string& dir = temp.path();
   write_text(dir + "/d.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 4\n");  // second: zero area
   EXPECT_EQ(load_mesh(dir + "/d.obj").triangles.size(), 2u);
   LoadReport report;
@@ -211,16 +212,15 @@ TEST(Load, DropsDegenerateFacesOnlyWhenAsked) {
   options.drop_degenerate = true;
   EXPECT_EQ(load_mesh(dir + "/d.obj", options, &report).triangles.size(), 1u);
   EXPECT_EQ(report.dropped_degenerate, 1u);
-  fs::remove_all(dir);
 }
 
 TEST(Save, NeverLeavesAPartialFile) {
-  const std::string dir = test::make_temp_dir("atomic");
+  const test::TempDir temp("atomic");
+  const std::string& dir = temp.path();
   Mesh bad = test::make_grid(2);
   bad.positions[0].x() = std::numeric_limits<float>::quiet_NaN();
   EXPECT_THROW(save_mesh(bad, dir + "/bad.glb"), InputError);
   EXPECT_TRUE(fs::is_empty(dir));
-  fs::remove_all(dir);
 }
 
 // The shared scans: every one loads, and a GLB round trip keeps its counts and attributes.
@@ -229,7 +229,8 @@ class SharedScan : public ::testing::TestWithParam<std::string> {};
 TEST_P(SharedScan, GlbRoundTripKeepsEverything) {
   MESHLOD_REQUIRE_SHARED(path, GetParam());
   const Mesh original = load_mesh(path);
-  const std::string dir = test::make_temp_dir("scan");
+  const test::TempDir temp("scan");
+  const std::string& dir = temp.path();
   save_mesh(original, dir + "/scan.glb");
   const Mesh back = load_mesh(dir + "/scan.glb");
   EXPECT_EQ(counts(back), counts(original));
@@ -240,7 +241,6 @@ TEST_P(SharedScan, GlbRoundTripKeepsEverything) {
   const Mesh ply = load_mesh(dir + "/scan.ply");
   EXPECT_EQ(ply.triangles.size(), original.triangles.size());
   EXPECT_EQ(ply.positions.size(), original.positions.size());
-  fs::remove_all(dir);
 }
 
 INSTANTIATE_TEST_SUITE_P(Scans, SharedScan,

@@ -147,7 +147,8 @@ std::vector<float> reference_tangents(const Mesh& mesh, std::string& why) {
       for (int k = 0; k < 3; ++k) soup["normal"].push_back(mesh.normals[w][k]);
       for (int k = 0; k < 2; ++k) soup["uv"].push_back(mesh.uvs[0][w][k]);
     }
-  const std::string dir = test::make_temp_dir("mikktspace");
+  const test::TempDir temp("mikktspace");
+  const std::string& dir = temp.path();
   std::ofstream(dir + "/in.json") << soup.dump();
   std::ofstream(dir + "/run.js")
       << "const { generateTangents } = require('" << prefix << "/node_modules/mikktspace');\n"
@@ -162,7 +163,6 @@ std::vector<float> reference_tangents(const Mesh& mesh, std::string& why) {
     return {};
   }
   std::vector<float> result = nlohmann::json::parse(slurp(dir + "/out.json")).get<std::vector<float>>();
-  fs::remove_all(dir);
   return result;
 }
 
@@ -345,7 +345,8 @@ TEST(Bake, VertexColorsReadBackAtLodVertices) {
   BakeOptions options;
   options.size = 512;
   options.bake_normal = false;
-  const std::string dir = test::make_temp_dir("bake-colors");
+  const test::TempDir temp("bake-colors");
+  const std::string& dir = temp.path();
   const BakeResult result = bake(original, lod, options);
   write_map(result.maps[0], dir + "/color.png", ImageBits::uint8);
   const BakedMap decoded = read_map(dir + "/color.png");
@@ -361,7 +362,6 @@ TEST(Bake, VertexColorsReadBackAtLodVertices) {
   EXPECT_LT(worst, 0.02) << "largest channel difference at the LOD's vertices";
   for (size_t i = 3; i < decoded.texels.size(); i += 4)
     ASSERT_GT(decoded.texels[i], 0.99f) << "unfilled texel " << i / 4;
-  fs::remove_all(dir);
 }
 
 // The same on a real scan with vertex colours (the Smithsonian coral, colours derived from its
@@ -402,7 +402,8 @@ TEST(Bake, VertexColoredScanReadsBack) {
 // A plane textured with a smooth periodic image whose UVs run over [0,2] (wrap mode repeat),
 // baked onto a per-triangle atlas: the baked colours are the texture at the original's UVs.
 TEST(Bake, TextureResampledThroughOriginalUVsWithWrap) {
-  const std::string dir = test::make_temp_dir("bake-texture");
+  const test::TempDir temp("bake-texture");
+  const std::string& dir = temp.path();
   const int texture_size = 64;
   auto pattern = [](float u, float v) {
     return Vec4f(0.5f + 0.4f * std::sin(2 * float(M_PI) * u), 0.5f + 0.4f * std::cos(2 * float(M_PI) * v), 0.5f, 1);
@@ -446,7 +447,6 @@ TEST(Bake, TextureResampledThroughOriginalUVsWithWrap) {
     worst = std::max<double>(worst, (baked - pattern(2 * p.x(), 2 * (1 - p.y()))).cwiseAbs().maxCoeff());
   }
   EXPECT_LT(worst, 0.02) << "largest channel difference from the texture at the original's UV";
-  fs::remove_all(dir);
 }
 
 // Charts packed by their shapes fill the square, and none folds over itself: on the shipped
@@ -540,7 +540,8 @@ TEST(Bake, SameBytesForAnyThreadCount) {
   const Mesh lod = packed_with_tangents(make_flat_plane(3), 128);
   BakeOptions options = normal_map_only(128);
   options.bake_displacement = true;
-  const std::string dir = test::make_temp_dir("bake-determinism");
+  const test::TempDir temp("bake-determinism");
+  const std::string& dir = temp.path();
   std::vector<std::string> files;
   for (int threads : {1, 2, 2}) {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
@@ -553,7 +554,6 @@ TEST(Bake, SameBytesForAnyThreadCount) {
   }
   ASSERT_EQ(files.size(), 6u);
   for (size_t i = 2; i < files.size(); ++i) EXPECT_EQ(files[i], files[i % 2]) << "run " << i / 2 << " map " << i % 2;
-  fs::remove_all(dir);
 }
 
 // UV transfer onto an LOD without UVs: every LOD corner gets the original's UV at its place,
@@ -589,7 +589,8 @@ TEST(UvTransfer, FollowsTheOriginalAndRespectsItsSeam) {
 // ---- Command line -----------------------------------------------------------------------------
 
 TEST(BakeCli, WritesMapsLodAndSummary) {
-  const std::string dir = test::make_temp_dir("bake-cli");
+  const test::TempDir temp("bake-cli");
+  const std::string& dir = temp.path();
   save_mesh(make_sphere(4), dir + "/original.ply");
   save_mesh(test::make_icosphere(1), dir + "/lod.ply");
   const auto r = test::run_command(
@@ -618,14 +619,14 @@ TEST(BakeCli, WritesMapsLodAndSummary) {
   EXPECT_EQ(default_summary["atlas"], "charts");
   EXPECT_EQ(default_summary["filter"], "box");
   EXPECT_FALSE(fs::exists(dir + "/out2/color.png")) << "no colour source, so no colour map by default";
-  fs::remove_all(dir);
 }
 
 // --compress: normal.dds (BC5) and color.dds (BC1) beside the PNGs, with their whole mip chains,
 // readable by OpenImageIO, referenced from lod.glb through MSFT_texture_dds, and the summary's
 // per-level errors within the bounds; the same bytes on every run.
 TEST(BakeCli, CompressWritesDdsChainsAndReportsTheirError) {
-  const std::string dir = test::make_temp_dir("bake-cli-compress");
+  const test::TempDir temp("bake-cli-compress");
+  const std::string& dir = temp.path();
   Mesh original = make_sphere(5);
   for (uint32_t p : original.wedge_position) {
     const Vec3f& x = original.positions[p];
@@ -667,11 +668,11 @@ TEST(BakeCli, CompressWritesDdsChainsAndReportsTheirError) {
   const auto object = test::run_command(command + " --space object");
   EXPECT_EQ(object.exit_code, 2) << "BC5 cannot hold object-space normals";
   EXPECT_NE(object.err.find("--compress needs --space tangent"), std::string::npos) << object.err;
-  fs::remove_all(dir);
 }
 
 TEST(BakeCli, BadInputNamesTheFileAndWritesNothing) {
-  const std::string dir = test::make_temp_dir("bake-cli-bad");
+  const test::TempDir temp("bake-cli-bad");
+  const std::string& dir = temp.path();
   save_mesh(make_sphere(2), dir + "/lod.ply");
   std::ofstream(dir + "/broken.ply") << "ply\nformat ascii 1.0\nelement vertex 3\n";
   const auto r =
@@ -683,7 +684,6 @@ TEST(BakeCli, BadInputNamesTheFileAndWritesNothing) {
   const auto usage = test::run_command(meshlod_binary + " bake " + dir + "/lod.ply " + dir + "/lod.ply -o " + dir +
                                        "/out --supersample 9");
   EXPECT_EQ(usage.exit_code, 2);
-  fs::remove_all(dir);
 }
 
 }  // namespace
