@@ -235,11 +235,10 @@ void append(Mesh& a, const Mesh& b) {
     a.triangles.push_back({t[0] + wedge_offset, t[1] + wedge_offset, t[2] + wedge_offset});
 }
 
-std::string make_temp_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("meshlod-test-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
+TempDir::TempDir(const std::string& name)
+    : path_((fs::temp_directory_path() / ("meshlod-test-" + name + "-" + std::to_string(::getpid()))).string()) {
+  fs::remove_all(path_);
+  fs::create_directories(path_);
 }
 
 TempDir::~TempDir() {

@@ -36,14 +36,12 @@ Mesh make_grid(int n);
 // Appends b to a (positions, wedges, triangles; materials are not merged).
 void append(Mesh& a, const Mesh& b);
 
-// A fresh empty directory under the system's temporary directory.
-std::string make_temp_dir(const std::string& name);
-
-// make_temp_dir's directory, removed with what it holds when the object goes, also when a
-// failed ASSERT returns early.
+// A fresh empty directory under the system's temporary directory, named after `name` and the
+// process, removed with what it holds when the object goes (also when a failed ASSERT returns
+// early).
 class TempDir {
  public:
-  explicit TempDir(const std::string& name) : path_(make_temp_dir(name)) {}
+  explicit TempDir(const std::string& name);
   ~TempDir();
   TempDir(const TempDir&) = delete;
   TempDir& operator=(const TempDir&) = delete;
