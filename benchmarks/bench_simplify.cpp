@@ -83,6 +83,7 @@
 #include <array>
 #include <cerrno>
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <csignal>
 #include <cstdint>
@@ -101,6 +102,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <vector>
 
 using meshlod::bench::cpu_model;
@@ -558,23 +560,28 @@ struct Outcome {
   size_t output_triangles = 0;
   bool counts_varied = false;  // the runs did not all give the same triangle count
   int runs = 0;
-  double ms[kRuns] = {};
+  double ms[kRuns] = {};  // each call on memory returned to the system first (see attempt)
+  int warm_runs = 0;
+  double warm_ms[kRuns] = {};  // each call right after another, on the heap it left
   // The largest over the measured calls, which follow a warm-up (see warm_up).
   double peak_bytes = 0;
   double warm_up_peak_bytes = 0, warm_up_paged_in_bytes = 0;
-  double measured_paged_in_bytes = 0;  // the most code a measured call paged in (within its peak)
+  double measured_paged_in_bytes = 0;       // the most code a measured call paged in (within its peak)
   double hausdorff = 0, mean = 0, rms = 0;  // % of the original's diagonal
   uint64_t output_hash = 0;
   bool errors_reused = false;  // the output equals an earlier row's, whose errors it takes
   double child_seconds = 0;    // the whole child, calibration and measuring included
 
-  double median_ms() const {
-    std::vector<double> sorted(ms, ms + runs);
+  double median_ms() const { return median(ms, runs); }
+  double median_warm_ms() const { return median(warm_ms, warm_runs); }
+  static double median(const double* times, int count) {
+    std::vector<double> sorted(times, times + count);
     std::sort(sorted.begin(), sorted.end());
-    return runs ? sorted[runs / 2] : std::nan("");
+    return count ? sorted[count / 2] : std::nan("");
   }
   bool ok() const { return failure[0] == '\0'; }
 };
+static_assert(std::is_trivially_copyable_v<Outcome>, "an Outcome goes through a pipe as bytes");
 
 bool within_tolerance(size_t count, size_t target) {
   return std::abs(double(count) - double(target)) <= kCountTolerance * double(target);
@@ -603,17 +610,21 @@ void start_worker_threads() {
   });
 }
 
-Attempt attempt(const Tool& tool, const meshlod::Mesh& input, size_t request) {
+// With `measure_memory`, the call starts on memory returned to the system (PeakMemory trims the
+// heap), so it also pays for the pages it touches first; without, on the heap as the last call
+// left it.
+Attempt attempt(const Tool& tool, const meshlod::Mesh& input, size_t request, bool measure_memory = true) {
   std::unique_ptr<Simplification> run = tool.make(input, request);
   start_worker_threads();
   Attempt a;
   a.tool_input_triangles = run->input_triangles();
   {
-    const PeakMemory memory;
+    std::optional<PeakMemory> memory;
+    if (measure_memory) memory.emplace();
     const Stopwatch watch;
     run->simplify();
     a.ms = watch.ms();
-    a.memory = {memory.increase(), memory.files_paged_in()};
+    if (memory) a.memory = {memory->increase(), memory->files_paged_in()};
   }
   a.output = run->output();
   return a;
@@ -726,6 +737,23 @@ void fill_outcome(Outcome& out, const Job& job) {
     out.peak_bytes = std::max(out.peak_bytes, a.memory.peak_bytes);
     out.measured_paged_in_bytes = std::max(out.measured_paged_in_bytes, a.memory.paged_in_bytes);
     if (a.output.triangles.size() != output.triangles.size()) out.counts_varied = true;
+  }
+  // Calls on a warm heap, as in a process that simplifies one mesh after another: a tool then
+  // reuses pages the last call touched, where each call above paid for touching its pages
+  // first (on the bunny at 10%, in a driver on 2026-12-25, meshopt took 18 ms warm and 32 ms
+  // with the heap trimmed before each call; meshlod on one thread 193 and 195 ms). glibc would
+  // still hand large blocks back to the system (mmap'd ones on free, the heap's top above a
+  // threshold): fixed thresholds keep blocks up to 32 MiB, and an unmeasured call first
+  // touches the pages the measured ones reuse. No memory is measured after this.
+  if (out.ms[0] <= kSlowMs) {
+    if (!mallopt(M_MMAP_THRESHOLD, 32 << 20) || !mallopt(M_TRIM_THRESHOLD, INT_MAX))  // 32 MiB: glibc's largest
+      throw std::runtime_error("mallopt refused the warm runs' thresholds");
+    attempt(tool, input, out.request, false);
+    for (; out.warm_runs < kRuns; ++out.warm_runs) {
+      const Attempt a = attempt(tool, input, out.request, false);
+      out.warm_ms[out.warm_runs] = a.ms;
+      if (a.output.triangles.size() != output.triangles.size()) out.counts_varied = true;
+    }
   }
   out.output_triangles = output.triangles.size();
   out.output_hash = geometry_hash(output);
@@ -911,10 +939,17 @@ Verdict speed_verdict(const Case& c, Role role, double needed) {
   if (!meshlod || !meshopt) return {"–", -1};
   if (!meshlod->outcome.ok()) return {"**FAIL**: meshlod failed", 0};
   if (!meshopt->outcome.ok()) return {"meshopt failed", -1};
-  const double speedup = meshopt->outcome.median_ms() / meshlod->outcome.median_ms();
-  const bool pass = speedup >= needed;
-  const std::string detail = fixed(speedup, 2) + "× as fast (" + fixed(meshlod->outcome.median_ms(), 0) + " vs " +
-                             fixed(meshopt->outcome.median_ms(), 0) + " ms)";
+  // Both ways of calling must be fast enough: from a fresh heap and from a warm one.
+  const double cold = meshopt->outcome.median_ms() / meshlod->outcome.median_ms();
+  const double warm = meshopt->outcome.median_warm_ms() / meshlod->outcome.median_warm_ms();
+  const bool pass = cold >= needed && !(warm < needed);  // a slow tool has no warm runs (NaN)
+  std::string detail = fixed(cold, 2) + "× as fast (" + fixed(meshlod->outcome.median_ms(), 0) + " vs " +
+                       fixed(meshopt->outcome.median_ms(), 0) + " ms)";
+  if (!std::isnan(warm))
+    detail += ", warm " + fixed(warm, 2) + "× (" + fixed(meshlod->outcome.median_warm_ms(), 0) + " vs " +
+              fixed(meshopt->outcome.median_warm_ms(), 0) + " ms)";
+  else
+    detail += ", no warm runs (a call over " + fixed(kSlowMs / 1000, 0) + " s)";
   return {pass_text(pass) + " " + detail, pass, detail};
 }
 
@@ -961,15 +996,19 @@ void write_row(std::ostream& out, const Case& c, const Row& row) {
   out << "| " << ratio_text(c.ratio) << " | "
       << (is_meshlod(row.tool->role) ? "**" + row.tool->name + "**" : row.tool->name) << " | ";
   if (!o.ok()) {
-    out << "– | – | – | – | – | – | – | – | – | – | – | " << notes(c, row) << " |\n";
+    out << "– | – | – | – | – | – | – | – | – | – | – | – | – | " << notes(c, row) << " |\n";
     return;
   }
   const Row* meshopt = c.with_role(Role::reference);
   const Row* best = c.best_peer(&Outcome::hausdorff);
-  const double ms = o.median_ms();
-  out << with_commas(o.output_triangles) << " | " << fixed(ms, ms < 100 ? 1 : 0) << " | " << o.runs << " | "
-      << fixed(double(c.input_triangles) / (ms * 1e3), 2) << " | "
-      << (meshopt && meshopt->outcome.ok() ? fixed(ms / meshopt->outcome.median_ms(), 2) : "–") << " | "
+  const double ms = o.median_ms(), warm_ms = o.median_warm_ms();
+  const auto milliseconds = [](double t) { return std::isnan(t) ? std::string("–") : fixed(t, t < 100 ? 1 : 0); };
+  const bool has_meshopt = meshopt && meshopt->outcome.ok();
+  const double meshopt_warm_ms = has_meshopt ? meshopt->outcome.median_warm_ms() : std::nan("");
+  out << with_commas(o.output_triangles) << " | " << milliseconds(ms) << " | " << milliseconds(warm_ms) << " | "
+      << o.runs << " | " << fixed(double(c.input_triangles) / (ms * 1e3), 2) << " | "
+      << (has_meshopt ? fixed(ms / meshopt->outcome.median_ms(), 2) : "–") << " | "
+      << (std::isnan(warm_ms) || std::isnan(meshopt_warm_ms) ? "–" : fixed(warm_ms / meshopt_warm_ms, 2)) << " | "
       << pct(o.hausdorff) << " | " << pct(o.mean) << " | " << pct(o.rms) << " | "
       << (best ? fixed(o.hausdorff / best->outcome.hausdorff, 2) : "–") << " | " << fixed(o.peak_bytes / 1e6, 1)
       << " | " << fixed(c.bytes_per_vertex(row), 0) << " | " << notes(c, row) << " |\n";
@@ -979,9 +1018,9 @@ void write_model_table(std::ostream& out, const std::vector<const Case*>& cases)
   const Case& first = *cases.front();
   out << "### " << first.model << ": " << with_commas(first.input_triangles) << " triangles, "
       << with_commas(first.input_vertices) << " vertices\n\n";
-  out << "| ratio | tool | out tris | ms | runs | input Mtri/s | × meshopt time | H max % | H mean % | RMS % | "
-         "H vs best peer | peak MB | B/vertex | notes |\n";
-  out << "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+  out << "| ratio | tool | out tris | ms | warm ms | runs | input Mtri/s | × meshopt time | × meshopt warm | H max % | "
+         "H mean % | RMS % | H vs best peer | peak MB | B/vertex | notes |\n";
+  out << "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
   for (const Case* c : cases)
     for (const Row& row : c->rows) write_row(out, *c, row);
   out << "\n";
@@ -994,9 +1033,9 @@ struct Tally {
 
 void write_summary(std::ostream& out, const std::vector<Case>& cases, const std::string& largest) {
   out << "| model | ratio | target tris | Hausdorff: meshlod / best peer | RMS: meshlod / best peer | "
-         "1 thread vs meshopt (≥1×) | all cores vs meshopt (≥"
-      << fixed(kAllCoresSpeedup, 1) << "×, largest model) | memory 1 thread / all cores (≤" << kBytesPerVertex
-      << " B/vertex) |\n|---|---:|---:|---|---|---|---|---|\n";
+         "1 thread vs meshopt (≥1×, cold and warm) | all cores vs meshopt (≥"
+      << fixed(kAllCoresSpeedup, 1) << "×, cold and warm, largest model) | memory 1 thread / all cores (≤"
+      << kBytesPerVertex << " B/vertex) |\n|---|---:|---:|---|---|---|---|---|\n";
   const std::vector<std::string> targets = {"Hausdorff ≤ best peer", "RMS ≤ best peer", "1 thread at least as fast",
                                             "all cores 1.6× as fast (largest model)", "memory ≤ 160 B/vertex"};
   std::map<std::string, Tally> tallies;
@@ -1066,7 +1105,8 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
       << "Written by `benchmarks/bench_simplify.cpp` (`make bench`) on " << today() << " in " << fixed(minutes, 1)
       << " minutes. Machine: " << cpu_model() << ", " << std::thread::hardware_concurrency()
       << " cores, shared with other work (1-minute load average " << load_before << " before, " << load_after
-      << " after), RelWithDebInfo build (-O2; meshlod's simplifier library -O3). Libraries as Debian ships them: meshoptimizer "
+      << " after), RelWithDebInfo build (-O2; meshlod's simplifier library -O3). Libraries as Debian ships them: "
+         "meshoptimizer "
       << MESHOPTIMIZER_VERSION / 1000 << "." << MESHOPTIMIZER_VERSION % 1000 / 10 << ", CGAL "
       << CGAL_STRINGIZE(CGAL_VERSION) << ", OpenMesh " << OM_GET_VER << "." << OM_GET_MAJ << ", VTK "
       << vtkVersion::GetVTKVersion() << ", oneTBB " << TBB_VERSION_STRING << ".\n\n"
@@ -1082,7 +1122,14 @@ void write_report(std::ostream& out, const std::vector<Case>& cases, const std::
       << "of every tool; each tool converts it to its own structure before the clock starts. The target is ratio × "
       << "input triangles; peers that miss it by more than ±1% are asked again with a scaled request (`asked for`). "
       << "`ms` is the simplification call alone, median of " << kRuns << " runs (1 run when the first takes over "
-      << fixed(kSlowMs / 1000, 0) << " s); `input Mtri/s` = input triangles / ms. Each tool runs in a forked child: "
+      << fixed(kSlowMs / 1000, 0) << " s), each call on a heap trimmed just before (as the memory measurement "
+      << "needs), so that it also pays for touching its pages first, like a fresh process's first call (code and "
+      << "threads aside); `warm ms` is the median of " << kRuns << " more calls after those and one unmeasured "
+      << "call, with glibc's mmap and trim thresholds fixed so that freed memory stays in the process, as in a "
+      << "process that simplifies one mesh after another (none for a tool slower than " << fixed(kSlowMs / 1000, 0)
+      << " s). Where page faults are costly, as on this virtual machine, the "
+      << "fastest tools differ most between the two; the speed targets must hold both ways. "
+      << "`input Mtri/s` = input triangles / ms. Each tool runs in a forked child: "
       << "`peak MB` is the child's peak resident memory during the call above its resident memory just before "
       << "(freed heap returned with malloc_trim, VmHWM reset through /proc/self/clear_refs), the largest over the "
       << "child's measured calls; `B/vertex` divides it by the input vertices. A tool's first call in a process also "
@@ -1310,7 +1357,8 @@ int run(const std::string& output, const std::vector<std::string>& args) {
         Row row{&tool, isolated(job), c.target};
         const Outcome& o = row.outcome;
         if (o.ok())
-          std::cerr << with_commas(o.output_triangles) << " triangles, " << fixed(o.median_ms(), 0) << " ms, H "
+          std::cerr << with_commas(o.output_triangles) << " triangles, " << fixed(o.median_ms(), 0) << " ms"
+                    << (o.warm_runs ? " (warm " + fixed(o.median_warm_ms(), 0) + " ms)" : std::string()) << ", H "
                     << pct(o.hausdorff) << "%, RMS " << pct(o.rms) << "%, " << fixed(o.peak_bytes / 1e6, 1) << " MB ("
                     << fixed(o.child_seconds, 1) << " s)\n";
         else
