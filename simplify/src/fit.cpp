@@ -16,6 +16,7 @@
 // its corners; the triangles themselves are never changed.
 #include "meshlod/simplify.h"
 
+#include "meshlod/closest_point.h"
 #include "meshlod/memory.h"
 
 #include <tbb/parallel_for.h>
@@ -103,7 +104,8 @@ struct LodSample {
 struct LodLayout {
   std::vector<LodSample> samples;
   std::vector<int> row_start, columns;
-  std::vector<char> on_border;  // per position: on an edge with one face
+  std::vector<char> on_border;          // per position: on an edge with one face
+  std::vector<uint32_t> vertex_sample;  // per position: its sample, UINT32_MAX for none (no face)
 };
 
 LodLayout lod_layout(const Mesh& lod) {
@@ -130,8 +132,12 @@ LodLayout lod_layout(const Mesh& lod) {
   samples.reserve(lod.triangles.size() + lod.positions.size() + unique_edges);
   for (uint32_t t = 0; t < lod.triangles.size(); ++t)
     samples.push_back({lod.position_triangle(t), 0.4f * face_area[t], t});
-  for (uint32_t v = 0; v < lod.positions.size(); ++v)
-    if (vertex_face[v] != UINT32_MAX) samples.push_back({{v, v, v}, vertex_area[v], vertex_face[v]});
+  layout.vertex_sample.assign(lod.positions.size(), UINT32_MAX);
+  for (uint32_t v = 0; v < lod.positions.size(); ++v) {
+    if (vertex_face[v] == UINT32_MAX) continue;
+    layout.vertex_sample[v] = uint32_t(samples.size());
+    samples.push_back({{v, v, v}, vertex_area[v], vertex_face[v]});
+  }
   layout.on_border.assign(lod.positions.size(), 0);
   std::vector<std::pair<uint32_t, uint32_t>> couplings;  // both directions, and the diagonal
   couplings.reserve(lod.positions.size() + 2 * unique_edges);
@@ -163,20 +169,155 @@ LodLayout lod_layout(const Mesh& lod) {
   return layout;
 }
 
-// What the caller freed (the simplifier's arrays, say) goes back to the system before the
-// tree is built, and what Embree's build freed after: see fit().
-const Mesh& returning_free_memory(const Mesh& mesh) {
-  return_free_memory();
-  return mesh;
-}
-
 }  // namespace
 
+// The original's triangles in runs of nearby ones: sorted by the Morton code of their
+// centroids (10 bits per axis over the bounding box) and cut into runs of equal length, each
+// with its bounding box. A search for closest points builds one run's tree at a time and
+// visits only the runs whose box may hold a closer point, so that the fit holds 4 B per
+// triangle of the original where a tree of the whole original held 98-117 B per vertex
+// (compact layout; the bunny and the two dragons) and its build peaked at 138-185.
+class SurfaceFitter::Runs {
+ public:
+  explicit Runs(const Mesh& original);
+
+  // For every i < limits.size() with limits[i] >= 0: found[i] = the closest point of the
+  // original to point_of(i) that is closer than limits[i] (which may be infinite), or none.
+  // The others are left as they are. The same answers as one tree of the whole original, but
+  // for ties (the first run in order wins): the same for any thread count.
+  template <typename PointOf>
+  void closest(const PointOf& point_of, const std::vector<float>& limits, std::vector<Correspondence>& found) const;
+
+ private:
+  using Box = std::array<float, 6>;  // lower x, y, z, upper x, y, z
+
+  // The squared distances from p to the nearest and to the farthest point of a box.
+  static double nearest2(const Vec3f& p, const Box& box) {
+    double sum = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double d = std::max({double(box[k]) - p[k], 0.0, double(p[k]) - box[3 + k]});
+      sum += d * d;
+    }
+    return sum;
+  }
+  static double farthest2(const Vec3f& p, const Box& box) {
+    double sum = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double d = std::max(std::abs(double(p[k]) - box[k]), std::abs(double(p[k]) - box[3 + k]));
+      sum += d * d;
+    }
+    return sum;
+  }
+
+  const Mesh& original_;
+  std::vector<uint32_t> triangles_, start_;  // run r: triangles_[start_[r], start_[r + 1])
+  std::vector<Box> boxes_;
+};
+
+SurfaceFitter::Runs::Runs(const Mesh& original) : original_(original) {
+  const size_t count = original.triangles.size();
+  // Runs of 2^12 to 2^17 triangles, 16 of them between: each run's tree takes about 100 B
+  // per triangle at its build, plus some 0.7 MB of Embree's blocks (4 runs of the bunny
+  // raised the fit's peak above the collapses'); more runs mean more points near a run's
+  // edge, searched in two or three (about 3 per point with 16).
+  const size_t length = std::clamp<size_t>(count / 16, size_t(1) << 12, size_t(1) << 17);
+  Vec3f low = Vec3f::Constant(INFINITY), high = Vec3f::Constant(-INFINITY);
+  for (const Vec3f& p : original.positions) low = low.cwiseMin(p), high = high.cwiseMax(p);
+  const Vec3f scale = (high - low).cwiseMax(Vec3f::Constant(1e-30f)).cwiseInverse() * 1023.0f;
+  auto spread = [](uint64_t x) {  // the 10 bits of x to every third bit
+    x = (x | x << 16) & 0x030000FFull;
+    x = (x | x << 8) & 0x0300F00Full;
+    x = (x | x << 4) & 0x030C30C3ull;
+    return (x | x << 2) & 0x09249249ull;
+  };
+  std::vector<uint64_t> keyed(count);  // Morton code above, triangle below
+  tbb::parallel_for(size_t(0), count, [&](size_t t) {
+    const Triangle c = original.position_triangle(t);
+    const Vec3f centre = (original.positions[c[0]] + original.positions[c[1]] + original.positions[c[2]]) / 3;
+    uint64_t code = 0;
+    for (int k = 0; k < 3; ++k) {
+      const float cell = (centre[k] - low[k]) * scale[k];
+      code |= spread(cell >= 0 ? uint64_t(std::min(cell, 1023.0f)) : 0) << k;  // NaN: cell 0
+    }
+    keyed[t] = code << 32 | t;
+  });
+  std::sort(keyed.begin(), keyed.end());
+  triangles_.resize(count);
+  for (size_t i = 0; i < count; ++i) triangles_[i] = uint32_t(keyed[i]);
+  keyed = {};
+  for (size_t first = 0; first < count; first += length) {
+    start_.push_back(uint32_t(first));
+    Box box{INFINITY, INFINITY, INFINITY, -INFINITY, -INFINITY, -INFINITY};
+    for (size_t i = first; i < std::min(count, first + length); ++i)
+      for (uint32_t q : original.position_triangle(triangles_[i]))
+        for (int k = 0; k < 3; ++k)
+          box[k] = std::min(box[k], original.positions[q][k]),
+          box[3 + k] = std::max(box[3 + k], original.positions[q][k]);
+    boxes_.push_back(box);
+  }
+  start_.push_back(uint32_t(count));
+}
+
+template <typename PointOf>
+void SurfaceFitter::Runs::closest(const PointOf& point_of, const std::vector<float>& limits,
+                                  std::vector<Correspondence>& found) const {
+  const size_t count = limits.size();
+  // Per point: no farther than this is searched (negative: not at all). An infinite limit
+  // becomes the distance to the farthest corner of the nearest box: some triangle of that
+  // run lies no farther, so the search is never unbounded.
+  std::vector<float> bound(count);
+  tbb::parallel_for(size_t(0), count, [&](size_t i) {
+    if (!(limits[i] >= 0)) {
+      bound[i] = -1;
+      return;
+    }
+    found[i] = {};
+    bound[i] = limits[i];
+    if (std::isfinite(bound[i])) return;
+    const Vec3f p = point_of(i);
+    double nearest_box = INFINITY;
+    for (const Box& box : boxes_) nearest_box = std::min(nearest_box, farthest2(p, box));
+    bound[i] = std::nextafter(float(std::sqrt(nearest_box) * (1 + 1e-6)), INFINITY);
+  });
+  std::vector<uint32_t> local(original_.positions.size(), UINT32_MAX);
+  for (size_t r = 0; r + 1 < start_.size(); ++r) {
+    Mesh run;
+    run.triangles.reserve(start_[r + 1] - start_[r]);
+    for (uint32_t i = start_[r]; i < start_[r + 1]; ++i) {
+      Triangle t = original_.position_triangle(triangles_[i]);
+      for (uint32_t& q : t) {
+        if (local[q] == UINT32_MAX) {
+          local[q] = uint32_t(run.positions.size());
+          run.positions.push_back(original_.positions[q]);
+        }
+        q = local[q];
+      }
+      run.triangles.push_back(t);
+    }
+    for (uint32_t i = start_[r]; i < start_[r + 1]; ++i)
+      for (uint32_t q : original_.position_triangle(triangles_[i])) local[q] = UINT32_MAX;
+    run.wedge_position.resize(run.positions.size());
+    for (uint32_t w = 0; w < run.wedge_position.size(); ++w) run.wedge_position[w] = w;
+    const SurfaceQuery query(run, SurfaceQuery::Layout::compact);
+    const Box& box = boxes_[r];
+    tbb::parallel_for(size_t(0), count, [&](size_t i) {
+      if (bound[i] < 0) return;
+      const Vec3f p = point_of(i);
+      if (nearest2(p, box) >= double(bound[i]) * bound[i]) return;
+      const SurfacePoint s = query.closest_point(p, bound[i]);
+      if (!s.valid()) return;
+      found[i] = {triangles_[start_[r] + s.triangle], s.distance};
+      bound[i] = s.distance;
+    });
+  }
+}
+
 SurfaceFitter::SurfaceFitter(const Mesh& original)
-    : original_(original), query_(returning_free_memory(original), SurfaceQuery::Layout::compact) {
-  return_free_memory();
+    : original_(original), runs_(std::make_unique<const Runs>(original)) {
   position_normals_and_areas(original, normals_, areas_);
 }
+
+SurfaceFitter::~SurfaceFitter() = default;
 
 void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
   if (iterations <= 0 || lod.triangles.empty()) return;
@@ -240,10 +381,6 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
     const Eigen::Vector2d bc = closest_on_triangle(sample_point(samples[i]).cast<double>(), a, b, c);
     return Equation{samples[i].corners, samples[i].weights(), a + bc[0] * (b - a) + bc[1] * (c - a), weight};
   };
-  // Each LOD vertex's distance to the original, as the last round left it.
-  std::vector<float> vertex_distance(n);
-  tbb::parallel_for(size_t(0), n,
-                    [&](size_t p) { vertex_distance[p] = query_.closest_point(lod.positions[p]).distance; });
   for (int iteration = 0; iteration < iterations; ++iteration) {
     // Each round frees its arrays and tree, and Embree its build's references: glibc keeps
     // such memory resident in its heap, where later arrays do not always fit (the bunny's fit
@@ -257,9 +394,40 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
       });
     }
     return_free_memory();  // the result's tree, before the equations' arrays
-    tbb::parallel_for(size_t(0), samples.size(), [&](size_t i) {
-      if (samples[i].area_share > 0) find(query_, sample_point(samples[i]), from_lod[i]);
-    });
+    {
+      // Within the radius, or if nothing is found there, anywhere (as find does). The
+      // original vertex closest to a LOD face lies on the original, so no closest point of a
+      // sample on that face is farther than it: a bound for the first round's searches, and
+      // for any sample near a vertex that took a long step.
+      std::vector<uint32_t> nearest_vertex(lod.triangles.size(), UINT32_MAX);
+      for (uint32_t p = 0; p < from_original.size(); ++p) {
+        const Correspondence& c = from_original[p];
+        if (c.triangle == UINT32_MAX) continue;
+        uint32_t& nearest = nearest_vertex[c.triangle];
+        if (nearest == UINT32_MAX || c.distance < from_original[nearest].distance) nearest = p;
+      }
+      const auto point_of = [&](size_t i) { return sample_point(samples[i]); };
+      std::vector<float> limits(samples.size());
+      tbb::parallel_for(size_t(0), samples.size(), [&](size_t i) {
+        if (!(samples[i].area_share > 0)) {
+          limits[i] = -1;
+          return;
+        }
+        limits[i] = radius(from_lod[i]);
+        if (const uint32_t q = nearest_vertex[samples[i].face]; q != UINT32_MAX) {
+          const double to_vertex = (point_of(i).cast<double>() - original.positions[q].cast<double>()).norm();
+          limits[i] = std::min(limits[i], std::nextafter(float(to_vertex * (1 + 1e-6)), INFINITY));
+        }
+      });
+      runs_->closest(point_of, limits, from_lod);
+      bool again = false;
+      for (size_t i = 0; i < samples.size(); ++i) {
+        const bool missed = limits[i] >= 0 && std::isfinite(limits[i]) && from_lod[i].triangle == UINT32_MAX;
+        limits[i] = missed ? INFINITY : -1.0f;
+        again |= missed;
+      }
+      if (again) runs_->closest(point_of, limits, from_lod);
+    }
 
     // Normal equations, assembled in a fixed order: the same result for any thread count.
     double weight_sum = 0, squared_sum = 0;
@@ -343,19 +511,26 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
         if (movable[p]) next[p][k] = float(current[p] + step[p]);
     }
     // Undo the step of any vertex it would take farther from the original than the two
-    // surfaces are apart (the farthest correspondence either way this round, or the farthest
-    // vertex): a few vertices with poor correspondences (ties at the original's edges choose
-    // which faces pull them) can leap off the surface, and the Hausdorff maximum with them (a
-    // subdivided dragon at 1%: 0.40% of the diagonal after the fit, 0.34% before it).
-    const float farthest = std::max(apart, *std::max_element(vertex_distance.begin(), vertex_distance.end()));
-    std::vector<float> next_distance(vertex_distance);
+    // surfaces are apart (the farthest correspondence either way this round, which includes
+    // every vertex with area): a few vertices with poor correspondences (ties at the
+    // original's edges choose which faces pull them) can leap off the surface, and the
+    // Hausdorff maximum with them (a subdivided dragon at 1%: 0.40% of the diagonal after the
+    // fit, 0.34% before it). The distance is taken to the triangle the vertex was closest to
+    // before the step, which is never nearer than the original: a step that leaves it farther
+    // than that is undone without a search of the original (and one that no sample saw).
+    const float farthest = apart;
     tbb::parallel_for(size_t(0), n, [&](size_t p) {
       if (next[p] == lod.positions[p]) return;
-      const SurfacePoint s = query_.closest_point(next[p], farthest);
-      if (s.valid())
-        next_distance[p] = s.distance;
-      else
-        next[p] = lod.positions[p];
+      const uint32_t triangle =
+          layout.vertex_sample[p] == UINT32_MAX ? UINT32_MAX : from_lod[layout.vertex_sample[p]].triangle;
+      if (triangle != UINT32_MAX) {
+        const Triangle o = original.position_triangle(triangle);
+        const Vec3d q = next[p].cast<double>(), a = original.positions[o[0]].cast<double>(),
+                    b = original.positions[o[1]].cast<double>(), c = original.positions[o[2]].cast<double>();
+        const Eigen::Vector2d bc = closest_on_triangle(q, a, b, c);
+        if ((a + bc[0] * (b - a) + bc[1] * (c - a) - q).norm() <= farthest) return;
+      }
+      next[p] = lod.positions[p];
     });
     // Undo the step at the corners of any face it would turn more than 90 degrees from where
     // the collapses left it, until none does (the last round's positions all pass). A tighter
@@ -377,7 +552,6 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
     largest_step = 0;
     for (uint32_t p = 0; p < n; ++p) {
       largest_step = std::max(largest_step, (next[p] - lod.positions[p]).norm());
-      if (next[p] != lod.positions[p]) vertex_distance[p] = next_distance[p];
     }
     lod.positions = std::move(next);
     if (largest_step == 0) break;  // nothing moved: the next round would find the same

@@ -7,10 +7,11 @@
 // 1999), no face flips, no slivers.
 #pragma once
 
-#include "meshlod/closest_point.h"
 #include "meshlod/mesh.h"
 
+#include <array>
 #include <limits>
+#include <memory>
 #include <vector>
 
 namespace meshlod {
@@ -49,8 +50,9 @@ struct SimplifyOptions {
   double min_triangle_quality = 0.05;
   // Rounds of fitting the result's vertices to the input surface after the collapses (least
   // squares on the distances both ways, Hoppe et al. 1993): lower RMS and Hausdorff distances
-  // for the same triangles, at the cost of closest-point queries and the input's closest-point
-  // tree in memory. simplify_chain fits every level to the chain's input. 0: no fit.
+  // for the same triangles, at the cost of closest-point queries (see SurfaceFitter; within
+  // the memory the collapses take). simplify_chain fits every level to the chain's input.
+  // 0: no fit.
   int fit_iterations = 0;
   // Let the topology change where collapses alone can go no further:
   //  - a hole whose border has shrunk to three edges gets the triangle that closes it;
@@ -92,12 +94,14 @@ struct SimplifyResult {
 };
 
 // Fits simplified meshes of one original to it (SimplifyOptions::fit_iterations, after Hoppe
-// et al. 1993): holds the original's closest-point tree, so that every level of a chain fits
-// against it without building it again. The original must outlive the fitter unchanged (its
-// tree may read the original's triangles).
+// et al. 1993), so that every level of a chain fits against the original. It holds the
+// original's triangles in runs of nearby ones, not a closest-point tree of the whole original:
+// each search for closest points on it builds one run's tree at a time (see fit.cpp). The
+// original must outlive the fitter unchanged.
 class SurfaceFitter {
  public:
   explicit SurfaceFitter(const Mesh& original);
+  ~SurfaceFitter();
 
   // `iterations` rounds of correspondences and least-squares solve, lowering the squared
   // distances between `lod` and the original both ways. Only positions move; with
@@ -105,8 +109,9 @@ class SurfaceFitter {
   void fit(Mesh& lod, bool lock_border, int iterations) const;
 
  private:
+  class Runs;  // the original's triangles in runs of nearby ones, and their search (fit.cpp)
   const Mesh& original_;
-  SurfaceQuery query_;
+  std::unique_ptr<const Runs> runs_;
   using PackedNormal = std::array<int8_t, 3>;
   std::vector<PackedNormal> normals_;  // per original position: its area-weighted normal's direction
   std::vector<float> areas_;           // per original position, a third of its faces' areas
