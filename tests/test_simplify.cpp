@@ -774,6 +774,33 @@ TEST(Simplify, FitLowersTheDistanceAndKeepsTheSurface) {
   for (const Vec3f& p : one_round.positions) EXPECT_LE(query.closest_point(p).distance, 1.05 * before.symmetric.max);
 }
 
+// An original of 40k triangles is searched in 10 runs of nearby triangles, one run's tree at
+// a time (the fit's memory): the fit still lowers both distances, gives the same result for
+// any thread count, and takes no vertex farther off than the surfaces were apart.
+TEST(Simplify, FitSearchesALargeOriginalInRuns) {
+  Mesh torus = test::make_torus(200, 100);
+  for (Vec3f& p : torus.positions) p *= 1 + 0.03f * std::sin(13 * p.x()) * std::sin(11 * p.y());
+  const SimplifyResult plain = simplify_to(torus, 0.05);
+  SimplifyOptions fitted;
+  fitted.fit_iterations = 3;
+  SimplifyResult one, two;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = simplify_to(torus, 0.05, fitted);
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    two = simplify_to(torus, 0.05, fitted);
+  }
+  EXPECT_EQ(one.mesh.positions, two.mesh.positions);
+  const SurfaceDistance before = measure_distance(torus, plain.mesh), after = measure_distance(torus, one.mesh);
+  // Measured: RMS 3% lower (smooth bumps, as on the sphere above), the maximum 19% lower.
+  EXPECT_LT(after.symmetric.rms, 0.99 * before.symmetric.rms);
+  EXPECT_LT(after.symmetric.max, 0.9 * before.symmetric.max);
+  const SurfaceQuery query(torus);
+  for (const Vec3f& p : one.mesh.positions) EXPECT_LE(query.closest_point(p).distance, before.symmetric.max);
+}
+
 // The same shape in millimetres or in kilometres fits to the same shape: the solve stops at a
 // residual relative to the round's step, not to the positions (where a locked border's rows
 // of weight 1 would dwarf the others, weighted by area, in small units).
