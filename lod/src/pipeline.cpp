@@ -232,8 +232,8 @@ void build_chain(BuiltAsset& asset, const BuildOptions& options, const Progress&
     asset.levels.push_back(std::move(level));
     previous = &asset.levels.back().result.mesh;
   }
-  // The fitter's tree may read the original's triangles, which the tangents below rewrite; and
-  // the bake needs its memory.
+  // The fitter reads the original's triangles, which the tangents below rewrite; and the bake
+  // needs its memory.
   fitter.reset();
   // Integrity: no level may have non-manifold elements the repaired input did not have (save_mesh
   // checks the rest: indices in range, finite values). A failure is an internal error, never a
