@@ -797,8 +797,9 @@ TEST(Simplify, FitSearchesALargeOriginalInRuns) {
   // Measured: RMS 3% lower (smooth bumps, as on the sphere above), the maximum 19% lower.
   EXPECT_LT(after.symmetric.rms, 0.99 * before.symmetric.rms);
   EXPECT_LT(after.symmetric.max, 0.9 * before.symmetric.max);
+  // As on the sphere: 5% for the correspondences that the measure's samples may miss.
   const SurfaceQuery query(torus);
-  for (const Vec3f& p : one.mesh.positions) EXPECT_LE(query.closest_point(p).distance, before.symmetric.max);
+  for (const Vec3f& p : one.mesh.positions) EXPECT_LE(query.closest_point(p).distance, 1.05 * before.symmetric.max);
 }
 
 // The same shape in millimetres or in kilometres fits to the same shape: the solve stops at a

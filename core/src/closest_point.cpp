@@ -71,8 +71,9 @@ Eigen::Vector2d closest_on_triangle(const Vec3d& p, const Vec3d& a, const Vec3d&
 }
 
 namespace {
-// Each scene costs about 0.7 MB of Embree's blocks: runs of 2^16 or 2^15 triangles put the
-// bunny (69k) in two or three, and its fit's peak up by 20 B per vertex.
+// Each scene costs about 0.7 MB of Embree's blocks: chunks of 2^16 or 2^15 triangles had put
+// the bunny (69k) in two or three, and the peak of the fit (then a tree of the whole input)
+// up by 20 B per vertex.
 constexpr uint32_t kChunkTriangles = 1u << 17;
 }  // namespace
 
@@ -86,11 +87,11 @@ struct SurfaceQuery::Impl {
   std::vector<uint32_t> index_copy;
   const float* vertices = nullptr;
   const uint32_t* indices = nullptr;  // three position indices per triangle
-  // The compact layout of a large mesh: one scene per run of kChunkTriangles triangles, each
-  // an instance in `scene`, so that Embree's build holds its 32 B per triangle of references
-  // for one run at a time. On the dragon (871k triangles, 7 runs) the build then peaks at
-  // what the tree holds, 103 B per vertex, where one scene peaked at 152; the fit's queries
-  // take as long. Hits through instance k name triangle first_triangle[k] + its index there.
+  // The compact layout of a large mesh: one scene per chunk of kChunkTriangles triangles,
+  // each an instance in `scene`, so that Embree's build holds its 32 B per triangle of
+  // references for one chunk at a time. On the dragon (871k triangles, 7 chunks) the build
+  // then peaks at what the tree holds, 103 B per vertex, where one scene peaked at 152; the
+  // queries take as long. Hits through instance k name triangle first_triangle[k] + its index there.
   std::vector<RTCScene> chunks;
   std::vector<uint32_t> first_triangle{0};
 

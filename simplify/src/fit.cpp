@@ -25,6 +25,7 @@
 #include <Eigen/Sparse>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 
 namespace meshlod {
@@ -184,7 +185,7 @@ class SurfaceFitter::Runs {
   // For every i < limits.size() with limits[i] >= 0: found[i] = the closest point of the
   // original to point_of(i) that is closer than limits[i] (which may be infinite), or none.
   // The others are left as they are. The same answers as one tree of the whole original, but
-  // for ties (the first run in order wins): the same for any thread count.
+  // for ties, which the order of the runs decides: the same for any thread count.
   template <typename PointOf>
   void closest(const PointOf& point_of, const std::vector<float>& limits, std::vector<Correspondence>& found) const;
 
@@ -208,6 +209,10 @@ class SurfaceFitter::Runs {
     }
     return sum;
   }
+
+  // Run r as a mesh of its own; `local` maps the original's positions to its own and is left
+  // as it was found (all UINT32_MAX).
+  Mesh run_mesh(size_t r, std::vector<uint32_t>& local) const;
 
   const Mesh& original_;
   std::vector<uint32_t> triangles_, start_;  // run r: triangles_[start_[r], start_[r + 1])
@@ -258,6 +263,28 @@ SurfaceFitter::Runs::Runs(const Mesh& original) : original_(original) {
   start_.push_back(uint32_t(count));
 }
 
+Mesh SurfaceFitter::Runs::run_mesh(size_t r, std::vector<uint32_t>& local) const {
+  Mesh run;
+  run.triangles.reserve(start_[r + 1] - start_[r]);
+  run.positions.reserve(start_[r + 1] - start_[r] + 2);  // a patch has about half as many
+  for (uint32_t i = start_[r]; i < start_[r + 1]; ++i) {
+    Triangle t = original_.position_triangle(triangles_[i]);
+    for (uint32_t& q : t) {
+      if (local[q] == UINT32_MAX) {
+        local[q] = uint32_t(run.positions.size());
+        run.positions.push_back(original_.positions[q]);
+      }
+      q = local[q];
+    }
+    run.triangles.push_back(t);
+  }
+  for (uint32_t i = start_[r]; i < start_[r + 1]; ++i)
+    for (uint32_t q : original_.position_triangle(triangles_[i])) local[q] = UINT32_MAX;
+  run.wedge_position.resize(run.positions.size());
+  for (uint32_t w = 0; w < run.wedge_position.size(); ++w) run.wedge_position[w] = w;
+  return run;
+}
+
 template <typename PointOf>
 void SurfaceFitter::Runs::closest(const PointOf& point_of, const std::vector<float>& limits,
                                   std::vector<Correspondence>& found) const {
@@ -279,37 +306,40 @@ void SurfaceFitter::Runs::closest(const PointOf& point_of, const std::vector<flo
     for (const Box& box : boxes_) nearest_box = std::min(nearest_box, farthest2(p, box));
     bound[i] = std::nextafter(float(std::sqrt(nearest_box) * (1 + 1e-6)), INFINITY);
   });
-  std::vector<uint32_t> local(original_.positions.size(), UINT32_MAX);
-  for (size_t r = 0; r + 1 < start_.size(); ++r) {
-    Mesh run;
-    run.triangles.reserve(start_[r + 1] - start_[r]);
-    for (uint32_t i = start_[r]; i < start_[r + 1]; ++i) {
-      Triangle t = original_.position_triangle(triangles_[i]);
-      for (uint32_t& q : t) {
-        if (local[q] == UINT32_MAX) {
-          local[q] = uint32_t(run.positions.size());
-          run.positions.push_back(original_.positions[q]);
-        }
-        q = local[q];
-      }
-      run.triangles.push_back(t);
+  std::vector<uint32_t> local(original_.positions.size(), UINT32_MAX);  // run_mesh's scratch
+  // The runs in order, each built only if some point's bound reaches its box.
+  auto sweep = [&] {
+    for (size_t r = 0; r + 1 < start_.size(); ++r) {
+      const Box& box = boxes_[r];
+      auto reaches = [&](size_t i) {
+        return bound[i] >= 0 && nearest2(point_of(i), box) < double(bound[i]) * bound[i];
+      };
+      std::atomic<bool> reached{false};
+      tbb::parallel_for(size_t(0), count, [&](size_t i) {
+        if (!reached.load(std::memory_order_relaxed) && reaches(i)) reached = true;
+      });
+      if (!reached) continue;
+      const Mesh run = run_mesh(r, local);
+      const SurfaceQuery query(run, SurfaceQuery::Layout::compact);  // reads run.triangles
+      tbb::parallel_for(size_t(0), count, [&](size_t i) {
+        if (!reaches(i)) return;
+        const SurfacePoint s = query.closest_point(point_of(i), bound[i]);
+        if (!s.valid()) return;
+        found[i] = {triangles_[start_[r] + s.triangle], s.distance};
+        bound[i] = s.distance;
+      });
     }
-    for (uint32_t i = start_[r]; i < start_[r + 1]; ++i)
-      for (uint32_t q : original_.position_triangle(triangles_[i])) local[q] = UINT32_MAX;
-    run.wedge_position.resize(run.positions.size());
-    for (uint32_t w = 0; w < run.wedge_position.size(); ++w) run.wedge_position[w] = w;
-    const SurfaceQuery query(run, SurfaceQuery::Layout::compact);
-    const Box& box = boxes_[r];
-    tbb::parallel_for(size_t(0), count, [&](size_t i) {
-      if (bound[i] < 0) return;
-      const Vec3f p = point_of(i);
-      if (nearest2(p, box) >= double(bound[i]) * bound[i]) return;
-      const SurfacePoint s = query.closest_point(p, bound[i]);
-      if (!s.valid()) return;
-      found[i] = {triangles_[start_[r] + s.triangle], s.distance};
-      bound[i] = s.distance;
-    });
+  };
+  sweep();
+  // A bound from the boxes that found nothing (Embree leaves out of its tree a triangle it
+  // cannot bound, with a corner beyond its range): anywhere, as one tree would search.
+  bool again = false;
+  for (size_t i = 0; i < count; ++i) {
+    const bool missed = std::isinf(limits[i]) && found[i].triangle == UINT32_MAX;
+    bound[i] = missed ? INFINITY : -1.0f;
+    again |= missed;
   }
+  if (again) sweep();
 }
 
 SurfaceFitter::SurfaceFitter(const Mesh& original)

@@ -35,7 +35,7 @@ class SurfaceQuery {
   // How Embree lays out the tree. `compact` keeps triangles as indices into the one copy of
   // the corners: on the dragon it saves about 60 B per vertex for a few per cent of query
   // time, worth it where memory is tight (the fit's trees), and
-  // builds a large mesh's tree in runs of triangles, which keeps the build's peak at about
+  // builds a large mesh's tree in chunks of triangles, which keeps the build's peak at about
   // what the tree holds. Both answer every query; on ties (a point as close to two triangles) they may name different
   // triangles at the same distance.
   enum class Layout { fast, compact };
