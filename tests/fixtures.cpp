@@ -1,5 +1,7 @@
 #include "fixtures.h"
 
+#include "meshlod/closest_point.h"
+
 #include <OpenImageIO/imageio.h>
 
 #include <sys/resource.h>
@@ -222,6 +224,14 @@ Mesh make_grid(int n) {
       m.triangles.push_back({id(x, y), id(x + 1, y + 1), id(x, y + 1)});
     }
   return m;
+}
+
+double distance_to_triangle(const Mesh& mesh, uint32_t t, const Vec3f& p) {
+  const Triangle c = mesh.position_triangle(t);
+  const Eigen::Vector3d a = mesh.positions[c[0]].cast<double>(), b = mesh.positions[c[1]].cast<double>(),
+                        d = mesh.positions[c[2]].cast<double>();
+  const Eigen::Vector2d bc = closest_on_triangle(p.cast<double>(), a, b, d);
+  return (a + bc[0] * (b - a) + bc[1] * (d - a) - p.cast<double>()).norm();
 }
 
 void append(Mesh& a, const Mesh& b) {

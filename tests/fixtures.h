@@ -33,6 +33,9 @@ Mesh make_torus(int major_segments, int minor_segments, float R = 1.0f, float r 
 // n x n quads in the z = 0 plane over [0,1]^2, two triangles each: an open disc.
 Mesh make_grid(int n);
 
+// The exact distance from p to triangle t of the mesh (closest_on_triangle, in double).
+double distance_to_triangle(const Mesh& mesh, uint32_t t, const Vec3f& p);
+
 // Appends b to a (positions, wedges, triangles; materials are not merged).
 void append(Mesh& a, const Mesh& b);
 
@@ -60,8 +63,8 @@ void write_checker_png(const std::string& path, int w, int h);
 }  // namespace meshlod::test
 
 // Skips the current test with a clear message when a shared scan is missing.
-#define MESHLOD_REQUIRE_SHARED(var, relative)                                              \
-  const std::string var = ::meshlod::test::shared_data(relative);                          \
+#define MESHLOD_REQUIRE_SHARED(var, relative)                     \
+  const std::string var = ::meshlod::test::shared_data(relative); \
   if (var.empty()) GTEST_SKIP() << "../shared/data/" << relative << " not found: skipped"
 
 namespace meshlod::test {

@@ -48,13 +48,7 @@ TEST(ClosestPoint, CompactTreeInRunsNamesTheMeshsTriangles) {
   const Mesh torus = test::make_torus(512, 160, 1.0f, 0.3f);
   ASSERT_GT(torus.triangles.size(), size_t(1) << 17);
   const SurfaceQuery fast(torus), compact(torus, SurfaceQuery::Layout::compact);
-  auto distance_to = [&](uint32_t t, const Vec3f& p) {
-    const Triangle c = torus.position_triangle(t);
-    const Eigen::Vector3d a = torus.positions[c[0]].cast<double>(), b = torus.positions[c[1]].cast<double>(),
-                          d = torus.positions[c[2]].cast<double>();
-    const Eigen::Vector2d bc = closest_on_triangle(p.cast<double>(), a, b, d);
-    return (a + bc[0] * (b - a) + bc[1] * (d - a) - p.cast<double>()).norm();
-  };
+  auto distance_to = [&](uint32_t t, const Vec3f& p) { return test::distance_to_triangle(torus, t, p); };
   std::mt19937 random(11);
   std::uniform_real_distribution<float> across(-1.6f, 1.6f), up(-0.6f, 0.6f);
   std::vector<Ray> rays;

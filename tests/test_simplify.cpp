@@ -1,5 +1,6 @@
 // The simplifier's promises: topology kept, no flips, seams closed, borders in place, targets
 // reached, errors honest, attributes carried, output deterministic, dirty scans survive.
+#include "../simplify/src/surface_runs.h"  // internal: the fit's search, tested against one tree
 #include "fixtures.h"
 #include "meshlod/closest_point.h"
 #include "meshlod/io.h"
@@ -13,6 +14,7 @@
 
 #include <map>
 #include <numeric>
+#include <random>
 #include <set>
 
 namespace meshlod {
@@ -800,6 +802,84 @@ TEST(Simplify, FitSearchesALargeOriginalInRuns) {
   // As on the sphere: 5% for the correspondences that the measure's samples may miss.
   const SurfaceQuery query(torus);
   for (const Vec3f& p : one.mesh.positions) EXPECT_LE(query.closest_point(p).distance, 1.05 * before.symmetric.max);
+}
+
+// The fit's search of the original a run of nearby triangles at a time finds what one tree of
+// the whole mesh finds, for points on vertices, near the surface and far off, with and without
+// a limit: the same distances, a triangle at that distance, nothing where nothing is closer
+// than the limit, and no change where the limit is negative.
+TEST(SurfaceRuns, FindWhatOneTreeOfTheWholeMeshFinds) {
+  Mesh torus = test::make_torus(200, 100);  // 40k triangles: 10 runs
+  const Vec3f offset(1000, -500, 250);      // off the origin, as scans often are
+  for (Vec3f& p : torus.positions) p += offset;
+  const SurfaceRuns runs(torus);
+  const SurfaceQuery whole(torus);
+  std::mt19937 random(5);
+  std::uniform_real_distribution<float> unit(-1, 1);
+  auto vertex = [&] { return torus.positions[random() % torus.positions.size()]; };
+  std::vector<Vec3f> points;
+  std::vector<float> limits;
+  for (int i = 0; i < 3000; ++i) {
+    const Vec3f direction(unit(random), unit(random), unit(random));
+    switch (i % 4) {
+      case 0:
+        points.push_back(vertex());
+        break;
+      case 1:
+        points.push_back(vertex() + 0.05f * direction);
+        break;
+      case 2:
+        points.push_back(offset + Vec3f(1.5f * unit(random), 1.5f * unit(random), 0.5f * unit(random)));
+        break;
+      default:
+        points.push_back(offset + 10.0f * direction);
+        break;
+    }
+    limits.push_back(i % 3 == 0 ? INFINITY : i % 3 == 1 ? 0.05f * (1 + unit(random)) : -1.0f);
+  }
+  std::vector<Correspondence> found(points.size(), Correspondence{7, 1.0f});
+  runs.closest([&](size_t i) { return points[i]; }, limits, found);
+  auto distance_to = [&](uint32_t t, const Vec3f& p) { return test::distance_to_triangle(torus, t, p); };
+  size_t searched = 0, none = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (limits[i] < 0) {
+      EXPECT_EQ(found[i].triangle, 7u) << i;
+      continue;
+    }
+    ++searched;
+    const SurfacePoint expected = whole.closest_point(points[i], limits[i]);
+    const float exact = whole.closest_point(points[i]).distance;
+    if (std::abs(exact - limits[i]) < 1e-5f) continue;  // a tie with the limit: either answer
+    if (!expected.valid()) {
+      EXPECT_EQ(found[i].triangle, UINT32_MAX) << i;
+      none += found[i].triangle == UINT32_MAX;
+      continue;
+    }
+    ASSERT_NE(found[i].triangle, UINT32_MAX) << i;
+    EXPECT_NEAR(found[i].distance, expected.distance, 1e-5) << i;
+    EXPECT_NEAR(distance_to(found[i].triangle, points[i]), found[i].distance, 1e-4) << i;
+  }
+  EXPECT_EQ(searched, 2000u);
+  EXPECT_GT(none, 100u);  // the limits left some points with nothing closer
+}
+
+// One triangle, and one whose corners coincide (a box of no size), in one run each.
+TEST(SurfaceRuns, FindTheOneTriangleAndTheOnePoint) {
+  for (const float size : {1.0f, 0.0f}) {
+    Mesh mesh;
+    mesh.positions = {{2, 3, 4}, {2 + size, 3, 4}, {2, 3 + size, 4}};
+    mesh.wedge_position = {0, 1, 2};
+    mesh.triangles = {{0, 1, 2}};
+    const SurfaceRuns runs(mesh);
+    const SurfaceQuery whole(mesh);
+    const std::vector<Vec3f> points = {{2.2f, 3.2f, 5}, {7, 8, 9}, {2, 3, 4}};
+    std::vector<Correspondence> found(points.size());
+    runs.closest([&](size_t i) { return points[i]; }, std::vector<float>(points.size(), INFINITY), found);
+    for (size_t i = 0; i < points.size(); ++i) {
+      EXPECT_EQ(found[i].triangle, 0u) << size << " " << i;
+      EXPECT_NEAR(found[i].distance, whole.closest_point(points[i]).distance, 1e-6) << size << " " << i;
+    }
+  }
 }
 
 // The same shape in millimetres or in kilometres fits to the same shape: the solve stops at a

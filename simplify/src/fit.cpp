@@ -18,6 +18,7 @@
 
 #include "meshlod/closest_point.h"
 #include "meshlod/memory.h"
+#include "surface_runs.h"
 
 #include <tbb/parallel_for.h>
 
@@ -25,7 +26,6 @@
 #include <Eigen/Sparse>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 
 namespace meshlod {
@@ -63,14 +63,6 @@ void position_normals_and_areas(const Mesh& mesh, std::vector<PackedNormal>& pac
 Vec3f unpack(const PackedNormal& n) {
   return {float(n[0]), float(n[1]), float(n[2])};
 }
-
-// Where a sample's closest point of the other surface lies, as a round's queries found it:
-// 8 bytes, as one is kept per original vertex (and per sample of the LOD). The point itself is found again from the
-// triangle when the equations are assembled (the same arithmetic, so the same point).
-struct Correspondence {
-  uint32_t triangle = UINT32_MAX;                           // none: no equation this round
-  float distance = std::numeric_limits<float>::infinity();  // infinite: nothing found
-};
 
 // Conjugate gradients stop at this residual relative to the first (see fit()).
 constexpr double kSolveTolerance = 1e-9;
@@ -172,178 +164,8 @@ LodLayout lod_layout(const Mesh& lod) {
 
 }  // namespace
 
-// The original's triangles in runs of nearby ones: sorted by the Morton code of their
-// centroids (10 bits per axis over the bounding box) and cut into runs of equal length, each
-// with its bounding box. A search for closest points builds one run's tree at a time and
-// visits only the runs whose box may hold a closer point, so that the fit holds 4 B per
-// triangle of the original where a tree of the whole original held 98-117 B per vertex
-// (compact layout; the bunny and the two dragons) and its build peaked at 138-185.
-class SurfaceFitter::Runs {
- public:
-  explicit Runs(const Mesh& original);
-
-  // For every i < limits.size() with limits[i] >= 0: found[i] = the closest point of the
-  // original to point_of(i) that is closer than limits[i] (which may be infinite), or none.
-  // The others are left as they are. The same answers as one tree of the whole original, but
-  // for ties, which the order of the runs decides: the same for any thread count.
-  template <typename PointOf>
-  void closest(const PointOf& point_of, const std::vector<float>& limits, std::vector<Correspondence>& found) const;
-
- private:
-  using Box = std::array<float, 6>;  // lower x, y, z, upper x, y, z
-
-  // The squared distances from p to the nearest and to the farthest point of a box.
-  static double nearest2(const Vec3f& p, const Box& box) {
-    double sum = 0;
-    for (int k = 0; k < 3; ++k) {
-      const double d = std::max({double(box[k]) - p[k], 0.0, double(p[k]) - box[3 + k]});
-      sum += d * d;
-    }
-    return sum;
-  }
-  static double farthest2(const Vec3f& p, const Box& box) {
-    double sum = 0;
-    for (int k = 0; k < 3; ++k) {
-      const double d = std::max(std::abs(double(p[k]) - box[k]), std::abs(double(p[k]) - box[3 + k]));
-      sum += d * d;
-    }
-    return sum;
-  }
-
-  // Run r as a mesh of its own; `local` maps the original's positions to its own and is left
-  // as it was found (all UINT32_MAX).
-  Mesh run_mesh(size_t r, std::vector<uint32_t>& local) const;
-
-  const Mesh& original_;
-  std::vector<uint32_t> triangles_, start_;  // run r: triangles_[start_[r], start_[r + 1])
-  std::vector<Box> boxes_;
-};
-
-SurfaceFitter::Runs::Runs(const Mesh& original) : original_(original) {
-  const size_t count = original.triangles.size();
-  // Runs of 2^12 to 2^17 triangles, 16 of them between: each run's tree takes about 100 B
-  // per triangle at its build, plus some 0.7 MB of Embree's blocks (4 runs of the bunny
-  // raised the fit's peak above the collapses'); more runs mean more points near a run's
-  // edge, searched in two or three (about 3 per point with 16).
-  const size_t length = std::clamp<size_t>(count / 16, size_t(1) << 12, size_t(1) << 17);
-  Vec3f low = Vec3f::Constant(INFINITY), high = Vec3f::Constant(-INFINITY);
-  for (const Vec3f& p : original.positions) low = low.cwiseMin(p), high = high.cwiseMax(p);
-  const Vec3f scale = (high - low).cwiseMax(Vec3f::Constant(1e-30f)).cwiseInverse() * 1023.0f;
-  auto spread = [](uint64_t x) {  // the 10 bits of x to every third bit
-    x = (x | x << 16) & 0x030000FFull;
-    x = (x | x << 8) & 0x0300F00Full;
-    x = (x | x << 4) & 0x030C30C3ull;
-    return (x | x << 2) & 0x09249249ull;
-  };
-  std::vector<uint64_t> keyed(count);  // Morton code above, triangle below
-  tbb::parallel_for(size_t(0), count, [&](size_t t) {
-    const Triangle c = original.position_triangle(t);
-    const Vec3f centre = (original.positions[c[0]] + original.positions[c[1]] + original.positions[c[2]]) / 3;
-    uint64_t code = 0;
-    for (int k = 0; k < 3; ++k) {
-      const float cell = (centre[k] - low[k]) * scale[k];
-      code |= spread(cell >= 0 ? uint64_t(std::min(cell, 1023.0f)) : 0) << k;  // NaN: cell 0
-    }
-    keyed[t] = code << 32 | t;
-  });
-  std::sort(keyed.begin(), keyed.end());
-  triangles_.resize(count);
-  for (size_t i = 0; i < count; ++i) triangles_[i] = uint32_t(keyed[i]);
-  keyed = {};
-  for (size_t first = 0; first < count; first += length) {
-    start_.push_back(uint32_t(first));
-    Box box{INFINITY, INFINITY, INFINITY, -INFINITY, -INFINITY, -INFINITY};
-    for (size_t i = first; i < std::min(count, first + length); ++i)
-      for (uint32_t q : original.position_triangle(triangles_[i]))
-        for (int k = 0; k < 3; ++k)
-          box[k] = std::min(box[k], original.positions[q][k]),
-          box[3 + k] = std::max(box[3 + k], original.positions[q][k]);
-    boxes_.push_back(box);
-  }
-  start_.push_back(uint32_t(count));
-}
-
-Mesh SurfaceFitter::Runs::run_mesh(size_t r, std::vector<uint32_t>& local) const {
-  Mesh run;
-  run.triangles.reserve(start_[r + 1] - start_[r]);
-  run.positions.reserve(start_[r + 1] - start_[r] + 2);  // a patch has about half as many
-  for (uint32_t i = start_[r]; i < start_[r + 1]; ++i) {
-    Triangle t = original_.position_triangle(triangles_[i]);
-    for (uint32_t& q : t) {
-      if (local[q] == UINT32_MAX) {
-        local[q] = uint32_t(run.positions.size());
-        run.positions.push_back(original_.positions[q]);
-      }
-      q = local[q];
-    }
-    run.triangles.push_back(t);
-  }
-  for (uint32_t i = start_[r]; i < start_[r + 1]; ++i)
-    for (uint32_t q : original_.position_triangle(triangles_[i])) local[q] = UINT32_MAX;
-  run.wedge_position.resize(run.positions.size());
-  for (uint32_t w = 0; w < run.wedge_position.size(); ++w) run.wedge_position[w] = w;
-  return run;
-}
-
-template <typename PointOf>
-void SurfaceFitter::Runs::closest(const PointOf& point_of, const std::vector<float>& limits,
-                                  std::vector<Correspondence>& found) const {
-  const size_t count = limits.size();
-  // Per point: no farther than this is searched (negative: not at all). An infinite limit
-  // becomes the distance to the farthest corner of the nearest box: some triangle of that
-  // run lies no farther, so the search is never unbounded.
-  std::vector<float> bound(count);
-  tbb::parallel_for(size_t(0), count, [&](size_t i) {
-    if (!(limits[i] >= 0)) {
-      bound[i] = -1;
-      return;
-    }
-    found[i] = {};
-    bound[i] = limits[i];
-    if (std::isfinite(bound[i])) return;
-    const Vec3f p = point_of(i);
-    double nearest_box = INFINITY;
-    for (const Box& box : boxes_) nearest_box = std::min(nearest_box, farthest2(p, box));
-    bound[i] = std::nextafter(float(std::sqrt(nearest_box) * (1 + 1e-6)), INFINITY);
-  });
-  std::vector<uint32_t> local(original_.positions.size(), UINT32_MAX);  // run_mesh's scratch
-  // The runs in order, each built only if some point's bound reaches its box.
-  auto sweep = [&] {
-    for (size_t r = 0; r + 1 < start_.size(); ++r) {
-      const Box& box = boxes_[r];
-      auto reaches = [&](size_t i) {
-        return bound[i] >= 0 && nearest2(point_of(i), box) < double(bound[i]) * bound[i];
-      };
-      std::atomic<bool> reached{false};
-      tbb::parallel_for(size_t(0), count, [&](size_t i) {
-        if (!reached.load(std::memory_order_relaxed) && reaches(i)) reached = true;
-      });
-      if (!reached) continue;
-      const Mesh run = run_mesh(r, local);
-      const SurfaceQuery query(run, SurfaceQuery::Layout::compact);  // reads run.triangles
-      tbb::parallel_for(size_t(0), count, [&](size_t i) {
-        if (!reaches(i)) return;
-        const SurfacePoint s = query.closest_point(point_of(i), bound[i]);
-        if (!s.valid()) return;
-        found[i] = {triangles_[start_[r] + s.triangle], s.distance};
-        bound[i] = s.distance;
-      });
-    }
-  };
-  sweep();
-  // A bound from the boxes that found nothing (Embree leaves out of its tree a triangle it
-  // cannot bound, with a corner beyond its range): anywhere, as one tree would search.
-  bool again = false;
-  for (size_t i = 0; i < count; ++i) {
-    const bool missed = std::isinf(limits[i]) && found[i].triangle == UINT32_MAX;
-    bound[i] = missed ? INFINITY : -1.0f;
-    again |= missed;
-  }
-  if (again) sweep();
-}
-
 SurfaceFitter::SurfaceFitter(const Mesh& original)
-    : original_(original), runs_(std::make_unique<const Runs>(original)) {
+    : original_(original), runs_(std::make_unique<const SurfaceRuns>(original)) {
   position_normals_and_areas(original, normals_, areas_);
 }
 

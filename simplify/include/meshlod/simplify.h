@@ -93,6 +93,8 @@ struct SimplifyResult {
   std::vector<uint32_t> triangle_origin;
 };
 
+class SurfaceRuns;  // simplify/src/surface_runs.h
+
 // Fits simplified meshes of one original to it (SimplifyOptions::fit_iterations, after Hoppe
 // et al. 1993), so that every level of a chain fits against the original. It holds the
 // original's triangles in runs of nearby ones, not a closest-point tree of the whole original:
@@ -109,9 +111,8 @@ class SurfaceFitter {
   void fit(Mesh& lod, bool lock_border, int iterations) const;
 
  private:
-  class Runs;  // the original's triangles in runs of nearby ones, and their search (fit.cpp)
   const Mesh& original_;
-  std::unique_ptr<const Runs> runs_;
+  std::unique_ptr<const SurfaceRuns> runs_;  // the original, searched a run at a time
   using PackedNormal = std::array<int8_t, 3>;
   std::vector<PackedNormal> normals_;  // per original position: its area-weighted normal's direction
   std::vector<float> areas_;           // per original position, a third of its faces' areas
