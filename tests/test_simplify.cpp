@@ -25,6 +25,21 @@ SimplifyResult simplify_to(const Mesh& mesh, double ratio, SimplifyOptions optio
   return simplify(mesh, options);
 }
 
+// The same simplification on one thread and on two.
+std::pair<SimplifyResult, SimplifyResult> on_one_and_two_threads(const Mesh& mesh, double ratio,
+                                                                 const SimplifyOptions& options = {}) {
+  std::pair<SimplifyResult, SimplifyResult> results;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    results.first = simplify_to(mesh, ratio, options);
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    results.second = simplify_to(mesh, ratio, options);
+  }
+  return results;
+}
+
 // Fraction of output faces facing against the original surface at the closest original
 // point of their centre.
 double flipped_fraction(const Mesh& original, const Mesh& lod) {
@@ -673,15 +688,7 @@ TEST(Simplify, TopologyChangeCutsHandles) {
 TEST(Simplify, SameOutputForAnyThreadCount) {
   MESHLOD_REQUIRE_SHARED(path, "lee_perry_smith/LeePerrySmith.obj");
   const Mesh head = load_mesh(path);
-  SimplifyResult one, two;
-  {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
-    one = simplify_to(head, 0.1);
-  }
-  {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
-    two = simplify_to(head, 0.1);
-  }
+  const auto [one, two] = on_one_and_two_threads(head, 0.1);
   EXPECT_EQ(one.mesh.positions, two.mesh.positions);
   EXPECT_EQ(one.mesh.triangles, two.mesh.triangles);
   EXPECT_EQ(one.mesh.uvs[0], two.mesh.uvs[0]);
@@ -785,15 +792,7 @@ TEST(Simplify, FitSearchesALargeOriginalInRuns) {
   const SimplifyResult plain = simplify_to(torus, 0.05);
   SimplifyOptions fitted;
   fitted.fit_iterations = 3;
-  SimplifyResult one, two;
-  {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
-    one = simplify_to(torus, 0.05, fitted);
-  }
-  {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
-    two = simplify_to(torus, 0.05, fitted);
-  }
+  const auto [one, two] = on_one_and_two_threads(torus, 0.05, fitted);
   EXPECT_EQ(one.mesh.positions, two.mesh.positions);
   const SurfaceDistance before = measure_distance(torus, plain.mesh), after = measure_distance(torus, one.mesh);
   // Measured: RMS 3% lower (smooth bumps, as on the sphere above), the maximum 19% lower.
@@ -916,15 +915,7 @@ TEST(Simplify, FitKeepsLockedBordersAndIsDeterministic) {
   locked.lock_border = true;
   const SimplifyResult plain = simplify_to(grid, 0.1, locked);
   locked.fit_iterations = 3;
-  SimplifyResult one, two;
-  {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
-    one = simplify_to(grid, 0.1, locked);
-  }
-  {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
-    two = simplify_to(grid, 0.1, locked);
-  }
+  const auto [one, two] = on_one_and_two_threads(grid, 0.1, locked);
   EXPECT_EQ(one.mesh.positions, two.mesh.positions);
   // Border positions (on edges with one face) stay exactly where the collapses left them.
   std::map<std::pair<uint32_t, uint32_t>, int> edge_faces;
