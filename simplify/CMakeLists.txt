@@ -1,4 +1,4 @@
-add_library(meshlod_simplify src/simplify.cpp src/chain.cpp src/fit.cpp src/surface_runs.cpp)
+add_library(meshlod_simplify src/simplify.cpp src/topology_change.cpp src/chain.cpp src/fit.cpp src/surface_runs.cpp)
 add_library(meshlod::simplify ALIAS meshlod_simplify)
 target_include_directories(meshlod_simplify PUBLIC include)
 target_link_libraries(meshlod_simplify PUBLIC meshlod::core PRIVATE fmt::fmt TBB::tbb)
