@@ -10,7 +10,7 @@
 #include <cstddef>
 #include <limits>
 
-namespace meshlod::detail {
+namespace meshlod::simplifier {
 
 using Vec3d = Eigen::Vector3d;
 
@@ -186,17 +186,4 @@ inline double attribute_sum(const float* q, size_t j, const Vec3d& v) {
   return double(c[0]) * v.x() + double(c[1]) * v.y() + double(c[2]) * v.z() + double(c[3]);
 }
 
-// m^-1 r by cofactors for a symmetric 3x3 m, which is positive definite wherever it is used
-// (regularised); NaN when singular.
-inline Vec3d solve_symmetric(const Eigen::Matrix3d& m, const Vec3d& r) {
-  const double c00 = m(1, 1) * m(2, 2) - m(1, 2) * m(1, 2), c01 = m(0, 2) * m(1, 2) - m(0, 1) * m(2, 2),
-               c02 = m(0, 1) * m(1, 2) - m(0, 2) * m(1, 1), c11 = m(0, 0) * m(2, 2) - m(0, 2) * m(0, 2),
-               c12 = m(0, 1) * m(0, 2) - m(0, 0) * m(1, 2), c22 = m(0, 0) * m(1, 1) - m(0, 1) * m(0, 1);
-  const double det = m(0, 0) * c00 + m(0, 1) * c01 + m(0, 2) * c02;
-  if (!(std::abs(det) > 0)) return Vec3d::Constant(std::numeric_limits<double>::quiet_NaN());
-  return Vec3d(c00 * r.x() + c01 * r.y() + c02 * r.z(), c01 * r.x() + c11 * r.y() + c12 * r.z(),
-               c02 * r.x() + c12 * r.y() + c22 * r.z()) /
-         det;
-}
-
-}  // namespace meshlod::detail
+}  // namespace meshlod::simplifier

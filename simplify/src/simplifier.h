@@ -11,12 +11,12 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
-#include <limits>
 #include <utility>
 #include <vector>
 
-namespace meshlod::detail {
+namespace meshlod::simplifier {
 
 // 1 for an equilateral triangle, 0 for a degenerate one; `normal_length` is
 // |(p1 - p0) x (p2 - p0)|, twice the area, which the caller has at hand.
@@ -59,9 +59,6 @@ static_assert(sizeof(PositionState) == 2);
 // quarter, and a tenth near the target. A pass keeps 5 points more of its list (30% or 15%),
 // and goes past its share only where many of those edges fail their checks.
 constexpr double kPassShare = 0.25, kNearTargetShare = 0.1, kKeptMargin = 0.05;
-// The most faces a tip pinched off at a loop of three edges may have to give way to a
-// triangle (see resolve_blocked_loops); the coral's at 1% have 3 to 131.
-constexpr size_t kMaxTipFaces = 256;
 
 struct Edge {
   uint32_t a, b;  // positions, a < b
@@ -124,18 +121,7 @@ struct SweptVolume {
   // to the middle: keeping the volume of a thin tip (the armadillo's ears at 1%) would put
   // the vertex beyond it, off the surface (Hausdorff maxima of up to 1.8% of the diagonal
   // against 1.0% with the limit, where twice the edge length had been allowed).
-  Vec3d placement(const Vec3d& a, const Vec3d& b) const {
-    constexpr double kVolumeWeight = 1e-1, kShapeWeight = 1e-5;
-    Eigen::Matrix3d m = Eigen::Matrix3d::Zero();
-    Vec3d r = Vec3d::Zero();
-    const double n2 = normal_sum.squaredNorm(), trace = hessian.trace();
-    if (n2 > 0) m += normal_sum * normal_sum.transpose() / n2, r += normal_sum * (offset_sum / n2);
-    if (trace > 0) m += kVolumeWeight / trace * hessian, r += kVolumeWeight / trace * linear;
-    if (neighbours > 0) m += kShapeWeight * Eigen::Matrix3d::Identity(), r += kShapeWeight / neighbours * neighbour_sum;
-    const Vec3d v = solve_symmetric(m, r);
-    const Vec3d middle = 0.5 * (a + b);
-    return v.allFinite() && (v - middle).squaredNorm() <= (b - a).squaredNorm() ? v : middle;
-  }
+  Vec3d placement(const Vec3d& a, const Vec3d& b) const;
 };
 
 // The wedges' positions: the input's, until the first cut_handle, which adds wedges (for the
@@ -325,21 +311,7 @@ class Simplifier {
   // and the attribute error left there. Each quadric is evaluated in its own frame, where no
   // terms cancel. The wedges' areas must not sum to 0.
   double merged_attributes(uint32_t wa, uint32_t wb, const Vec3d& at_a, const Vec3d& at_b,
-                           double* values = nullptr) const {
-    const float *qa = attribute_quadric(wa), *qb = attribute_quadric(wb);
-    const double area_a = attribute_weight_[wa], area_b = attribute_weight_[wb];
-    const double inverse_area = 1.0 / (area_a + area_b);
-    double error = attribute_squares(qa, at_a) + attribute_squares(qb, at_b);
-    for (size_t j = 0; j < channels_.size(); ++j) {
-      const double ra = reference_value(j, wa), rb = reference_value(j, wb);
-      const double sum_a = attribute_sum(qa, j, at_a), sum_b = attribute_sum(qb, j, at_b);
-      const double value = (sum_a + ra * area_a + sum_b + rb * area_b) * inverse_area;
-      const double sa = value - ra, sb = value - rb;
-      error += area_a * sa * sa - 2 * sa * sum_a + area_b * sb * sb - 2 * sb * sum_b;
-      if (values) values[j] = value;
-    }
-    return std::max(0.0, error);
-  }
+                           double* values = nullptr) const;
 
   // Per pass. Most keep their memory from pass to pass; the edge list and the adjacency are
   // returned when the triangles are compacted (see compact_triangles).
@@ -370,4 +342,4 @@ class Simplifier {
   } scratch_;
 };
 
-}  // namespace meshlod::detail
+}  // namespace meshlod::simplifier

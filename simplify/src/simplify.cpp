@@ -18,7 +18,9 @@
 //   4. compact the wedges and positions that survive and return provenance.
 //
 // The state and its steps are declared in simplifier.h; the steps that change topology are in
-// topology_change.cpp, the quadrics in quadrics.h.
+// topology_change.cpp, the quadrics in quadrics.h. The small steps of pricing are defined
+// `inline` here: the class is shared with topology_change.cpp, and GCC would otherwise keep
+// them as calls (1-2% of the time on the dragon).
 #include "meshlod/simplify.h"
 
 #include "simplifier.h"
@@ -28,12 +30,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
+#include <limits>
 #include <numeric>
 
 namespace meshlod {
 
-namespace detail {
+namespace simplifier {
+
+namespace {
 
 // x^(1/3) for the costs, a few times faster than std::cbrt, which took a tenth of a price: an
 // estimate from the exponent bits (within 5%, as in fdlibm's cbrt) and two steps of Halley's
@@ -41,7 +47,7 @@ namespace detail {
 // into then rounds as it did with std::cbrt except within 1e-12 of a rounding midpoint (the
 // outputs of every scan tried were identical). Normal numbers up to 2^1000 only, where the
 // estimate and the steps hold: others, which no cost reaches, go to std::cbrt.
-static double cube_root(double x) {
+double cube_root(double x) {
   if (!(x >= std::numeric_limits<double>::min() && x <= 0x1p1000)) return std::cbrt(x);
   uint64_t bits;
   std::memcpy(&bits, &x, sizeof bits);
@@ -55,6 +61,21 @@ static double cube_root(double x) {
   }
   return y;
 }
+
+// m^-1 r by cofactors for a symmetric 3x3 m, which is positive definite wherever it is used
+// (regularised); NaN when singular.
+Vec3d solve_symmetric(const Eigen::Matrix3d& m, const Vec3d& r) {
+  const double c00 = m(1, 1) * m(2, 2) - m(1, 2) * m(1, 2), c01 = m(0, 2) * m(1, 2) - m(0, 1) * m(2, 2),
+               c02 = m(0, 1) * m(1, 2) - m(0, 2) * m(1, 1), c11 = m(0, 0) * m(2, 2) - m(0, 2) * m(0, 2),
+               c12 = m(0, 1) * m(0, 2) - m(0, 0) * m(1, 2), c22 = m(0, 0) * m(1, 1) - m(0, 1) * m(0, 1);
+  const double det = m(0, 0) * c00 + m(0, 1) * c01 + m(0, 2) * c02;
+  if (!(std::abs(det) > 0)) return Vec3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  return Vec3d(c00 * r.x() + c01 * r.y() + c02 * r.z(), c01 * r.x() + c11 * r.y() + c12 * r.z(),
+               c02 * r.x() + c12 * r.y() + c22 * r.z()) /
+         det;
+}
+
+}  // namespace
 
 void Simplifier::prepare() {
   const BoundingBox box = bounding_box(input_);
@@ -157,17 +178,21 @@ void Simplifier::prepare() {
 // against the pull of its two flat sides, which carry all of the quadric's area.
 constexpr double kFoldWeight = 300.0;
 
+namespace {
+
 // How much of a fold an interior edge is, from its two faces' normals: 0 up to a turn of
 // 107 degrees (cosine -0.3), rising to 1 where the faces fold flat onto each other, the knife
 // edge of a thin fin. There the faces' planes all contain the direction in which the edge
 // would retreat across the fin, so their quadrics let it go for nothing.
-static double fold_share(const Vec3d& normal, const Vec3d& opposite_normal) {
+double fold_share(const Vec3d& normal, const Vec3d& opposite_normal) {
   constexpr double kFoldStart = 0.3;
   const double dot = normal.dot(opposite_normal);
   if (!(dot < 0)) return 0;  // nearly every edge: a turn of at most 90 degrees
   const double cosine = dot / std::sqrt(normal.squaredNorm() * opposite_normal.squaredNorm());
   return std::isfinite(cosine) ? std::clamp((-cosine - kFoldStart) / (1 - kFoldStart), 0.0, 1.0) : 0.0;
 }
+
+}  // namespace
 
 void Simplifier::compute_quadrics() {
   // Constraint planes through border, seam and fold edges, perpendicular to their face, keep
@@ -336,7 +361,8 @@ void Simplifier::build_adjacency() {
 // that face's slot in a's adjacency (a neighbour listed once is across a border edge, three
 // times or more across a non-manifold one). With `higher_only`, only the neighbours above a
 // (the edges listed from a). On an adjacency just built, where every face is live.
-void Simplifier::sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring, bool higher_only) const {
+inline void Simplifier::sorted_ring(uint32_t a, std::vector<std::pair<uint32_t, uint32_t>>& ring,
+                                    bool higher_only) const {
   ring.clear();
   const uint32_t begin = adjacency_offset_[a], end = adjacency_offset_[a + 1];
   for (uint32_t i = begin; i < end; ++i) {
@@ -523,7 +549,7 @@ size_t Simplifier::list_and_price_edges(float keep_up_to) {
 // or more UV charts or normal seams meet, has wedges that no face on the edge pairs: they go
 // to the position that stays, keeping their values.
 // `faces` are the live triangles on the edge, as price takes them.
-std::pair<bool, bool> Simplifier::movable_ends(const Edge& e, const std::array<uint32_t, 2>& faces) const {
+inline std::pair<bool, bool> Simplifier::movable_ends(const Edge& e, const std::array<uint32_t, 2>& faces) const {
   auto movable = [&](uint32_t p) {
     if (kind(p) != PositionKind::free && !(kind(p) == PositionKind::border && e.faces == 1)) return false;
     if (!state_[p].on_seam) return true;
@@ -531,6 +557,19 @@ std::pair<bool, bool> Simplifier::movable_ends(const Edge& e, const std::array<u
     return faces[1] != UINT32_MAX && wedge_of(faces[0], p) != wedge_of(faces[1], p);
   };
   return {movable(e.a), movable(e.b)};
+}
+
+inline Vec3d SweptVolume::placement(const Vec3d& a, const Vec3d& b) const {
+  constexpr double kVolumeWeight = 1e-1, kShapeWeight = 1e-5;
+  Eigen::Matrix3d m = Eigen::Matrix3d::Zero();
+  Vec3d r = Vec3d::Zero();
+  const double n2 = normal_sum.squaredNorm(), trace = hessian.trace();
+  if (n2 > 0) m += normal_sum * normal_sum.transpose() / n2, r += normal_sum * (offset_sum / n2);
+  if (trace > 0) m += kVolumeWeight / trace * hessian, r += kVolumeWeight / trace * linear;
+  if (neighbours > 0) m += kShapeWeight * Eigen::Matrix3d::Identity(), r += kShapeWeight / neighbours * neighbour_sum;
+  const Vec3d v = solve_symmetric(m, r);
+  const Vec3d middle = 0.5 * (a + b);
+  return v.allFinite() && (v - middle).squaredNorm() <= (b - a).squaredNorm() ? v : middle;
 }
 
 // The weights of the quadric distance and of the ends' move off the surface in a cost (see price).
@@ -607,6 +646,23 @@ Placement Simplifier::price(const Edge& e, const std::array<uint32_t, 2>& faces,
   }
   c.cost = static_cast<float>(cube_root(std::sqrt(cost)) + kDistanceWeight * distance + kHeightWeight * height);
   return c;
+}
+
+inline double Simplifier::merged_attributes(uint32_t wa, uint32_t wb, const Vec3d& at_a, const Vec3d& at_b,
+                                            double* values) const {
+  const float *qa = attribute_quadric(wa), *qb = attribute_quadric(wb);
+  const double area_a = attribute_weight_[wa], area_b = attribute_weight_[wb];
+  const double inverse_area = 1.0 / (area_a + area_b);
+  double error = attribute_squares(qa, at_a) + attribute_squares(qb, at_b);
+  for (size_t j = 0; j < channels_.size(); ++j) {
+    const double ra = reference_value(j, wa), rb = reference_value(j, wb);
+    const double sum_a = attribute_sum(qa, j, at_a), sum_b = attribute_sum(qb, j, at_b);
+    const double value = (sum_a + ra * area_a + sum_b + rb * area_b) * inverse_area;
+    const double sa = value - ra, sb = value - rb;
+    error += area_a * sa * sa - 2 * sa * sum_a + area_b * sb * sb - 2 * sb * sum_b;
+    if (values) values[j] = value;
+  }
+  return std::max(0.0, error);
 }
 
 // The attribute error of the wedges of seam corner p that the faces on an edge do not pair,
@@ -1240,7 +1296,7 @@ SimplifyResult Simplifier::run() {
   return finish();
 }
 
-}  // namespace detail
+}  // namespace simplifier
 
 SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options) {
   if (!(options.max_error >= 0)) throw UsageError("", "the error bound must be zero or positive");
@@ -1254,10 +1310,10 @@ SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options) {
     throw UsageError("", "the triangle-quality limit must be in [0, 1)");
   if (!(options.fit_iterations >= 0 && options.fit_iterations <= 100))
     throw UsageError("", "the fit iterations must be in [0, 100]");
-  if (mesh.positions.size() >= (size_t(1) << detail::kPositionBits))
+  if (mesh.positions.size() >= (size_t(1) << simplifier::kPositionBits))
     throw InputError("", fmt::format("{} positions: the simplifier takes fewer than {}", mesh.positions.size(),
-                                     size_t(1) << detail::kPositionBits));
-  SimplifyResult result = detail::Simplifier(mesh, options).run();
+                                     size_t(1) << simplifier::kPositionBits));
+  SimplifyResult result = simplifier::Simplifier(mesh, options).run();
   if (options.fit_iterations > 0) SurfaceFitter(mesh).fit(result.mesh, options.lock_border, options.fit_iterations);
   return result;
 }

@@ -1,24 +1,34 @@
 // What the simplifier does where the user allows topology change (SimplifyOptions::
 // allow_topology_change): border loops of three edges closed by a triangle, handles whose girth
 // has shrunk to three edges cut, thin tips pinched off at such loops flattened, and small
-// components removed. Each is called from the passes (simplify.cpp) where the link condition
-// would otherwise hold the collapses back.
+// components removed, with the helpers they share (add_triangle, left_arc, sides_meet, ...).
+// They are called from run_pass and run (simplify.cpp): before the first pass (debris), at each
+// pass (holes, blocked loops), and once no collapse is left (the last resort).
 #include "simplifier.h"
 
 #include "meshlod/closest_point.h"
 
 #include <algorithm>
+#include <limits>
 #include <numeric>
 #include <set>
 #include <unordered_map>
 #include <unordered_set>
 
-namespace meshlod::detail {
+namespace meshlod::simplifier {
 
-static double distance_to_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+namespace {
+
+double distance_to_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
   const Eigen::Vector2d w = closest_on_triangle(p, a, b, c);
   return (a + w[0] * (b - a) + w[1] * (c - a) - p).norm();
 }
+
+// The most faces a tip pinched off at a loop of three edges may have to give way to a
+// triangle (see resolve_blocked_loops); the coral's at 1% have 3 to 131.
+constexpr size_t kMaxTipFaces = 256;
+
+}  // namespace
 
 // With topology change allowed: a border loop of three edges around three simple border
 // positions (one fan, one border loop each) gets the triangle that closes it, which the link
@@ -588,4 +598,4 @@ bool Simplifier::drop_components(Removal which) {
   return true;
 }
 
-}  // namespace meshlod::detail
+}  // namespace meshlod::simplifier
