@@ -696,6 +696,49 @@ TEST(Simplify, SameOutputForAnyThreadCount) {
   EXPECT_EQ(one.error, two.error);
 }
 
+// A mesh of 65,536 positions or more collapses block by block, the blocks in parallel
+// (simplify.cpp, collapse_in_blocks): a torus and a UV sphere of about 100k positions (three
+// blocks), whose seam corners wait for the collapses in order. The same output on one thread
+// and on two, a closed surface of the same genus with its seams closed, at the target.
+TEST(Simplify, LargeMeshesCollapseInBlocksTheSameOnAnyThreadCount) {
+  const Mesh torus = test::make_torus(448, 224);
+  const Mesh sphere = test::make_uv_sphere(256, 400);
+  for (const Mesh* mesh : {&torus, &sphere}) {
+    ASSERT_GE(mesh->positions.size(), 3u * 32768);
+    const TopologyInfo before = analyze_topology(*mesh);
+    const auto [one, two] = on_one_and_two_threads(*mesh, 0.05);
+    EXPECT_EQ(one.mesh.positions, two.mesh.positions);
+    EXPECT_EQ(one.mesh.triangles, two.mesh.triangles);
+    EXPECT_EQ(one.mesh.uvs[0], two.mesh.uvs[0]);
+    EXPECT_EQ(one.error, two.error);
+    const TopologyInfo after = analyze_topology(two.mesh);
+    EXPECT_TRUE(after.is_closed_manifold());
+    EXPECT_EQ(after.genus, before.genus);
+    EXPECT_EQ(after.inconsistently_oriented_edges, 0u);
+    const size_t target = size_t(0.05 * mesh->triangles.size());
+    EXPECT_LE(two.mesh.triangles.size(), target);
+    EXPECT_GE(two.mesh.triangles.size(), target * 0.99);
+  }
+}
+
+// With topology change, the loops that block collapses are noted per block and taken in
+// block order: the repaired half-resolution dragon (about 100k positions) cuts its handles and
+// reaches 1% the same way on one thread and on two.
+TEST(Simplify, TopologyChangeInBlocksTheSameOnAnyThreadCount) {
+  MESHLOD_REQUIRE_SHARED(path, "stanford_dragon/dragon_vrip_res2.ply");
+  Mesh dragon = load_mesh(path);
+  repair_mesh(dragon);
+  ASSERT_GE(dragon.positions.size(), 3u * 32768);
+  SimplifyOptions options;
+  options.allow_topology_change = true;
+  const auto [one, two] = on_one_and_two_threads(dragon, 0.01, options);
+  EXPECT_EQ(one.mesh.positions, two.mesh.positions);
+  EXPECT_EQ(one.mesh.triangles, two.mesh.triangles);
+  EXPECT_EQ(one.handles_cut, two.handles_cut);
+  EXPECT_EQ(one.error, two.error);
+  EXPECT_LE(two.mesh.triangles.size(), size_t(0.01 * dragon.triangles.size()));
+}
+
 TEST(Simplify, ChainLevelsDecreaseAndAccumulate) {
   const Mesh sphere = test::make_icosphere(5);
   const std::vector<ChainLevel> chain = simplify_chain(sphere, halving_levels(0.05), {});

@@ -199,7 +199,16 @@ class Simplifier {
   }
   double swept_border_area(const Edge& e, const Vec3d& v) const;
   double unpaired_wedge_error(uint32_t p, const std::array<uint32_t, 2>& faces, const Vec3d& v) const;
-  bool try_collapse(const Edge& e, float cost_limit);
+  struct CollapseTally;
+  enum class Outcome { collapsed, kept, reaches_out };
+  static constexpr uint32_t kAnyBlock = UINT32_MAX;
+  // Within `block` (see assign_blocks), it touches nothing outside the block, or reaches out.
+  Outcome try_collapse(const Edge& e, float cost_limit, CollapseTally& tally, uint32_t block = kAnyBlock);
+  void add_up(CollapseTally& tally);
+  void assign_blocks();
+  uint32_t block_of(uint32_t p) const { return position_block_.empty() ? 0 : position_block_[p]; }
+  void prefetch_faces(const Edge& e) const;
+  void collapse_in_blocks(const LargeVector<uint32_t>& batch, float pass_limit);
   bool fill_triangle_holes();
   bool resolve_blocked_loops(bool last_resort);
   bool left_arc(uint32_t p, uint32_t prev, uint32_t next, std::vector<uint32_t>& arc) const;
@@ -336,10 +345,20 @@ class Simplifier {
   // Loops of three edges that no face closes, where the link condition kept an edge of the
   // loop from collapsing (see resolve_blocked_loops).
   std::vector<std::array<uint32_t, 3>> handle_loops_;
-  struct Scratch {  // reused by every try_collapse: no allocation per collapse
+  // What collapses change beyond the surface, and their scratch lists (no allocation per
+  // collapse): one tally for collapses in order, and one per block of positions while blocks
+  // collapse in parallel (collapse_in_blocks), added up in block order (add_up).
+  struct CollapseTally {
     std::vector<std::pair<uint32_t, uint32_t>> pairs;
     std::vector<uint32_t> a_wedges, b_wedges, neighbours_a, neighbours_b, common;
-  } scratch_;
+    size_t removed_triangles = 0, collapses = 0;
+    double collapse_error = 0;
+    std::vector<std::array<uint32_t, 3>> handle_loops;
+  };
+  CollapseTally in_order_;
+  std::vector<CollapseTally> block_tallies_;
+  uint32_t blocks_ = 1;
+  LargeVector<uint8_t> position_block_;  // per position its block, empty while there is one block
 };
 
 }  // namespace meshlod::simplifier

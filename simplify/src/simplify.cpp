@@ -169,6 +169,7 @@ void Simplifier::prepare() {
   position_forward_.reserve(positions_.size() + spare_positions_);
   position_forward_.resize(positions_.size());
   std::iota(position_forward_.begin(), position_forward_.end(), 0u);
+  assign_blocks();
   max_error_internal_ = options_.max_error / scale_;
   cos_normal_change_ = std::cos(options_.max_normal_change_degrees * M_PI / 180.0);
 }
@@ -698,8 +699,8 @@ double Simplifier::unpaired_wedge_error(uint32_t p, const std::array<uint32_t, 2
 // each of its faces (x0 = a, x1, x2), the tetrahedron (v, x0, x1, x2) of signed volume
 // n.(v - x0) / 6 with n = (x1 - x0) x (x2 - x0). Assembled from the two stars in a frame
 // centred on a; the faces on the edge belong to both stars and count once, on a's side.
-SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces, const StarArea& a,
-                                     const StarArea& b) const {
+inline SweptVolume Simplifier::swept_volume(const Edge& e, const std::array<uint32_t, 2>& faces, const StarArea& a,
+                                            const StarArea& b) const {
   const Star &sa = a.star, &sb = b.star;
   Vec3d normal_b(sb.normal[0], sb.normal[1], sb.normal[2]);
   Eigen::Matrix3d hessian_b;
@@ -803,8 +804,13 @@ double Simplifier::swept_border_area(const Edge& e, const Vec3d& v) const {
 constexpr size_t kMaxValence = 24;
 
 // Collapses e unless its cost, priced again, exceeds cost_limit or a check fails.
-bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
+Simplifier::Outcome Simplifier::try_collapse(const Edge& e, float cost_limit, CollapseTally& tally, uint32_t block) {
   const uint32_t a = e.a, b = e.b;
+  // Within a block, nothing outside it is read before it is known to be inside (another
+  // block's collapses may be changing it), and a seam corner's collapse, which may copy the
+  // wedges' positions (own_wedge_positions), waits for those in order.
+  if (block != kAnyBlock && (block_of(b) != block || state_[a].seam_corner || state_[b].seam_corner))
+    return Outcome::reaches_out;
   auto triangles_of = [&](uint32_t p) {
     return std::pair(adjacency_.begin() + adjacency_offset_[p], adjacency_.begin() + adjacency_offset_[p + 1]);
   };
@@ -812,12 +818,12 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   // Wedge pairing: every face on the edge pairs its wedge at a with its wedge at b. A moving
   // position's wedges must all be paired, consistently, or a seam through it would be dragged;
   // all but a seam corner's, whose others keep their values (see movable_ends).
-  auto& pairs = scratch_.pairs;  // (wedge at a, wedge at b)
-  auto& a_wedges = scratch_.a_wedges;
-  auto& b_wedges = scratch_.b_wedges;
-  auto& neighbours_a = scratch_.neighbours_a;
-  auto& neighbours_b = scratch_.neighbours_b;
-  auto& common = scratch_.common;
+  auto& pairs = tally.pairs;  // (wedge at a, wedge at b)
+  auto& a_wedges = tally.a_wedges;
+  auto& b_wedges = tally.b_wedges;
+  auto& neighbours_a = tally.neighbours_a;
+  auto& neighbours_b = tally.neighbours_b;
+  auto& common = tally.common;
   for (auto* list : {&a_wedges, &b_wedges, &neighbours_a, &neighbours_b, &common}) list->clear();
   pairs.clear();
   size_t shared_faces = 0;
@@ -851,6 +857,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
       const Triangle& t = triangles_[*it];
       int ka = -1, kb = -1;
       for (int k = 0; k < 3; ++k) {
+        if (block != kAnyBlock && block_of(wedge_position_[t[k]]) != block) return Outcome::reaches_out;
         if (wedge_position_[t[k]] == a) ka = k;
         if (wedge_position_[t[k]] == b) kb = k;
       }
@@ -872,7 +879,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
       }
     }
   }
-  if (shared_faces == 0 || shared_faces != e.faces) return false;
+  if (shared_faces == 0 || shared_faces != e.faces) return Outcome::kept;
   for (auto* list : {&a_wedges, &b_wedges}) {
     std::sort(list->begin(), list->end());
     list->erase(std::unique(list->begin(), list->end()), list->end());
@@ -880,7 +887,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   std::sort(pairs.begin(), pairs.end());
   pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
   const auto [a_moves, b_moves] = movable_ends(e, faces);
-  if (!a_moves && !b_moves) return false;
+  if (!a_moves && !b_moves) return Outcome::kept;
   auto all_paired = [&](const std::vector<uint32_t>& wedges, bool side_a) {
     for (uint32_t w : wedges) {
       bool found = false;
@@ -892,8 +899,8 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   // A moving position's wedges must all be paired, but for a seam corner's: the position that
   // stays takes the wedges the edge does not pair, which keep their values.
   const bool a_unpaired = !all_paired(a_wedges, true), b_unpaired = !all_paired(b_wedges, false);
-  if (a_moves && a_unpaired && !state_[a].seam_corner) return false;
-  if (b_moves && b_unpaired && !state_[b].seam_corner) return false;
+  if (a_moves && a_unpaired && !state_[a].seam_corner) return Outcome::kept;
+  if (b_moves && b_unpaired && !state_[b].seam_corner) return Outcome::kept;
   // The position that goes is a, unless a has wedges that b's do not all pair with and b has
   // none (a seam corner, say): then b goes into a, which keeps them all. Where both have
   // such wedges, a's go to b.
@@ -906,7 +913,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   // take one chart's attributes into another.
   for (size_t i = 0; i < pairs.size(); ++i)
     for (size_t j = i + 1; j < pairs.size(); ++j)
-      if (pairs[i].first == pairs[j].first || pairs[i].second == pairs[j].second) return false;
+      if (pairs[i].first == pairs[j].first || pairs[i].second == pairs[j].second) return Outcome::kept;
 
   // Link condition: a and b may share only the neighbours opposite the edge, one per face.
   if (common.size() != shared_faces) {
@@ -917,33 +924,33 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
         bool opposite = false;
         for (uint32_t f : faces)
           for (uint32_t w : triangles_[f]) opposite |= wedge_position_[w] == c;
-        if (!opposite) handle_loops_.push_back({a, b, c});
+        if (!opposite) tally.handle_loops.push_back({a, b, c});
       }
-    return false;
+    return Outcome::kept;
   }
   // Merging an interior position into a border one must not join the border to itself
   // through the interior: that would pinch the surface at the border.
   const uint32_t moving = a_moves && !b_moves ? a : b_moves && !a_moves ? b : UINT32_MAX;
   if (moving != UINT32_MAX && kind(moving == a ? b : a) != PositionKind::free)
     for (uint32_t c : moving == a ? neighbours_a : neighbours_b)
-      if (c != a && c != b && kind(c) != PositionKind::free && state_[c].mark != of_both) return false;
+      if (c != a && c != b && kind(c) != PositionKind::free && state_[c].mark != of_both) return Outcome::kept;
   // Valence cap: a position that cannot move (a non-manifold spot) would otherwise swallow
   // its neighbours pass after pass and become a hub of slivers.
-  if (neighbours_a.size() + neighbours_b.size() - common.size() - 2 > kMaxValence) return false;
+  if (neighbours_a.size() + neighbours_b.size() - common.size() - 2 > kMaxValence) return Outcome::kept;
   // A closed component must keep at least a tetrahedron.
-  if (e.faces == 2 && neighbours_a.size() + neighbours_b.size() <= 6) return false;
+  if (e.faces == 2 && neighbours_a.size() + neighbours_b.size() <= 6) return Outcome::kept;
   // No position may lose its last face: a lone triangle would vanish, or an ear's tip with
   // everything it stood for, at no cost (the collapse's error knows only a's and b's planes).
   // Collapsing an edge at the tip instead prices what it takes away.
   for (uint32_t c : common)
-    if (face_count_[c] < 2) return false;
+    if (face_count_[c] < 2) return Outcome::kept;
 
   // Priced again on the surface as the pass's earlier collapses have left it, after the
   // checks of topology, which cost less. Unless a collapse next to a or b has changed their
   // faces, the price is the listed one: no limit to check.
   const bool changed = state_[a].faces_changed || state_[b].faces_changed;
   const Placement placement = price(e, faces, star_of(a), star_of(b));
-  if (!std::isfinite(placement.cost) || (changed && !(placement.cost <= cost_limit))) return false;
+  if (!std::isfinite(placement.cost) || (changed && !(placement.cost <= cost_limit))) return Outcome::kept;
   // The merged position as it will be stored, in model units: an end that does not move keeps
   // its exact place, and the checks and the quadric see the point as stored.
   const Vec3f stored = !b_moves ? positions_[b] : !a_moves ? positions_[a] : to_model(placement.point);
@@ -968,10 +975,10 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
       const Vec3d n0 = (before[1] - before[0]).cross(before[2] - before[0]);
       const Vec3d n1 = (after[1] - after[0]).cross(after[2] - after[0]);
       const double l0 = n0.norm(), l1 = n1.norm();
-      if (!turn_allowed(n0, l0, n1, l1, cos_normal_change_)) return false;
+      if (!turn_allowed(n0, l0, n1, l1, cos_normal_change_)) return Outcome::kept;
       const double q1 = triangle_quality(after[0], after[1], after[2], l1);
       if (q1 < options_.min_triangle_quality && q1 < 0.5 * triangle_quality(before[0], before[1], before[2], l0))
-        return false;
+        return Outcome::kept;
     }
   }
 
@@ -1015,7 +1022,7 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
     for (uint32_t w : tri) on_edge |= wedge_position_[w] == to;
     if (on_edge) {
       triangle_alive_[*it] = 0;
-      --live_triangles_;
+      ++tally.removed_triangles;
       for (uint32_t w : tri) --face_count_[wedge_position_[w]];
       continue;
     }
@@ -1043,14 +1050,107 @@ bool Simplifier::try_collapse(const Edge& e, float cost_limit) {
   // The seam flags of `to` stand: its wedges are those it had, plus those of `from` that no face
   // paired (flagged above), less any whose last faces were on the edge.
   state_[to].kind = uint8_t(std::max(kind(a), kind(b)));
-  collapse_error_ = std::max(collapse_error_, quadric_distance(merged, Vec3d::Zero()));
+  tally.collapse_error = std::max(tally.collapse_error, quadric_distance(merged, Vec3d::Zero()));
+  ++tally.collapses;
+  return Outcome::collapsed;
+}
+
+void Simplifier::add_up(CollapseTally& tally) {
+  live_triangles_ -= tally.removed_triangles;
+  collapses_ += tally.collapses;
+  collapse_error_ = std::max(collapse_error_, tally.collapse_error);
   reached_error_ = std::max(reached_error_, collapse_error_);
-  ++collapses_;
-  return true;
+  handle_loops_.insert(handle_loops_.end(), tally.handle_loops.begin(), tally.handle_loops.end());
+  tally.removed_triangles = tally.collapses = 0;
+  tally.collapse_error = 0;
+  tally.handle_loops.clear();
+}
+
+// Patches of nearby positions whose collapses may run in parallel (collapse_in_blocks): a
+// collapse reads and writes only its two ends, their faces and those faces' corners
+// (try_collapse), so that collapses within different patches never meet. The patches are cut
+// from the positions in the Morton order of 32^3 cells of the bounding box, at most 128 of
+// them and at least 32,768 positions each: on the dragon 13 patches, with 7% of the collapses
+// reaching past theirs (with 8,192, 53 patches and 14%). The same patches for any thread
+// count. A mesh of fewer than 65,536 positions is one patch, whose batches collapse in order.
+void Simplifier::assign_blocks() {
+  constexpr uint32_t kMinBlock = 32768, kMaxBlocks = 128, kCellBits = 5;
+  const size_t n = positions_.size();
+  blocks_ = static_cast<uint32_t>(std::clamp<size_t>(n / kMinBlock, 1, kMaxBlocks));
+  if (blocks_ == 1) return;       // block_of() is 0 for every position
+  auto spread = [](uint32_t x) {  // the 5 bits of x to every third bit
+    uint32_t y = 0;
+    for (uint32_t k = 0; k < kCellBits; ++k) y |= ((x >> k) & 1u) << (3 * k);
+    return y;
+  };
+  auto cell_of = [&](uint32_t p) {
+    const Vec3d unit = position(p) + Vec3d::Constant(0.5);  // the internal frame spans [-0.5, 0.5]
+    uint32_t code = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double c = std::clamp(unit[k] * (1u << kCellBits), 0.0, double((1u << kCellBits) - 1));
+      code |= spread(static_cast<uint32_t>(c)) << k;  // NaN: cell 0
+    }
+    return code;
+  };
+  std::vector<uint32_t> start(size_t(1) << (3 * kCellBits), 0);
+  for (uint32_t p = 0; p < n; ++p) ++start[cell_of(p)];
+  std::exclusive_scan(start.begin(), start.end(), start.begin(), 0u);
+  position_block_.reserve(n + spare_positions_);
+  position_block_.resize(n);
+  for (uint32_t p = 0; p < n; ++p) position_block_[p] = static_cast<uint8_t>(uint64_t(start[cell_of(p)]) * blocks_ / n);
 }
 
 // How many collapses ahead in a batch their faces are fetched (2 and 4 measured the same).
 constexpr size_t kPrefetchAhead = 4;
+
+// The collapses wait on memory more than on arithmetic: their faces are fetched a few ahead.
+void Simplifier::prefetch_faces(const Edge& e) const {
+  for (uint32_t p : {e.a, e.b})
+    for (uint32_t k = adjacency_offset_[p]; k < adjacency_offset_[p + 1]; ++k) {
+      __builtin_prefetch(&triangles_[adjacency_[k]]);
+      __builtin_prefetch(&triangle_alive_[adjacency_[k]]);
+    }
+}
+
+// Collapses a batch (sorted by edge) block by block, the blocks in parallel, each in the
+// batch's order; then, in the batch's order, those that reach past their block. A collapse
+// within a block changes only faces whose corners all lie in it, so that the block's later
+// collapses stay within it too, and each one finds the same surface for any thread count.
+// The dragon at 10%: 9-11% less time on two threads, 3-4% more on one (the collapses that
+// reach out are tried twice, and last, when their faces have left the cache).
+void Simplifier::collapse_in_blocks(const LargeVector<uint32_t>& batch, float pass_limit) {
+  const LargeVector<Candidate>& order = candidates_;
+  // The batch's entries by block, in the batch's order (a counting sort).
+  std::vector<uint32_t> start(blocks_ + 1, 0), by_block(batch.size());
+  for (uint32_t index : batch) ++start[block_of(order[index].a) + 1];
+  std::partial_sum(start.begin(), start.end(), start.begin());
+  {
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (uint32_t i = 0; i < batch.size(); ++i) by_block[fill[block_of(order[batch[i]].a)]++] = i;
+  }
+  std::vector<char> reaches_out(batch.size(), 0);
+  if (block_tallies_.size() < blocks_) block_tallies_.resize(blocks_);
+  auto collapse = [&](uint32_t i, CollapseTally& tally, uint32_t block) {
+    const Edge e = order[batch[i]].edge();
+    const Outcome outcome = try_collapse(e, std::max(pass_limit, order[batch[i]].cost), tally, block);
+    if (outcome == Outcome::reaches_out)
+      reaches_out[i] = 1;
+    else
+      state_[e.a].pass = state_[e.b].pass = outcome == Outcome::collapsed ? kCollapsed : kFree;
+  };
+  tbb::parallel_for(uint32_t(0), blocks_, [&](uint32_t block) {
+    for (uint32_t k = start[block]; k < start[block + 1]; ++k) {
+      if (k + kPrefetchAhead < start[block + 1]) prefetch_faces(order[batch[by_block[k + kPrefetchAhead]]].edge());
+      collapse(by_block[k], block_tallies_[block], block);
+    }
+  });
+  for (uint32_t block = 0; block < blocks_; ++block) add_up(block_tallies_[block]);
+  for (uint32_t i = 0; i < batch.size(); ++i)
+    if (reaches_out[i]) {
+      collapse(i, in_order_, kAnyBlock);
+      add_up(in_order_);
+    }
+}
 
 bool Simplifier::run_pass() {
   build_adjacency();
@@ -1150,23 +1250,22 @@ bool Simplifier::run_pass() {
     std::sort(batch.begin(), batch.end(), [&](uint32_t x, uint32_t y) {
       return order[x].a != order[y].a ? order[x].a < order[y].a : order[x].edge().b < order[y].edge().b;
     });
+    // Where the batch cannot reach the target (a collapse removes at most two triangles), its
+    // blocks collapse in parallel; the last batch before the target goes in order, to stop there.
+    if (blocks_ > 1 && (target == 0 || live_triangles_ > target + 2 * batch.size())) {
+      collapse_in_blocks(batch, pass_limit);
+      continue;
+    }
     for (size_t i = 0; i < batch.size(); ++i) {
       const uint32_t index = batch[i];
       const Edge e = order[index].edge();
       if (target > 0 && live_triangles_ <= target) break;
-      // The collapses wait on memory more than on arithmetic: fetch the faces a few ahead.
-      if (i + kPrefetchAhead < batch.size()) {
-        const Edge ahead = order[batch[i + kPrefetchAhead]].edge();
-        for (uint32_t p : {ahead.a, ahead.b})
-          for (uint32_t k = adjacency_offset_[p]; k < adjacency_offset_[p + 1]; ++k) {
-            __builtin_prefetch(&triangles_[adjacency_[k]]);
-            __builtin_prefetch(&triangle_alive_[adjacency_[k]]);
-          }
-      }
+      if (i + kPrefetchAhead < batch.size()) prefetch_faces(order[batch[i + kPrefetchAhead]].edge());
       // A collapse that the pass's earlier ones have made dearer than what the pass allows
       // waits for the next pass, which orders it anew (on the scans at 1% and 10%: RMS 1-2%
       // lower, and lower Hausdorff maxima in most cases).
-      const bool collapsed = try_collapse(e, std::max(pass_limit, order[index].cost));
+      const bool collapsed = try_collapse(e, std::max(pass_limit, order[index].cost), in_order_) == Outcome::collapsed;
+      add_up(in_order_);
       state_[e.a].pass = state_[e.b].pass = collapsed ? kCollapsed : kFree;
     }
   }

@@ -278,6 +278,7 @@ bool Simplifier::cut_handle(const std::array<uint32_t, 3>& loop, const std::arra
     positions_.push_back(place);
     quadrics_.push_back(quadric);
     state_.push_back(state);
+    if (!position_block_.empty()) position_block_.push_back(position_block_[p]);
     position_forward_.push_back(copy);
     std::vector<std::pair<uint32_t, uint32_t>> copied;  // (wedge, its copy)
     for (uint32_t t : right[i])
