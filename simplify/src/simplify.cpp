@@ -1145,11 +1145,14 @@ void Simplifier::collapse_in_blocks(const LargeVector<uint32_t>& batch, float pa
     }
   });
   for (uint32_t block = 0; block < blocks_; ++block) add_up(block_tallies_[block]);
+  std::vector<uint32_t> in_order;
   for (uint32_t i = 0; i < batch.size(); ++i)
-    if (reaches_out[i]) {
-      collapse(i, in_order_, kAnyBlock);
-      add_up(in_order_);
-    }
+    if (reaches_out[i]) in_order.push_back(i);
+  for (size_t k = 0; k < in_order.size(); ++k) {
+    if (k + kPrefetchAhead < in_order.size()) prefetch_faces(order[batch[in_order[k + kPrefetchAhead]]].edge());
+    collapse(in_order[k], in_order_, kAnyBlock);
+    add_up(in_order_);
+  }
 }
 
 bool Simplifier::run_pass() {
