@@ -27,6 +27,7 @@
 
 #include <fmt/format.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <cmath>
@@ -1196,7 +1197,8 @@ bool Simplifier::run_pass() {
   };
   // Only the front of the list is ever used: sort that, and more when a pass goes past it.
   std::nth_element(order.begin(), order.begin() + last, order.end(), cheaper);
-  std::sort(order.begin(), order.begin() + last + 1, cheaper);
+  // In parallel: `cheaper` is a total order (no two entries are the same edge), so the order is one.
+  tbb::parallel_sort(order.begin(), order.begin() + last + 1, cheaper);
   size_t sorted = last + 1;
   const float pass_limit = order[last].cost;
   for (PositionState& state : state_) state.pass = kFree;
@@ -1242,7 +1244,7 @@ bool Simplifier::run_pass() {
       if (next == sorted) {
         const size_t end = std::min(order.size(), sorted + sorted / 4 + 1024);
         std::nth_element(order.begin() + sorted, order.begin() + (end - 1), order.end(), cheaper);
-        std::sort(order.begin() + sorted, order.begin() + end, cheaper);
+        tbb::parallel_sort(order.begin() + sorted, order.begin() + end, cheaper);
         sorted = end;
       }
       if (order[next].cost > pass_limit && collapses_ - before + batch.size() >= useful) break;
