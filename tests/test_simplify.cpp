@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <cmath>
 #include <map>
 #include <numeric>
 #include <random>
@@ -697,28 +698,47 @@ TEST(Simplify, SameOutputForAnyThreadCount) {
 }
 
 // A mesh of 65,536 positions or more collapses block by block, the blocks in parallel
-// (simplify.cpp, collapse_in_blocks): a torus and a UV sphere of about 100k positions (three
-// blocks), whose seam corners wait for the collapses in order. The same output on one thread
-// and on two, a closed surface of the same genus with its seams closed, at the target.
+// (simplify.cpp, collapse_in_blocks). Three of about 100k positions (three blocks each): a
+// torus (positions only), a UV sphere (normals and UVs, whose seam corners at the poles wait
+// for the collapses in order) and a bumpy open sheet (a border, which slides). The same output
+// on one thread and on two, the same topology, seams closed, at the target.
 TEST(Simplify, LargeMeshesCollapseInBlocksTheSameOnAnyThreadCount) {
-  const Mesh torus = test::make_torus(448, 224);
-  const Mesh sphere = test::make_uv_sphere(256, 400);
-  for (const Mesh* mesh : {&torus, &sphere}) {
+  const Mesh sheet = [] {
+    Mesh grid = test::make_grid(320);
+    for (Vec3f& p : grid.positions) p.z() = 0.05f * std::sin(7 * p.x()) * std::cos(5 * p.y());
+    return grid;
+  }();
+  const Mesh torus = test::make_torus(448, 224), sphere = test::make_uv_sphere(256, 400);
+  for (const Mesh* mesh : {&torus, &sphere, &sheet}) {
     ASSERT_GE(mesh->positions.size(), 3u * 32768);
     const TopologyInfo before = analyze_topology(*mesh);
     const auto [one, two] = on_one_and_two_threads(*mesh, 0.05);
     EXPECT_EQ(one.mesh.positions, two.mesh.positions);
     EXPECT_EQ(one.mesh.triangles, two.mesh.triangles);
     EXPECT_EQ(one.mesh.uvs[0], two.mesh.uvs[0]);
+    EXPECT_EQ(one.mesh.normals, two.mesh.normals);
     EXPECT_EQ(one.error, two.error);
     const TopologyInfo after = analyze_topology(two.mesh);
-    EXPECT_TRUE(after.is_closed_manifold());
+    EXPECT_EQ(after.boundary_loops, before.boundary_loops);
+    EXPECT_EQ(after.non_manifold_edges, 0u);
     EXPECT_EQ(after.genus, before.genus);
     EXPECT_EQ(after.inconsistently_oriented_edges, 0u);
     const size_t target = size_t(0.05 * mesh->triangles.size());
     EXPECT_LE(two.mesh.triangles.size(), target);
     EXPECT_GE(two.mesh.triangles.size(), target * 0.99);
   }
+  // With an error bound and no target, every batch collapses in blocks, to the last one.
+  SimplifyOptions bounded;
+  bounded.max_error = 1e-3;
+  SimplifyResult results[2];
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    results[threads - 1] = simplify(torus, bounded);
+  }
+  EXPECT_EQ(results[0].mesh.positions, results[1].mesh.positions);
+  EXPECT_EQ(results[0].mesh.triangles, results[1].mesh.triangles);
+  EXPECT_LT(results[1].mesh.triangles.size(), torus.triangles.size() / 10);
+  EXPECT_LE(results[1].error, 1e-3);
 }
 
 // With topology change, the loops that block collapses are noted per block and taken in

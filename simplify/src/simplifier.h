@@ -202,7 +202,7 @@ class Simplifier {
   struct CollapseTally;
   enum class Outcome { collapsed, kept, reaches_out };
   static constexpr uint32_t kAnyBlock = UINT32_MAX;
-  // Within `block` (see assign_blocks), it touches nothing outside the block, or reaches out.
+  // Given a block (assign_blocks), it reads and writes nothing outside it, or reaches out.
   Outcome try_collapse(const Edge& e, float cost_limit, CollapseTally& tally, uint32_t block = kAnyBlock);
   void add_up(CollapseTally& tally);
   void assign_blocks();

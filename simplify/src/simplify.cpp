@@ -804,7 +804,9 @@ double Simplifier::swept_border_area(const Edge& e, const Vec3d& v) const {
 // The most neighbours a collapse may leave the merged position (see try_collapse).
 constexpr size_t kMaxValence = 24;
 
-// Collapses e unless its cost, priced again, exceeds cost_limit or a check fails.
+// Collapses e unless its cost, priced again, exceeds cost_limit or a check fails (kept). Given
+// a block, it leaves the collapse for later (reaches_out), before changing anything, where
+// the other end, a seam corner, or a corner of the ends' faces lies outside the block.
 Simplifier::Outcome Simplifier::try_collapse(const Edge& e, float cost_limit, CollapseTally& tally, uint32_t block) {
   const uint32_t a = e.a, b = e.b;
   // Within a block, nothing outside it is read before it is known to be inside (another
@@ -1070,12 +1072,15 @@ void Simplifier::add_up(CollapseTally& tally) {
 // Patches of nearby positions whose collapses may run in parallel (collapse_in_blocks): a
 // collapse reads and writes only its two ends, their faces and those faces' corners
 // (try_collapse), so that collapses within different patches never meet. The patches are cut
-// from the positions in the Morton order of 32^3 cells of the bounding box, at most 128 of
-// them and at least 32,768 positions each: on the dragon 13 patches, with 7% of the collapses
-// reaching past theirs (with 8,192, 53 patches and 14%). The same patches for any thread
-// count. A mesh of fewer than 65,536 positions is one patch, whose batches collapse in order.
+// from the positions in the Morton order of a 32^3 grid over the internal frame, at cell
+// boundaries, into at most 128 of about equal size and of about 32,768 positions or more: on
+// the dragon 13 patches, with 7% of the collapses reaching past theirs (with 8,192, 53 patches
+// and 14%). Only the labels matter for correctness; that the patches are compact only makes
+// fewer collapses reach out. The same patches for any thread count. A mesh of fewer than
+// 65,536 positions is one patch, whose batches collapse in order.
 void Simplifier::assign_blocks() {
   constexpr uint32_t kMinBlock = 32768, kMaxBlocks = 128, kCellBits = 5;
+  static_assert(kMaxBlocks <= 256, "position_block_ holds a byte per position");
   const size_t n = positions_.size();
   blocks_ = static_cast<uint32_t>(std::clamp<size_t>(n / kMinBlock, 1, kMaxBlocks));
   if (blocks_ == 1) return;       // block_of() is 0 for every position
@@ -1085,11 +1090,13 @@ void Simplifier::assign_blocks() {
     return y;
   };
   auto cell_of = [&](uint32_t p) {
-    const Vec3d unit = position(p) + Vec3d::Constant(0.5);  // the internal frame spans [-0.5, 0.5]
+    // The internal frame lies within [-0.5, 0.5] (a unit diagonal): each axis takes the cells
+    // its extent covers.
+    const Vec3d unit = position(p) + Vec3d::Constant(0.5);
     uint32_t code = 0;
     for (int k = 0; k < 3; ++k) {
-      const double c = std::clamp(unit[k] * (1u << kCellBits), 0.0, double((1u << kCellBits) - 1));
-      code |= spread(static_cast<uint32_t>(c)) << k;  // NaN: cell 0
+      const double cell = unit[k] * (1u << kCellBits);
+      code |= spread(cell >= 1 ? static_cast<uint32_t>(std::min(cell, double((1u << kCellBits) - 1))) : 0) << k;
     }
     return code;
   };
@@ -1215,7 +1222,9 @@ bool Simplifier::run_pass() {
     // Choose in cost order the edges whose ends no earlier choice of this pass holds, no
     // more than reach the target (a collapse removes one or two triangles), then collapse
     // them in edge order: it follows the input's vertex order, so neighbouring collapses
-    // find each other's data in the cache, where cost order jumps across the whole mesh.
+    // find each other's data in the cache, where cost order jumps across the whole mesh
+    // (on a large mesh, edge order within each block, the blocks in parallel: see
+    // collapse_in_blocks).
     const size_t needed = target > 0 ? (live_triangles_ - target + 1) / 2 : SIZE_MAX;
     batch.clear();
     // An edge passed over because a choice still pending held one of its ends comes back in
