@@ -285,18 +285,18 @@ TEST(Simplify, SeamCornersMoveAlongTheirSeams) {
 
 // UVs are carried: at points of the simplified sphere, the interpolated UV matches the UV of
 // the original surface at the closest point (texture distortion stays bounded).
-TEST(Simplify, UvSphereKeepsTextureCoordinates) {
-  const Mesh sphere = test::make_uv_sphere(64, 128);
-  const SimplifyResult r = simplify_to(sphere, 0.1);
+// The mean and the largest distance, over three points of each face of `lod`, between its
+// interpolated UV and the UV of the sphere at the closest point.
+std::pair<double, double> texture_error(const Mesh& sphere, const Mesh& lod) {
   const SurfaceQuery query(sphere);
   double sum = 0, worst = 0;
   size_t count = 0;
-  for (size_t t = 0; t < r.mesh.triangles.size(); ++t) {
-    const auto& tri = r.mesh.triangles[t];
+  for (size_t t = 0; t < lod.triangles.size(); ++t) {
+    const auto& tri = lod.triangles[t];
     for (const Vec3f& bc : {Vec3f(1 / 3.f, 1 / 3.f, 1 / 3.f), Vec3f(0.6f, 0.2f, 0.2f), Vec3f(0.2f, 0.2f, 0.6f)}) {
-      const Vec3f p = bc[0] * r.mesh.corner_position(t, 0) + bc[1] * r.mesh.corner_position(t, 1) +
-                      bc[2] * r.mesh.corner_position(t, 2);
-      const Vec2f uv = bc[0] * r.mesh.uvs[0][tri[0]] + bc[1] * r.mesh.uvs[0][tri[1]] + bc[2] * r.mesh.uvs[0][tri[2]];
+      const Vec3f p =
+          bc[0] * lod.corner_position(t, 0) + bc[1] * lod.corner_position(t, 1) + bc[2] * lod.corner_position(t, 2);
+      const Vec2f uv = bc[0] * lod.uvs[0][tri[0]] + bc[1] * lod.uvs[0][tri[1]] + bc[2] * lod.uvs[0][tri[2]];
       const SurfacePoint hit = query.closest_point(p);
       const auto& o = sphere.triangles[hit.triangle];
       const float u = hit.barycentric[0], v = hit.barycentric[1];
@@ -307,7 +307,13 @@ TEST(Simplify, UvSphereKeepsTextureCoordinates) {
       ++count;
     }
   }
-  EXPECT_LT(sum / count, 0.01);  // 1% of the texture on average
+  return {sum / count, worst};
+}
+
+TEST(Simplify, UvSphereKeepsTextureCoordinates) {
+  const Mesh sphere = test::make_uv_sphere(64, 128);
+  const auto [mean, worst] = texture_error(sphere, simplify_to(sphere, 0.1).mesh);
+  EXPECT_LT(mean, 0.01);  // 1% of the texture on average
   EXPECT_LT(worst, 0.06);
 }
 
@@ -741,22 +747,126 @@ TEST(Simplify, LargeMeshesCollapseInBlocksTheSameOnAnyThreadCount) {
   EXPECT_LE(results[1].error, 1e-3);
 }
 
+// The same mesh with its positions, wedges and triangles listed in a random order (wedges one
+// per position, in the positions' numbering, stay so).
+Mesh shuffled(const Mesh& mesh, uint32_t seed) {
+  std::mt19937 random(seed);
+  auto permutation = [&](size_t n) {  // per new index, the old one
+    std::vector<uint32_t> order(n);
+    std::iota(order.begin(), order.end(), 0u);
+    std::shuffle(order.begin(), order.end(), random);
+    return order;
+  };
+  std::vector<uint32_t> identity(mesh.positions.size());
+  std::iota(identity.begin(), identity.end(), 0u);
+  const std::vector<uint32_t> position = permutation(mesh.positions.size()),
+                              triangle = permutation(mesh.triangles.size());
+  const std::vector<uint32_t> wedge = mesh.wedge_position == identity ? position : permutation(mesh.wedge_count());
+  std::vector<uint32_t> new_position(position.size()), new_wedge(wedge.size());
+  for (uint32_t i = 0; i < position.size(); ++i) new_position[position[i]] = i;
+  for (uint32_t i = 0; i < wedge.size(); ++i) new_wedge[wedge[i]] = i;
+  Mesh out = mesh;
+  for (uint32_t i = 0; i < position.size(); ++i) out.positions[i] = mesh.positions[position[i]];
+  for (uint32_t i = 0; i < wedge.size(); ++i) {
+    out.wedge_position[i] = new_position[mesh.wedge_position[wedge[i]]];
+    if (mesh.has_normals()) out.normals[i] = mesh.normals[wedge[i]];
+    if (mesh.has_uvs()) out.uvs[0][i] = mesh.uvs[0][wedge[i]];
+  }
+  for (uint32_t i = 0; i < triangle.size(); ++i)
+    for (int k = 0; k < 3; ++k) out.triangles[i][k] = new_wedge[mesh.triangles[triangle[i]][k]];
+  return out;
+}
+
+// The largest distance from an input position to the output position it maps to.
+double largest_move(const Mesh& input, const SimplifyResult& r) {
+  double largest = 0;
+  for (uint32_t p = 0; p < input.positions.size(); ++p)
+    largest = std::max<double>(largest, (input.positions[p] - r.mesh.positions[r.position_map[p]]).norm());
+  return largest;
+}
+
+// A mesh listed in no spatial order is numbered anew before it is simplified (simplify.cpp,
+// prepare): a shuffled torus (positions only) and a shuffled UV sphere (normals, UVs and
+// seams) reach the target with errors close to those of their ordered selves, keep their
+// topology and texture coordinates, and give the same output on one thread and on two. Each
+// output face's corners are what its origin's corners map to.
+TEST(Simplify, MeshesInNoSpatialOrderSimplifyAsWell) {
+  const Mesh torus = test::make_torus(224, 112), sphere = test::make_uv_sphere(128, 200);
+  for (const Mesh* mesh : {&torus, &sphere}) {
+    const Mesh input = shuffled(*mesh, 7);
+    const SimplifyResult ordered = simplify_to(*mesh, 0.05);
+    const auto [one, two] = on_one_and_two_threads(input, 0.05);
+    EXPECT_EQ(one.mesh.positions, two.mesh.positions);
+    EXPECT_EQ(one.mesh.triangles, two.mesh.triangles);
+    EXPECT_EQ(one.mesh.uvs[0], two.mesh.uvs[0]);
+    EXPECT_EQ(one.mesh.normals, two.mesh.normals);
+    const SimplifyResult& r = two;
+    const size_t target = size_t(0.05 * mesh->triangles.size());
+    EXPECT_LE(r.mesh.triangles.size(), target);
+    EXPECT_GE(r.mesh.triangles.size(), target * 0.99);
+    const TopologyInfo before = analyze_topology(*mesh), after = analyze_topology(r.mesh);
+    EXPECT_EQ(after.genus, before.genus);
+    EXPECT_EQ(after.boundary_edges, 0u);
+    EXPECT_EQ(after.non_manifold_edges, 0u);
+    EXPECT_EQ(after.inconsistently_oriented_edges, 0u);
+    const SurfaceDistance d = measure_distance(input, r.mesh), d_ordered = measure_distance(*mesh, ordered.mesh);
+    EXPECT_LT(d.symmetric.max, 1.5 * d_ordered.symmetric.max);
+    EXPECT_LT(std::max(d.a_to_b.stats.rms, d.b_to_a.stats.rms),
+              1.2 * std::max(d_ordered.a_to_b.stats.rms, d_ordered.b_to_a.stats.rms));
+    ASSERT_EQ(r.position_map.size(), input.positions.size());
+    for (uint32_t p : r.position_map) ASSERT_LT(p, r.mesh.positions.size());
+    EXPECT_LT(largest_move(input, r), 2 * largest_move(*mesh, ordered));
+    ASSERT_EQ(r.triangle_origin.size(), r.mesh.triangles.size());
+    for (size_t t = 0; t < r.mesh.triangles.size(); ++t) {
+      ASSERT_LT(r.triangle_origin[t], input.triangles.size());
+      const Triangle origin = input.position_triangle(r.triangle_origin[t]);
+      EXPECT_EQ(r.mesh.position_triangle(t),
+                (Triangle{r.position_map[origin[0]], r.position_map[origin[1]], r.position_map[origin[2]]}));
+    }
+    if (mesh == &sphere) {
+      const auto [mean, worst] = texture_error(sphere, r.mesh);
+      EXPECT_LT(mean, 0.01);
+      EXPECT_LT(worst, 0.06);
+    }
+  }
+}
+
 // With topology change, the loops that block collapses are noted per block and taken in
-// block order: the repaired half-resolution dragon (about 100k positions) cuts its handles and
-// reaches 1% the same way on one thread and on two.
+// block order: the repaired half-resolution dragon (about 100k positions) flattens the tips
+// that loops of three edges pinch off and reaches 1% the same way on one thread and on two.
+// So does the same dragon shuffled, numbered anew (see MeshesInNoSpatialOrderSimplifyAsWell),
+// with no non-manifold edge, and most output faces' corners what their origins' map to (the
+// faces that close loops stand for one of the loop's faces).
 TEST(Simplify, TopologyChangeInBlocksTheSameOnAnyThreadCount) {
   MESHLOD_REQUIRE_SHARED(path, "stanford_dragon/dragon_vrip_res2.ply");
-  Mesh dragon = load_mesh(path);
-  repair_mesh(dragon);
+  const Mesh dragon = [&] {
+    Mesh scan = load_mesh(path);
+    repair_mesh(scan);
+    return scan;
+  }();
   ASSERT_GE(dragon.positions.size(), 3u * 32768);
   SimplifyOptions options;
   options.allow_topology_change = true;
-  const auto [one, two] = on_one_and_two_threads(dragon, 0.01, options);
-  EXPECT_EQ(one.mesh.positions, two.mesh.positions);
-  EXPECT_EQ(one.mesh.triangles, two.mesh.triangles);
-  EXPECT_EQ(one.handles_cut, two.handles_cut);
-  EXPECT_EQ(one.error, two.error);
-  EXPECT_LE(two.mesh.triangles.size(), size_t(0.01 * dragon.triangles.size()));
+  const Mesh shuffled_dragon = shuffled(dragon, 11);
+  for (const Mesh* input : {&dragon, &shuffled_dragon}) {
+    const auto [one, two] = on_one_and_two_threads(*input, 0.01, options);
+    EXPECT_EQ(one.mesh.positions, two.mesh.positions);
+    EXPECT_EQ(one.mesh.triangles, two.mesh.triangles);
+    EXPECT_EQ(one.triangle_origin, two.triangle_origin);
+    EXPECT_EQ(one.handles_cut, two.handles_cut);
+    EXPECT_EQ(one.error, two.error);
+    EXPECT_GT(two.tips_flattened, 0u);
+    EXPECT_LE(two.mesh.triangles.size(), size_t(0.01 * input->triangles.size()));
+    EXPECT_EQ(analyze_topology(two.mesh).non_manifold_edges, 0u);
+    ASSERT_EQ(two.triangle_origin.size(), two.mesh.triangles.size());
+    size_t mapped = 0;
+    for (size_t t = 0; t < two.mesh.triangles.size(); ++t) {
+      const Triangle origin = input->position_triangle(two.triangle_origin[t]);
+      mapped += two.mesh.position_triangle(t) ==
+                Triangle{two.position_map[origin[0]], two.position_map[origin[1]], two.position_map[origin[2]]};
+    }
+    EXPECT_GT(mapped, two.mesh.triangles.size() * 9 / 10);
+  }
 }
 
 TEST(Simplify, ChainLevelsDecreaseAndAccumulate) {

@@ -241,7 +241,8 @@ class Simplifier {
   double scale_ = 1;  // model units per internal unit
   double inverse_scale_ = 1;
 
-  // Working state, indexed by the input's numbering (and past it, the copies cut_handle adds).
+  // Working state, indexed by the input's numbering or one of the simplifier's own (see
+  // prepare), and past it the copies cut_handle adds.
   LargeVector<Vec3f> positions_;              // model units (see to_internal())
   WedgePositions wedge_position_;             // changes only for a seam corner's wedges (try_collapse)
   std::vector<uint32_t> own_wedge_position_;  // the list once a handle is cut or such wedges move
@@ -305,9 +306,12 @@ class Simplifier {
   // The input wedge whose place and values are the reference of wedge w's attribute quadric:
   // itself, or for a wedge cut_handle adds, that of the wedge it copies.
   std::vector<uint32_t> added_wedge_reference_;
+  // Where prepare numbers the positions and wedges anew: per place the input's wedge (kept
+  // with attribute channels only, where it is used) and position. Empty otherwise.
+  LargeVector<uint32_t> input_wedge_, position_order_;
   uint32_t reference_wedge(uint32_t w) const {
     const size_t inputs = input_.wedge_count();
-    return w < inputs ? w : added_wedge_reference_[w - inputs];
+    return w >= inputs ? added_wedge_reference_[w - inputs] : input_wedge_.empty() ? w : input_wedge_[w];
   }
   Vec3d reference_point(uint32_t w) const {
     return to_internal(input_.positions[input_.wedge_position[reference_wedge(w)]]);

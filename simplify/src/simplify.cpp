@@ -76,6 +76,51 @@ Vec3d solve_symmetric(const Eigen::Matrix3d& m, const Vec3d& r) {
          det;
 }
 
+// The mesh's positions in Morton order of their cells in a 2^21 grid over `box`, ties in the
+// mesh's order: for each place in that order, the position's index in the mesh.
+LargeVector<uint32_t> spatial_order(const Mesh& mesh, const BoundingBox& box) {
+  constexpr int kBits = 21;
+  const uint32_t n = static_cast<uint32_t>(mesh.positions.size());
+  const float extent = (box.max - box.min).maxCoeff();
+  const double to_cell = extent > 0 ? double((1u << kBits) - 1) / extent : 0.0;
+  auto spread = [](uint64_t x) {  // the 21 bits of x to every third bit
+    x = (x | x << 32) & 0x1f00000000ffffull;
+    x = (x | x << 16) & 0x1f0000ff0000ffull;
+    x = (x | x << 8) & 0x100f00f00f00f00full;
+    x = (x | x << 4) & 0x10c30c30c30c30c3ull;
+    return (x | x << 2) & 0x1249249249249249ull;
+  };
+  LargeVector<std::pair<uint64_t, uint32_t>> keyed(n);
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 4096), [&](const tbb::blocked_range<uint32_t>& r) {
+    for (uint32_t p = r.begin(); p < r.end(); ++p) {
+      uint64_t key = 0;
+      for (int k = 0; k < 3; ++k) {
+        // Positions no face uses may lie outside the box, and NaN goes to cell 0.
+        const double cell = (double(mesh.positions[p][k]) - box.min[k]) * to_cell;
+        key |= spread(cell > 0 ? static_cast<uint64_t>(std::min(cell, double((1u << kBits) - 1))) : 0) << k;
+      }
+      keyed[p] = {key, p};
+    }
+  });
+  // The pairs are distinct: one order for any thread count.
+  tbb::parallel_sort(keyed.begin(), keyed.end());
+  LargeVector<uint32_t> order(n);
+  for (uint32_t i = 0; i < n; ++i) order[i] = keyed[i].second;
+  return order;
+}
+
+// Whether a mesh lists its positions in no spatial order: a quarter or more of its faces'
+// edges join positions more than 8,192 apart in its numbering. The scans have 0.4-18% (the
+// dragon, the armadillo), the dragon subdivided twice 58%, a shuffled mesh nearly all.
+bool lacks_spatial_order(const Mesh& mesh) {
+  size_t far = 0;
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const Triangle p = mesh.position_triangle(t);
+    for (int k = 0; k < 3; ++k) far += std::max(p[k], p[(k + 1) % 3]) - std::min(p[k], p[(k + 1) % 3]) > 8192;
+  }
+  return 4 * far >= 3 * mesh.triangles.size();
+}
+
 }  // namespace
 
 void Simplifier::prepare() {
@@ -93,12 +138,49 @@ void Simplifier::prepare() {
     spare_wedges_ = input_.wedge_count() / 32 + 64;
     spare_triangles_ = input_.triangles.size() / 32 + 64;
   }
-  positions_.reserve(input_.positions.size() + spare_positions_);
-  positions_.assign(input_.positions.begin(), input_.positions.end());
+  // A mesh listed in no spatial order (subdivided, say, or written out of a hash table) is
+  // numbered in one of the simplifier's own, positions and wedges: the faces around a
+  // position, the far ends of its edges and their data then lie close by in memory, in the
+  // listing's window of stars and in the caches (shuffled dragon: 6.4 s -> 2.5 s on one
+  // thread; twice subdivided: 31 s -> 26 s on two). Other orders are kept: on the scans Morton
+  // order gains as much on some (the armadillo: -12%) as it loses on others (the horse: +6%).
+  const uint32_t n = static_cast<uint32_t>(input_.positions.size());
+  const uint32_t wedges = static_cast<uint32_t>(input_.wedge_count());
+  // Per input position its place, and per place the input's wedge: empty while the input's
+  // numbering is kept.
+  LargeVector<uint32_t> rank, wedge_order;
+  positions_.reserve(n + spare_positions_);
+  if (lacks_spatial_order(input_)) {
+    position_order_ = spatial_order(input_, box);
+    rank.resize(n);
+    positions_.resize(n);
+    for (uint32_t i = 0; i < n; ++i) rank[position_order_[i]] = i, positions_[i] = input_.positions[position_order_[i]];
+    // Wedges one per position in the same numbering (a mesh of positions only) keep their
+    // list, the identity; others are ordered by their positions' places.
+    bool identity = wedges == n;
+    for (uint32_t w = 0; w < wedges && identity; ++w) identity = input_.wedge_position[w] == w;
+    if (identity) {
+      wedge_order.assign(position_order_.begin(), position_order_.end());
+    } else {
+      LargeVector<uint32_t> start(n + 1, 0);
+      for (uint32_t w = 0; w < wedges; ++w) ++start[rank[input_.wedge_position[w]] + 1];
+      std::partial_sum(start.begin(), start.end(), start.begin());
+      wedge_order.resize(wedges);
+      for (uint32_t w = 0; w < wedges; ++w) wedge_order[start[rank[input_.wedge_position[w]]]++] = w;
+      own_wedge_position_.reserve(wedges + spare_wedges_);
+      own_wedge_position_.resize(wedges);
+      for (uint32_t i = 0; i < wedges; ++i) own_wedge_position_[i] = rank[input_.wedge_position[wedge_order[i]]];
+      wedge_position_.list = &own_wedge_position_;
+    }
+  } else {
+    positions_.assign(input_.positions.begin(), input_.positions.end());
+  }
   auto copy_with_room = [&](auto& to, const auto& from) {
     if (from.empty()) return;
     to.reserve(from.size() + spare_wedges_);
-    to.assign(from.begin(), from.end());
+    if (wedge_order.empty()) return to.assign(from.begin(), from.end());
+    to.resize(from.size());
+    for (uint32_t i = 0; i < wedges; ++i) to[i] = from[wedge_order[i]];
   };
   copy_with_room(attributes_.normals, input_.normals);
   for (int s = 0; s < 2; ++s) copy_with_room(attributes_.uvs[s], input_.uvs[s]);
@@ -113,7 +195,7 @@ void Simplifier::prepare() {
     channels_.push_back({Source::color, k, options_.color_weight});
   for (Channel& channel : channels_) {
     channel.low = std::numeric_limits<float>::infinity(), channel.high = -channel.low;
-    for (uint32_t w = 0; w < wedge_position_.size(); ++w) {
+    for (uint32_t w = 0; w < wedges; ++w) {
       const float value = channel.at(input_, w);
       channel.low = std::min(channel.low, value), channel.high = std::max(channel.high, value);
     }
@@ -122,36 +204,73 @@ void Simplifier::prepare() {
   // a mesh built in code may not): they become one, so that no seam holds the collapses to a
   // line that is not there. Each wedge takes the first one of its position with the same
   // values; the distinct ones of a position are chained.
-  LargeVector<uint32_t> same_wedge(wedge_position_.size()), next_distinct(wedge_position_.size(), UINT32_MAX);
+  // In the input's numbering, then in the simplifier's.
+  LargeVector<uint32_t> same_wedge(wedges), next_distinct(wedges, UINT32_MAX);
   {
-    LargeVector<uint32_t> first_distinct(positions_.size(), UINT32_MAX);
+    LargeVector<uint32_t> first_distinct(n, UINT32_MAX);
     auto same_values = [&](uint32_t v, uint32_t w) {
       for (const Channel& channel : channels_)
         if (!(channel.at(input_, v) == channel.at(input_, w))) return false;
       return true;
     };
-    for (uint32_t w = 0; w < wedge_position_.size(); ++w) {
-      uint32_t* link = &first_distinct[wedge_position_[w]];
+    for (uint32_t w = 0; w < wedges; ++w) {
+      uint32_t* link = &first_distinct[input_.wedge_position[w]];
       while (*link != UINT32_MAX && !same_values(*link, w)) link = &next_distinct[*link];
       if (*link == UINT32_MAX) *link = w;
       same_wedge[w] = *link;
     }
   }
   LargeVector<uint32_t>().swap(next_distinct);
-  triangles_.reserve(input_.triangles.size() + spare_triangles_);
-  bool identity = true;  // no face dropped so far
-  for (size_t t = 0; t < input_.triangles.size(); ++t) {
-    const Triangle p = input_.position_triangle(t);
-    if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2]) continue;
-    if (identity && triangles_.size() != t) {
-      identity = false;
-      list_triangle_origins();
+  if (!wedge_order.empty()) {
+    // Per input wedge its place (the identity's are the positions').
+    LargeVector<uint32_t> wedge_rank;
+    if (wedge_position_.list != &input_.wedge_position) {
+      wedge_rank.resize(wedges);
+      for (uint32_t i = 0; i < wedges; ++i) wedge_rank[wedge_order[i]] = i;
     }
-    if (!identity) triangle_origin_.push_back(static_cast<uint32_t>(t));
-    const Triangle& wedges = input_.triangles[t];
-    triangles_.push_back({same_wedge[wedges[0]], same_wedge[wedges[1]], same_wedge[wedges[2]]});
+    const LargeVector<uint32_t>& place = wedge_rank.empty() ? rank : wedge_rank;
+    for (uint32_t& w : same_wedge) w = place[w];
+  }
+  if (!channels_.empty()) input_wedge_ = std::move(wedge_order);
+  LargeVector<uint32_t>().swap(wedge_order);
+  triangles_.reserve(input_.triangles.size() + spare_triangles_);
+  auto degenerate = [&](uint32_t t) {
+    const Triangle p = input_.position_triangle(t);
+    return p[0] == p[1] || p[1] == p[2] || p[0] == p[2];
+  };
+  auto add = [&](uint32_t t) {
+    const Triangle& corners = input_.triangles[t];
+    triangles_.push_back({same_wedge[corners[0]], same_wedge[corners[1]], same_wedge[corners[2]]});
+  };
+  const uint32_t input_triangles = static_cast<uint32_t>(input_.triangles.size());
+  if (!rank.empty()) {
+    // Renumbered, the triangles follow their lowest corners' places (ties in the input's
+    // order), and their origins are listed from the start.
+    LargeVector<uint32_t> start(n + 1, 0), order(input_triangles);
+    auto lowest = [&](uint32_t t) {
+      const Triangle p = input_.position_triangle(t);
+      return std::min({rank[p[0]], rank[p[1]], rank[p[2]]});
+    };
+    for (uint32_t t = 0; t < input_triangles; ++t) ++start[lowest(t) + 1];
+    std::partial_sum(start.begin(), start.end(), start.begin());
+    for (uint32_t t = 0; t < input_triangles; ++t) order[start[lowest(t)]++] = t;
+    triangle_origin_.reserve(input_triangles + spare_triangles_);
+    for (uint32_t t : order)
+      if (!degenerate(t)) add(t), triangle_origin_.push_back(t);
+  } else {
+    bool identity = true;  // no face dropped so far
+    for (uint32_t t = 0; t < input_triangles; ++t) {
+      if (degenerate(t)) continue;
+      if (identity && triangles_.size() != t) {
+        identity = false;
+        list_triangle_origins();
+      }
+      if (!identity) triangle_origin_.push_back(t);
+      add(t);
+    }
   }
   LargeVector<uint32_t>().swap(same_wedge);
+  LargeVector<uint32_t>().swap(rank);
   triangle_alive_.reserve(triangles_.size() + spare_triangles_);
   triangle_alive_.assign(triangles_.size(), 1);
   live_triangles_ = triangles_.size();
@@ -323,8 +442,9 @@ void Simplifier::compute_quadrics() {
     std::array<double, kMaxChannels> value_at_p0;
     for (size_t j = 0; j < channels_.size(); ++j) {
       const Channel& ch = channels_[j];
-      const double s0 = ch.weight * ch.at(input_, t[0]), s1 = ch.weight * ch.at(input_, t[1]),
-                   s2 = ch.weight * ch.at(input_, t[2]);
+      // The working copy holds the input's values (no collapse yet), in the simplifier's numbering.
+      const double s0 = ch.weight * ch.at(attributes_, t[0]), s1 = ch.weight * ch.at(attributes_, t[1]),
+                   s2 = ch.weight * ch.at(attributes_, t[2]);
       gradient[j] = inverse * Vec3d(s1 - s0, s2 - s0, 0.0);
       value_at_p0[j] = s0;
     }
@@ -1367,10 +1487,10 @@ SimplifyResult Simplifier::finish() {
   result.triangle_origin.assign(triangle_origin_.begin(), triangle_origin_.end());
   // The input's positions only: where a handle was cut, its copy on the far side is no input's.
   result.position_map.resize(input_.positions.size());
-  for (uint32_t p = 0; p < input_.positions.size(); ++p) {
-    uint32_t q = p;
+  for (uint32_t i = 0; i < input_.positions.size(); ++i) {
+    uint32_t q = i;
     while (position_forward_[q] != q) q = position_forward_[q];
-    result.position_map[p] = new_position[q];
+    result.position_map[position_order_.empty() ? i : position_order_[i]] = new_position[q];
   }
   result.error = reached_error_ * scale_;
   result.relative_error = reached_error_;
