@@ -110,8 +110,9 @@ LargeVector<uint32_t> spatial_order(const Mesh& mesh, const BoundingBox& box) {
 }
 
 // Whether a mesh lists its positions in no spatial order: a quarter or more of its faces'
-// edges join positions more than 8,192 apart in its numbering. The scans have 0.4-18% (the
-// dragon, the armadillo), the dragon subdivided twice 58%, a shuffled mesh nearly all.
+// edges join positions more than 8,192 apart in its numbering. The scans have 0-22%, as
+// loaded or in the order their faces first use their positions (the benchmark's; the
+// armadillo the most), the dragon subdivided twice 58%, a shuffled mesh nearly all.
 bool lacks_spatial_order(const Mesh& mesh) {
   size_t far = 0;
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
