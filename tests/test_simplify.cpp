@@ -748,8 +748,9 @@ TEST(Simplify, LargeMeshesCollapseInBlocksTheSameOnAnyThreadCount) {
 }
 
 // The same mesh with its positions, wedges and triangles listed in a random order (wedges one
-// per position, in the positions' numbering, stay so).
+// per position, in the positions' numbering, stay so). Normals, UVs of set 0 and colours only.
 Mesh shuffled(const Mesh& mesh, uint32_t seed) {
+  EXPECT_TRUE(mesh.uvs[1].empty() && mesh.triangle_material.empty());
   std::mt19937 random(seed);
   auto permutation = [&](size_t n) {  // per new index, the old one
     std::vector<uint32_t> order(n);
@@ -771,6 +772,7 @@ Mesh shuffled(const Mesh& mesh, uint32_t seed) {
     out.wedge_position[i] = new_position[mesh.wedge_position[wedge[i]]];
     if (mesh.has_normals()) out.normals[i] = mesh.normals[wedge[i]];
     if (mesh.has_uvs()) out.uvs[0][i] = mesh.uvs[0][wedge[i]];
+    if (mesh.has_colors()) out.colors[i] = mesh.colors[wedge[i]];
   }
   for (uint32_t i = 0; i < triangle.size(); ++i)
     for (int k = 0; k < 3; ++k) out.triangles[i][k] = new_wedge[mesh.triangles[triangle[i]][k]];
@@ -786,16 +788,27 @@ double largest_move(const Mesh& input, const SimplifyResult& r) {
 }
 
 // A mesh listed in no spatial order is numbered anew before it is simplified (simplify.cpp,
-// prepare): a shuffled torus (positions only) and a shuffled UV sphere (normals, UVs and
-// seams) reach the target with errors close to those of their ordered selves, keep their
-// topology and texture coordinates, and give the same output on one thread and on two. Each
-// output face's corners are what its origin's corners map to.
+// prepare): a shuffled torus (positions only), the same torus with a colour per position
+// (wedges that follow the positions, with attributes) and a shuffled UV sphere (normals, UVs
+// and seams) reach the target with errors close to those of their ordered selves, keep their
+// topology and attributes, and give the same output on one thread and on two. Each output
+// face's corners are what its origin's corners map to. An ordered mesh keeps its numbering:
+// its faces come out in their input order.
 TEST(Simplify, MeshesInNoSpatialOrderSimplifyAsWell) {
   const Mesh torus = test::make_torus(224, 112), sphere = test::make_uv_sphere(128, 200);
-  for (const Mesh* mesh : {&torus, &sphere}) {
+  // A linear ramp, which the attribute quadrics keep exactly wherever the vertices go.
+  auto ramp = [](const Vec3f& p) { return Vec4f(0.5f + 0.3f * p.x(), 0.5f + 0.3f * p.y(), 0.5f + p.z(), 1.0f); };
+  const Mesh coloured_torus = [&] {
+    Mesh coloured = torus;
+    for (const Vec3f& p : torus.positions) coloured.colors.push_back(ramp(p));
+    return coloured;
+  }();
+  for (const Mesh* mesh : {&torus, &coloured_torus, &sphere}) {
     const Mesh input = shuffled(*mesh, 7);
     const SimplifyResult ordered = simplify_to(*mesh, 0.05);
+    EXPECT_TRUE(std::is_sorted(ordered.triangle_origin.begin(), ordered.triangle_origin.end()));
     const auto [one, two] = on_one_and_two_threads(input, 0.05);
+    EXPECT_FALSE(std::is_sorted(two.triangle_origin.begin(), two.triangle_origin.end()));
     EXPECT_EQ(one.mesh.positions, two.mesh.positions);
     EXPECT_EQ(one.mesh.triangles, two.mesh.triangles);
     EXPECT_EQ(one.mesh.uvs[0], two.mesh.uvs[0]);
@@ -827,6 +840,13 @@ TEST(Simplify, MeshesInNoSpatialOrderSimplifyAsWell) {
       const auto [mean, worst] = texture_error(sphere, r.mesh);
       EXPECT_LT(mean, 0.01);
       EXPECT_LT(worst, 0.06);
+      for (uint32_t w = 0; w < r.mesh.wedge_count(); ++w)
+        EXPECT_GT(r.mesh.normals[w].dot(r.mesh.positions[r.mesh.wedge_position[w]].normalized()), 0.99f);
+    }
+    if (mesh == &coloured_torus) {
+      ASSERT_EQ(r.mesh.colors.size(), r.mesh.wedge_count());
+      for (uint32_t w = 0; w < r.mesh.wedge_count(); ++w)
+        EXPECT_LT((r.mesh.colors[w] - ramp(r.mesh.positions[r.mesh.wedge_position[w]])).norm(), 0.01f);
     }
   }
 }

@@ -126,7 +126,8 @@ struct SweptVolume {
 
 // The wedges' positions: the input's, until the first cut_handle, which adds wedges (for the
 // positions it adds), or the first collapse that gives a seam corner's wedges to the other end,
-// which work on a copy.
+// which work on a copy; a copy from the start where prepare numbers the wedges anew, unless
+// they are one per position in the positions' numbering, whose list stays the identity.
 struct WedgePositions {
   const std::vector<uint32_t>* list;
   uint32_t operator[](size_t w) const { return (*list)[w]; }
@@ -245,12 +246,12 @@ class Simplifier {
   // prepare), and past it the copies cut_handle adds.
   LargeVector<Vec3f> positions_;              // model units (see to_internal())
   WedgePositions wedge_position_;             // changes only for a seam corner's wedges (try_collapse)
-  std::vector<uint32_t> own_wedge_position_;  // the list once a handle is cut or such wedges move
+  std::vector<uint32_t> own_wedge_position_;  // the list once numbered anew, a handle is cut or such wedges move
   LargeVector<Triangle> triangles_;           // wedge indices
   // The input triangle each one comes from; empty while that is the identity (until the
   // first triangle goes), which spares the first pass, the run's peak, 4 bytes per triangle.
   // Triangles added meanwhile (closing holes) are the last ones; their origins are listed in
-  // added_origin_ until then.
+  // added_origin_ until then. Listed from the start where prepare numbers the mesh anew.
   LargeVector<uint32_t> triangle_origin_;
   std::vector<uint32_t> added_origin_;
   uint32_t origin_of(size_t t) const {
@@ -303,15 +304,17 @@ class Simplifier {
     return &attribute_quadrics_[w * AttributeQuadric::floats(channels_.size())];
   }
   float* attribute_quadric(uint32_t w) { return &attribute_quadrics_[w * AttributeQuadric::floats(channels_.size())]; }
+  // Where prepare numbers the positions and wedges anew, per place the input's position, and
+  // the input's wedge unless the wedges are one per position in the positions' numbering
+  // (then the same). Empty otherwise.
+  LargeVector<uint32_t> input_position_, input_wedge_;
   // The input wedge whose place and values are the reference of wedge w's attribute quadric:
   // itself, or for a wedge cut_handle adds, that of the wedge it copies.
   std::vector<uint32_t> added_wedge_reference_;
-  // Where prepare numbers the positions and wedges anew: per place the input's wedge (kept
-  // with attribute channels only, where it is used) and position. Empty otherwise.
-  LargeVector<uint32_t> input_wedge_, position_order_;
   uint32_t reference_wedge(uint32_t w) const {
     const size_t inputs = input_.wedge_count();
-    return w >= inputs ? added_wedge_reference_[w - inputs] : input_wedge_.empty() ? w : input_wedge_[w];
+    if (w >= inputs) return added_wedge_reference_[w - inputs];
+    return !input_wedge_.empty() ? input_wedge_[w] : !input_position_.empty() ? input_position_[w] : w;
   }
   Vec3d reference_point(uint32_t w) const {
     return to_internal(input_.positions[input_.wedge_position[reference_wedge(w)]]);

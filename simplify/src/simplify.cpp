@@ -112,14 +112,30 @@ LargeVector<uint32_t> spatial_order(const Mesh& mesh, const BoundingBox& box) {
 // Whether a mesh lists its positions in no spatial order: a quarter or more of its faces'
 // edges join positions more than 8,192 apart in its numbering. The scans have 0-22%, as
 // loaded or in the order their faces first use their positions (the benchmark's; the
-// armadillo the most), the dragon subdivided twice 58%, a shuffled mesh nearly all.
+// armadillo the most), the dragon subdivided twice 58%, a shuffled mesh nearly all. (Only the
+// positions' order is judged: the faces of a mesh so ordered are taken as they come.)
 bool lacks_spatial_order(const Mesh& mesh) {
+  constexpr uint32_t kFar = 8192;
   size_t far = 0;
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
     const Triangle p = mesh.position_triangle(t);
-    for (int k = 0; k < 3; ++k) far += std::max(p[k], p[(k + 1) % 3]) - std::min(p[k], p[(k + 1) % 3]) > 8192;
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = p[k], b = p[(k + 1) % 3];
+      far += (a > b ? a - b : b - a) > kFar;
+    }
   }
-  return 4 * far >= 3 * mesh.triangles.size();
+  return far > 0 && 4 * far >= 3 * mesh.triangles.size();  // a quarter of three edges per face
+}
+
+// The indices [0, count) in order of key(i), a place in [0, places) (ties in index order):
+// for each place in that order, the index.
+template <class Key>
+LargeVector<uint32_t> counting_order(uint32_t count, uint32_t places, const Key& key) {
+  LargeVector<uint32_t> start(size_t(places) + 1, 0), order(count);
+  for (uint32_t i = 0; i < count; ++i) ++start[key(i) + 1];
+  std::partial_sum(start.begin(), start.end(), start.begin());
+  for (uint32_t i = 0; i < count; ++i) order[start[key(i)]++] = i;
+  return order;
 }
 
 }  // namespace
@@ -142,32 +158,31 @@ void Simplifier::prepare() {
   // A mesh listed in no spatial order (subdivided, say, or written out of a hash table) is
   // numbered in one of the simplifier's own, positions and wedges: the faces around a
   // position, the far ends of its edges and their data then lie close by in memory, in the
-  // listing's window of stars and in the caches (shuffled dragon: 6.4 s -> 2.5 s on one
-  // thread; twice subdivided: 31 s -> 26 s on two). Other orders are kept: on the scans Morton
-  // order gains as much on some (the armadillo: -12%) as it loses on others (the horse: +6%).
+  // listing's window of stars and in the caches (the shuffled dragon at 10%: 4-6 s -> 2.4 s on
+  // one thread; subdivided twice, scale.md: 34.3 s -> 27.6 s on two). Other orders are kept:
+  // on the scans Morton order gains as much on some (the armadillo: -12%) as it loses on
+  // others (the horse: +6%).
   const uint32_t n = static_cast<uint32_t>(input_.positions.size());
   const uint32_t wedges = static_cast<uint32_t>(input_.wedge_count());
   // Per input position its place, and per place the input's wedge: empty while the input's
   // numbering is kept.
   LargeVector<uint32_t> rank, wedge_order;
+  // Renumbered, wedges one per position in the positions' numbering keep that (their list
+  // stays the identity); others are ordered by their positions' places.
+  bool wedges_follow_positions = false;
   positions_.reserve(n + spare_positions_);
   if (lacks_spatial_order(input_)) {
-    position_order_ = spatial_order(input_, box);
+    input_position_ = spatial_order(input_, box);
     rank.resize(n);
     positions_.resize(n);
-    for (uint32_t i = 0; i < n; ++i) rank[position_order_[i]] = i, positions_[i] = input_.positions[position_order_[i]];
-    // Wedges one per position in the same numbering (a mesh of positions only) keep their
-    // list, the identity; others are ordered by their positions' places.
-    bool identity = wedges == n;
-    for (uint32_t w = 0; w < wedges && identity; ++w) identity = input_.wedge_position[w] == w;
-    if (identity) {
-      wedge_order.assign(position_order_.begin(), position_order_.end());
+    for (uint32_t i = 0; i < n; ++i) rank[input_position_[i]] = i, positions_[i] = input_.positions[input_position_[i]];
+    wedges_follow_positions = wedges == n;
+    for (uint32_t w = 0; w < wedges && wedges_follow_positions; ++w)
+      wedges_follow_positions = input_.wedge_position[w] == w;
+    if (wedges_follow_positions) {
+      wedge_order.assign(input_position_.begin(), input_position_.end());
     } else {
-      LargeVector<uint32_t> start(n + 1, 0);
-      for (uint32_t w = 0; w < wedges; ++w) ++start[rank[input_.wedge_position[w]] + 1];
-      std::partial_sum(start.begin(), start.end(), start.begin());
-      wedge_order.resize(wedges);
-      for (uint32_t w = 0; w < wedges; ++w) wedge_order[start[rank[input_.wedge_position[w]]]++] = w;
+      wedge_order = counting_order(wedges, n, [&](uint32_t w) { return rank[input_.wedge_position[w]]; });
       own_wedge_position_.reserve(wedges + spare_wedges_);
       own_wedge_position_.resize(wedges);
       for (uint32_t i = 0; i < wedges; ++i) own_wedge_position_[i] = rank[input_.wedge_position[wedge_order[i]]];
@@ -223,16 +238,16 @@ void Simplifier::prepare() {
   }
   LargeVector<uint32_t>().swap(next_distinct);
   if (!wedge_order.empty()) {
-    // Per input wedge its place (the identity's are the positions').
+    // Per input wedge its place (for wedges that follow the positions, the positions').
     LargeVector<uint32_t> wedge_rank;
-    if (wedge_position_.list != &input_.wedge_position) {
+    if (!wedges_follow_positions) {
       wedge_rank.resize(wedges);
       for (uint32_t i = 0; i < wedges; ++i) wedge_rank[wedge_order[i]] = i;
+      input_wedge_ = std::move(wedge_order);
     }
-    const LargeVector<uint32_t>& place = wedge_rank.empty() ? rank : wedge_rank;
+    const LargeVector<uint32_t>& place = wedges_follow_positions ? rank : wedge_rank;
     for (uint32_t& w : same_wedge) w = place[w];
   }
-  if (!channels_.empty()) input_wedge_ = std::move(wedge_order);
   LargeVector<uint32_t>().swap(wedge_order);
   triangles_.reserve(input_.triangles.size() + spare_triangles_);
   auto degenerate = [&](uint32_t t) {
@@ -247,14 +262,10 @@ void Simplifier::prepare() {
   if (!rank.empty()) {
     // Renumbered, the triangles follow their lowest corners' places (ties in the input's
     // order), and their origins are listed from the start.
-    LargeVector<uint32_t> start(n + 1, 0), order(input_triangles);
-    auto lowest = [&](uint32_t t) {
+    const LargeVector<uint32_t> order = counting_order(input_triangles, n, [&](uint32_t t) {
       const Triangle p = input_.position_triangle(t);
       return std::min({rank[p[0]], rank[p[1]], rank[p[2]]});
-    };
-    for (uint32_t t = 0; t < input_triangles; ++t) ++start[lowest(t) + 1];
-    std::partial_sum(start.begin(), start.end(), start.begin());
-    for (uint32_t t = 0; t < input_triangles; ++t) order[start[lowest(t)]++] = t;
+    });
     triangle_origin_.reserve(input_triangles + spare_triangles_);
     for (uint32_t t : order)
       if (!degenerate(t)) add(t), triangle_origin_.push_back(t);
@@ -1491,7 +1502,7 @@ SimplifyResult Simplifier::finish() {
   for (uint32_t i = 0; i < input_.positions.size(); ++i) {
     uint32_t q = i;
     while (position_forward_[q] != q) q = position_forward_[q];
-    result.position_map[position_order_.empty() ? i : position_order_[i]] = new_position[q];
+    result.position_map[input_position_.empty() ? i : input_position_[i]] = new_position[q];
   }
   result.error = reached_error_ * scale_;
   result.relative_error = reached_error_;
@@ -1547,6 +1558,9 @@ SimplifyResult simplify(const Mesh& mesh, const SimplifyOptions& options) {
   if (mesh.positions.size() >= (size_t(1) << simplifier::kPositionBits))
     throw InputError("", fmt::format("{} positions: the simplifier takes fewer than {}", mesh.positions.size(),
                                      size_t(1) << simplifier::kPositionBits));
+  if (mesh.triangles.size() >= UINT32_MAX || mesh.wedge_count() >= UINT32_MAX)
+    throw InputError("", fmt::format("{} triangles and {} wedges: the simplifier takes fewer than 2^32 of each",
+                                     mesh.triangles.size(), mesh.wedge_count()));
   SimplifyResult result = simplifier::Simplifier(mesh, options).run();
   if (options.fit_iterations > 0) SurfaceFitter(mesh).fit(result.mesh, options.lock_border, options.fit_iterations);
   return result;
