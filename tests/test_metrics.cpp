@@ -14,7 +14,9 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <random>
+#include <tuple>
 
 namespace meshlod {
 namespace {
@@ -122,6 +124,39 @@ TEST(Measure, KeepsPerVertexAndPerSampleDistances) {
   EXPECT_EQ(d.b_to_a.vertex_distance[0], 0.0f);
   ASSERT_EQ(d.a_to_b.samples.size(), d.a_to_b.sample_distance.size());
   EXPECT_FALSE(d.a_to_b.samples.empty());
+}
+
+// Each search is bounded by the last point's distance plus the step from it, and searches
+// again unbounded where that finds nothing (see metrics.cpp): every vertex's and sample's
+// distance must still be the distance to the nearest triangle, found here by trying them
+// all. The coarse torus is shifted off the fine one, and its triangles are listed in a random
+// order, so that consecutive samples jump across it. (A bound below the distance with no
+// second search fails it.)
+TEST(Measure, EveryDistanceIsTheNearestTrianglesExactly) {
+  const Mesh fine = test::make_torus(48, 24, 1.0f, 0.3f);
+  const Mesh coarse = [] {
+    Mesh torus = test::make_torus(12, 6, 1.0f, 0.25f);
+    for (Vec3f& p : torus.positions) p += Vec3f(0.05f, 0.0f, 0.02f);
+    std::mt19937 random(5);
+    std::shuffle(torus.triangles.begin(), torus.triangles.end(), random);
+    return torus;
+  }();
+  MeasureOptions options;
+  options.keep_samples = true;
+  const SurfaceDistance d = measure_distance(fine, coarse, options);
+  auto nearest = [](const Mesh& to, const Vec3f& p) {
+    double best = INFINITY;
+    for (uint32_t t = 0; t < to.triangles.size(); ++t) best = std::min(best, test::distance_to_triangle(to, t, p));
+    return best;
+  };
+  using Side = std::tuple<const Mesh*, const Mesh*, const OneSidedDistance*>;
+  for (const auto& [from, to, one_sided] : {Side(&fine, &coarse, &d.a_to_b), Side(&coarse, &fine, &d.b_to_a)}) {
+    for (size_t v = 0; v < from->positions.size(); ++v)
+      ASSERT_NEAR(one_sided->vertex_distance[v], nearest(*to, from->positions[v]), 1e-6) << v;
+    ASSERT_FALSE(one_sided->samples.empty());
+    for (size_t i = 0; i < one_sided->samples.size(); i += 7)
+      ASSERT_NEAR(one_sided->sample_distance[i], nearest(*to, one_sided->samples[i]), 1e-6) << i;
+  }
 }
 
 TEST(Measure, SameNumbersForAnyThreadCount) {
