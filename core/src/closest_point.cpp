@@ -148,7 +148,7 @@ bool point_query_callback(RTCPointQueryFunctionArguments* args) {
 
 }  // namespace
 
-SurfaceQuery::SurfaceQuery(const Mesh& mesh, Layout layout) : impl_(std::make_unique<Impl>()) {
+SurfaceQuery::SurfaceQuery(const Mesh& mesh, Layout layout, Build build) : impl_(std::make_unique<Impl>()) {
   Impl& s = *impl_;
   s.device = rtcNewDevice(nullptr);
   if (!s.device) throw std::runtime_error("Embree: cannot create a device");
@@ -183,12 +183,14 @@ SurfaceQuery::SurfaceQuery(const Mesh& mesh, Layout layout) : impl_(std::make_un
     RTCScene scene = rtcNewScene(s.device);
     rtcSetSceneFlags(
         scene, layout == Layout::compact ? RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT : RTC_SCENE_FLAG_ROBUST);
-    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    const RTCBuildQuality quality = build == Build::quick ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH;
+    rtcSetSceneBuildQuality(scene, quality);
     RTCGeometry geometry = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_TRIANGLE);
     rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, s.vertices, 0, 3 * sizeof(float),
                                mesh.positions.size());
     rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, s.indices,
                                3 * sizeof(uint32_t) * size_t(first), 3 * sizeof(uint32_t), count);
+    rtcSetGeometryBuildQuality(geometry, quality);  // which decides the triangles' build, not the scene's
     rtcCommitGeometry(geometry);
     rtcAttachGeometry(scene, geometry);
     rtcReleaseGeometry(geometry);

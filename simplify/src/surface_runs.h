@@ -107,7 +107,7 @@ void SurfaceRuns::closest(const PointOf& point_of, const std::vector<float>& lim
       });
       if (!reached) continue;
       const Mesh run = run_mesh(r, local);
-      const SurfaceQuery query(run, SurfaceQuery::Layout::compact);  // reads run.triangles
+      const SurfaceQuery query(run, SurfaceQuery::Layout::compact, SurfaceQuery::Build::quick);  // reads run.triangles
       tbb::parallel_for(size_t(0), count, [&](size_t i) {
         if (!reaches(i)) return;
         const SurfacePoint s = query.closest_point(point_of(i), bound[i]);

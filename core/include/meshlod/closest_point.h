@@ -39,11 +39,16 @@ class SurfaceQuery {
   // what the tree holds. Both answer every query; on ties (a point as close to two triangles) they may name different
   // triangles at the same distance.
   enum class Layout { fast, compact };
+  // How much work Embree puts into the tree: `thorough` (its high quality, the fastest
+  // queries) or `quick` (its low quality, a Morton-code build about four times faster), for
+  // a tree that answers few queries per triangle (the fit's runs of the original, each built
+  // for the LOD's samples near it, where the build took three quarters of the search).
+  enum class Build { thorough, quick };
 
   // Keeps a copy of the mesh's positions (padded as Embree requires) and of its position
   // triangles, except in the compact layout where its wedges are its positions: then the
   // tree reads `mesh.triangles` itself, and the mesh must outlive the query unchanged.
-  explicit SurfaceQuery(const Mesh& mesh, Layout layout = Layout::fast);
+  explicit SurfaceQuery(const Mesh& mesh, Layout layout = Layout::fast, Build build = Build::thorough);
   ~SurfaceQuery();
   SurfaceQuery(const SurfaceQuery&) = delete;
   SurfaceQuery& operator=(const SurfaceQuery&) = delete;
