@@ -21,23 +21,25 @@
 namespace meshlod {
 namespace {
 
-// Both tree layouts give the exact closest point: at the distance the torus's own formula
-// gives, within the sag of its facets, and at the same distance as each other.
+// Both tree layouts and both builds give the exact closest point: at the distance the torus's
+// own formula gives, within the sag of its facets, and at the same distance as each other.
 TEST(ClosestPoint, BothLayoutsFindTheExactDistance) {
   const float R = 1.0f, r = 0.3f;
   const Mesh torus = test::make_torus(96, 48, R, r);
-  const SurfaceQuery fast(torus), compact(torus, SurfaceQuery::Layout::compact);
+  const SurfaceQuery fast(torus), compact(torus, SurfaceQuery::Layout::compact),
+      quick(torus, SurfaceQuery::Layout::compact, SurfaceQuery::Build::quick);
   // Chords inside the surface: (R + r)(1 - cos(pi / 96)) around, r (1 - cos(pi / 48)) across.
   const double sag = (R + r) * (1 - std::cos(M_PI / 96)) + r * (1 - std::cos(M_PI / 48));
   std::mt19937 random(7);
   std::uniform_real_distribution<float> across(-1.6f, 1.6f), up(-0.6f, 0.6f);
   for (int i = 0; i < 500; ++i) {
     const Vec3f p(across(random), across(random), up(random));
-    const SurfacePoint a = fast.closest_point(p), b = compact.closest_point(p);
-    ASSERT_TRUE(a.valid() && b.valid());
+    const SurfacePoint a = fast.closest_point(p), b = compact.closest_point(p), c = quick.closest_point(p);
+    ASSERT_TRUE(a.valid() && b.valid() && c.valid());
     const double exact = std::abs(std::hypot(std::hypot(p.x(), p.y()) - R, p.z()) - r);
     EXPECT_NEAR(a.distance, exact, sag + 1e-6) << p.transpose();
     EXPECT_NEAR(b.distance, a.distance, 1e-6) << p.transpose();
+    EXPECT_EQ(c.distance, b.distance) << p.transpose();
     EXPECT_NEAR((a.point - p).norm(), a.distance, 1e-5);
     EXPECT_NEAR((b.point - p).norm(), b.distance, 1e-5);
   }
@@ -128,10 +130,11 @@ TEST(Measure, KeepsPerVertexAndPerSampleDistances) {
 
 // Each search is bounded by the last point's distance plus the step from it, and searches
 // again unbounded where that finds nothing (see metrics.cpp): every vertex's and sample's
-// distance must still be the distance to the nearest triangle, found here by trying them
-// all. The coarse torus is shifted off the fine one, and its triangles are listed in a random
-// order, so that consecutive samples jump across it. (A bound below the distance with no
-// second search fails it.)
+// distance must be the one an unbounded search gives, and the distance to the nearest
+// triangle, found here by trying them all. The coarse torus is shifted off the fine one, and
+// its triangles are listed in a random order, so that consecutive samples jump across it;
+// the samples fill more than one block. (A bound below the distance with no second search
+// fails it.)
 TEST(Measure, EveryDistanceIsTheNearestTrianglesExactly) {
   const Mesh fine = test::make_torus(48, 24, 1.0f, 0.3f);
   const Mesh coarse = [] {
@@ -143,6 +146,7 @@ TEST(Measure, EveryDistanceIsTheNearestTrianglesExactly) {
   }();
   MeasureOptions options;
   options.keep_samples = true;
+  options.samples_per_face = 120;  // 276,480 samples a side: two blocks
   const SurfaceDistance d = measure_distance(fine, coarse, options);
   auto nearest = [](const Mesh& to, const Vec3f& p) {
     double best = INFINITY;
@@ -151,29 +155,43 @@ TEST(Measure, EveryDistanceIsTheNearestTrianglesExactly) {
   };
   using Side = std::tuple<const Mesh*, const Mesh*, const OneSidedDistance*>;
   for (const auto& [from, to, one_sided] : {Side(&fine, &coarse, &d.a_to_b), Side(&coarse, &fine, &d.b_to_a)}) {
-    for (size_t v = 0; v < from->positions.size(); ++v)
+    const SurfaceQuery unbounded(*to);
+    for (size_t v = 0; v < from->positions.size(); ++v) {
+      ASSERT_EQ(one_sided->vertex_distance[v], unbounded.closest_point(from->positions[v]).distance) << v;
       ASSERT_NEAR(one_sided->vertex_distance[v], nearest(*to, from->positions[v]), 1e-6) << v;
-    ASSERT_FALSE(one_sided->samples.empty());
-    for (size_t i = 0; i < one_sided->samples.size(); i += 7)
-      ASSERT_NEAR(one_sided->sample_distance[i], nearest(*to, one_sided->samples[i]), 1e-6) << i;
+    }
+    ASSERT_GT(one_sided->samples.size(), size_t(1) << 18);
+    for (size_t i = 0; i < one_sided->samples.size(); ++i) {
+      ASSERT_EQ(one_sided->sample_distance[i], unbounded.closest_point(one_sided->samples[i]).distance) << i;
+      if (i % 53 == 0) {
+        ASSERT_NEAR(one_sided->sample_distance[i], nearest(*to, one_sided->samples[i]), 1e-6) << i;
+      }
+    }
   }
 }
 
 TEST(Measure, SameNumbersForAnyThreadCount) {
   const Mesh a = test::make_icosphere(4);
   const Mesh b = test::make_icosphere(1);
+  MeasureOptions options;
+  options.keep_samples = true;
+  options.samples_per_face = 60;  // 307,200 samples a side: more than one block
   SurfaceDistance one, two;
   {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
-    one = measure_distance(a, b);
+    one = measure_distance(a, b, options);
   }
   {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
-    two = measure_distance(a, b);
+    two = measure_distance(a, b, options);
   }
   EXPECT_EQ(one.symmetric.max, two.symmetric.max);
   EXPECT_EQ(one.symmetric.mean, two.symmetric.mean);
   EXPECT_EQ(one.symmetric.rms, two.symmetric.rms);
+  for (const auto& [x, y] : {std::pair(&one.a_to_b, &two.a_to_b), std::pair(&one.b_to_a, &two.b_to_a)}) {
+    EXPECT_EQ(x->vertex_distance, y->vertex_distance);
+    EXPECT_EQ(x->sample_distance, y->sample_distance);
+  }
 }
 
 // CGAL's approximate_Hausdorff_distance (one-sided, A to B) on the bunny against a

@@ -137,7 +137,11 @@ bool point_query_callback(RTCPointQueryFunctionArguments* args) {
   if (d2 >= state->best_distance2) return false;
   state->best_distance2 = d2;
   const double d = std::sqrt(d2);
-  args->query->radius = static_cast<float>(d);
+  // Embree culls the tree's boxes with this radius in single precision: rounded up, and by a
+  // margin over its rounding, it never culls a box that holds a nearer triangle, so that the
+  // search finds the nearest one whatever the radius it started with (NearbyQueries, the
+  // fit's bounded searches).
+  args->query->radius = std::nextafter(static_cast<float>(d * (1 + 1e-6)), INFINITY);
   SurfacePoint& r = *state->result;
   r.point = point.cast<float>();
   r.triangle = triangle;

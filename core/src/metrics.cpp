@@ -30,19 +30,22 @@ double uniform(uint64_t seed, uint64_t index, uint64_t stream) {
   return (splitmix64(seed ^ splitmix64(index * 4 + stream)) >> 11) * 0x1.0p-53;
 }
 
-// Distances to a surface from a sequence of points, each search bounded by the last point's
-// distance plus the step between them: the nearest point lies within that bound, which lets
-// Embree skip most of the tree where consecutive points lie near each other (the dragon and
-// its level at 1%: 34 s to 17 s on one thread). A bounded search that finds
-// anything has found the nearest point, and one that finds nothing (rounding at the bound)
-// searches again without it: the distances are those of unbounded searches, bit for bit.
+// Distances to a surface from a sequence of points (vertices, samples, a refinement grid),
+// each search bounded by the last point's distance plus the step between them: the nearest
+// point lies within that bound, which lets Embree skip most of the tree where consecutive
+// points lie near each other (the dragon and its level at 1%: 34 s to 17 s on one thread).
+// A search finds the nearest triangle whatever its starting radius (see the point query's
+// callback), and one that finds nothing within its bound (rounding there) runs again without
+// it: the distances are those of unbounded searches.
 class NearbyQueries {
  public:
   explicit NearbyQueries(const SurfaceQuery& to) : to_(to) {}
   float distance(const Vec3f& p) {
     float d = std::numeric_limits<float>::infinity();
     if (std::isfinite(last_distance_)) {
-      const double bound = (double(last_distance_) + (p - last_).cast<double>().norm()) * (1 + 1e-6);
+      const double step = (p.cast<double>() - last_.cast<double>()).norm();
+      // Not below 1e-18, where the square of a float radius would lose its precision.
+      const double bound = std::max((double(last_distance_) + step) * (1 + 1e-6), 1e-18);
       d = to_.closest_point(p, std::nextafter(float(bound), INFINITY)).distance;
     }
     if (!std::isfinite(d)) d = to_.closest_point(p).distance;
@@ -56,8 +59,9 @@ class NearbyQueries {
   float last_distance_ = std::numeric_limits<float>::infinity();
 };
 
-// Samples measured in a block, in the order of their triangles (see one_sided).
+// The most samples measured in a block, in the order of their triangles (see one_sided).
 constexpr size_t kSampleBlock = size_t(1) << 18;
+static_assert(kSampleBlock <= UINT32_MAX, "a block's samples are numbered in 32 bits");
 
 // Random samples find the region of the largest distance long before they find its peak.
 // The triangles holding the worst samples are therefore sampled again on a dense regular
@@ -111,12 +115,16 @@ OneSidedDistance one_sided(const Mesh& from, const SurfaceQuery& to, size_t area
     for (uint32_t p : from.position_triangle(t)) referenced[p] = 1;
 
   result.vertex_distance.assign(from.positions.size(), 0.0f);
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, from.positions.size(), 1024),
-                    [&](const tbb::blocked_range<size_t>& r) {
-                      NearbyQueries nearby(to);
-                      for (size_t v = r.begin(); v < r.end(); ++v)
-                        if (referenced[v]) result.vertex_distance[v] = nearby.distance(from.positions[v]);
-                    });
+  // The simple partitioner cuts the same blocks for any thread count: each point's search
+  // starts from the same last point.
+  tbb::parallel_for(
+      tbb::blocked_range<size_t>(0, from.positions.size(), 1024),
+      [&](const tbb::blocked_range<size_t>& r) {
+        NearbyQueries nearby(to);
+        for (size_t v = r.begin(); v < r.end(); ++v)
+          if (referenced[v]) result.vertex_distance[v] = nearby.distance(from.positions[v]);
+      },
+      tbb::simple_partitioner());
 
   std::vector<float> sample_distance(area_samples);
   std::vector<uint32_t> sample_triangle(area_samples);
@@ -124,7 +132,8 @@ OneSidedDistance one_sided(const Mesh& from, const SurfaceQuery& to, size_t area
   // Each block of samples is measured in the order of their triangles, so that consecutive
   // samples lie near each other on most meshes and each bounds the next one's search.
   tbb::parallel_for(
-      tbb::blocked_range<size_t>(0, area_samples, kSampleBlock), [&](const tbb::blocked_range<size_t>& r) {
+      tbb::blocked_range<size_t>(0, area_samples, kSampleBlock),
+      [&](const tbb::blocked_range<size_t>& r) {
         std::vector<std::pair<uint32_t, uint32_t>> block;  // (triangle, sample)
         block.reserve(r.size());
         for (size_t i = r.begin(); i < r.end(); ++i) {
@@ -146,7 +155,8 @@ OneSidedDistance one_sided(const Mesh& from, const SurfaceQuery& to, size_t area
           sample_distance[i] = nearby.distance(p);
           if (options.keep_samples) samples[i] = p;
         }
-      });
+      },
+      tbb::simple_partitioner());
 
   double sum = 0, sum2 = 0, max = 0;
   size_t count = 0;

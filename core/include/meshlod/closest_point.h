@@ -42,7 +42,8 @@ class SurfaceQuery {
   // How much work Embree puts into the tree: `thorough` (its high quality, the fastest
   // queries) or `quick` (its low quality, a Morton-code build about four times faster), for
   // a tree that answers few queries per triangle (the fit's runs of the original, each built
-  // for the LOD's samples near it, where the build took three quarters of the search).
+  // for the LOD's samples near it, where the build took three quarters of the search). Both
+  // find the nearest triangle; on ties they may name different ones at the same distance.
   enum class Build { thorough, quick };
 
   // Keeps a copy of the mesh's positions (padded as Embree requires) and of its position
