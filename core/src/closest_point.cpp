@@ -247,6 +247,11 @@ SurfacePoint SurfaceQuery::closest_point(const Vec3f& query, float max_distance)
   return result;
 }
 
+SurfacePoint SurfaceQuery::closest_point_from_bound(const Vec3f& query, float bound) const {
+  const SurfacePoint within = closest_point(query, bound);
+  return within.valid() || !std::isfinite(bound) ? within : closest_point(query);
+}
+
 SurfacePoint SurfaceQuery::raycast(const Vec3f& origin, const Vec3f& direction, float t_min, float t_max) const {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);

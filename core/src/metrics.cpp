@@ -36,21 +36,19 @@ double uniform(uint64_t seed, uint64_t index, uint64_t stream) {
 // points lie near each other (the dragon and its level at 1%: 34 s to 17 s on one thread).
 // A search finds the nearest triangle whatever its starting radius (see the point query's
 // callback), and one that finds nothing within its bound (rounding there) runs again without
-// it: the distances are those of unbounded searches.
+// it (closest_point_from_bound): the distances are those of unbounded searches.
 class NearbyQueries {
  public:
   explicit NearbyQueries(const SurfaceQuery& to) : to_(to) {}
   float distance(const Vec3f& p) {
-    float d = std::numeric_limits<float>::infinity();
+    float bound = std::numeric_limits<float>::infinity();
     if (std::isfinite(last_distance_)) {
       const double step = (p.cast<double>() - last_.cast<double>()).norm();
       // Not below 1e-18, where the square of a float radius would lose its precision.
-      const double bound = std::max((double(last_distance_) + step) * (1 + 1e-6), 1e-18);
-      d = to_.closest_point(p, std::nextafter(float(bound), INFINITY)).distance;
+      bound = std::nextafter(float(std::max((double(last_distance_) + step) * (1 + 1e-6), 1e-18)), INFINITY);
     }
-    if (!std::isfinite(d)) d = to_.closest_point(p).distance;
-    last_ = p, last_distance_ = d;
-    return d;
+    last_ = p, last_distance_ = to_.closest_point_from_bound(p, bound).distance;
+    return last_distance_;
   }
 
  private:

@@ -192,8 +192,7 @@ void SurfaceFitter::fit(Mesh& lod, bool lock_border, int iterations) const {
   auto radius = [&](const Correspondence& last) { return last.distance + largest_step + 1e-6f * last.distance; };
   auto find = [&](const SurfaceQuery& query, const Vec3f& point, Correspondence& c) {
     const float r = radius(c);
-    SurfacePoint s = query.closest_point(point, r);
-    if (!s.valid() && std::isfinite(r)) s = query.closest_point(point);
+    const SurfacePoint s = query.closest_point_from_bound(point, r);
     c = {s.triangle, s.distance};
   };
   auto sample_point = [&](const LodSample& sample) {

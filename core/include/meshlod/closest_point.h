@@ -56,6 +56,10 @@ class SurfaceQuery {
 
   // The closest point within max_distance, or an invalid SurfacePoint.
   SurfacePoint closest_point(const Vec3f& query, float max_distance = std::numeric_limits<float>::infinity()) const;
+  // The closest point anywhere, searched for within `bound` first (a guess at its distance,
+  // which may be infinite) and, where nothing lies that near, again without it: as
+  // closest_point(query) but for ties, and faster where the guess is close.
+  SurfacePoint closest_point_from_bound(const Vec3f& query, float bound) const;
 
   // The first hit along origin + t * direction for t in [t_min, t_max], or invalid.
   SurfacePoint raycast(const Vec3f& origin, const Vec3f& direction, float t_min, float t_max) const;
